@@ -1,0 +1,38 @@
+# `make run` and `make test` set everything up on a fresh machine and are idempotent:
+# the virtual environment is made once, and reinstalled only when pyproject.toml changes.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+EXAMPLE ?= examples/slow-stroke.json
+
+.PHONY: setup run test lint pytest bench clean
+
+setup: $(STAMP)
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+run: setup
+	$(BIN)/arcball-render keyframes $(EXAMPLE) --summary
+
+lint: setup
+	$(BIN)/ruff check service tests benchmarks examples
+	$(BIN)/ruff format --check service tests benchmarks examples
+	$(BIN)/mypy
+
+pytest: setup
+	$(BIN)/pytest
+
+test: lint pytest
+
+bench: setup
+	$(BIN)/python benchmarks/bench_rotation.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -1,0 +1,1 @@
+"""Benchmarks; ``baseline`` also serves the tests as an independent per-sample oracle."""

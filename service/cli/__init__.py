@@ -1,0 +1,1 @@
+"""The ``arcball-render`` command line."""

@@ -1,0 +1,49 @@
+"""Drag paths to keyframes: validation, per-sample orientations, reduction, frames.
+
+Sits above :mod:`service.rotation` and knows nothing of USD, rendering or HTTP.
+"""
+
+from .animation import (
+    DEFAULT_FPS,
+    DEFAULT_TOLERANCE_DEG,
+    MAX_KEY_STEP_DEG,
+    Animation,
+    animation_from_drag,
+    turntable_animation,
+)
+from .document import animation_document
+from .dragpath import (
+    DEFAULT_MAX_SAMPLES,
+    Ball,
+    DragPath,
+    DragPathError,
+    Spin,
+    Stroke,
+    Viewport,
+    parse_drag_path,
+)
+from .orientations import RELEASE_WINDOW_S, SampledMotion, sample_orientations
+from .reduction import interpolation_errors, reduce_keyframes
+
+__all__ = [
+    "DEFAULT_FPS",
+    "DEFAULT_MAX_SAMPLES",
+    "DEFAULT_TOLERANCE_DEG",
+    "MAX_KEY_STEP_DEG",
+    "RELEASE_WINDOW_S",
+    "Animation",
+    "Ball",
+    "DragPath",
+    "DragPathError",
+    "SampledMotion",
+    "Spin",
+    "Stroke",
+    "Viewport",
+    "animation_document",
+    "animation_from_drag",
+    "interpolation_errors",
+    "parse_drag_path",
+    "reduce_keyframes",
+    "sample_orientations",
+    "turntable_animation",
+]
