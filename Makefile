@@ -32,7 +32,7 @@ pytest: setup
 test: lint pytest
 
 bench: setup
-	$(BIN)/python benchmarks/bench_rotation.py
+	$(BIN)/python -m benchmarks.bench_rotation
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -172,6 +172,8 @@ def _problems_from_pydantic(error: ValidationError) -> list[tuple[str, str]]:
         message = item["msg"].removeprefix("Value error, ")
         if item["type"] == "extra_forbidden":
             message = "unknown field"
+        elif item["type"] == "missing" and isinstance(item["loc"][-1], int):
+            message = "missing value (samples are [t, x, y], quaternions [w, x, y, z])"
         elif item["type"] == "literal_error" and item["loc"] == ("mode",):
             message = f"unknown mode {item['input']!r}: use one of {', '.join(MODES)}"
         problems.append((_format_path(item["loc"]), message))

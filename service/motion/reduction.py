@@ -5,12 +5,15 @@ keyframes is within ``tolerance`` (radians) of the sample's. With slerp the test
 ``acos``: the angle between unit quaternions is at most ``τ`` exactly when
 ``|q₁·q₂| ≥ cos(τ/2)``.
 
-The search removes keys in parallel rounds rather than one at a time: in each round every
-other key is a candidate, its removal is tested against all the samples its two neighbours
-would then span, and all removals that pass are made together (their spans do not overlap).
-Keys that failed are tested again only once a neighbour has gone. The result is *locally
-minimal* (no single key can go) and in practice within a few per cent of a greedy
-furthest-reach search, in ``O(N log N)`` vectorised work instead of ``O(N·L)`` Python steps.
+A greedy furthest-reach search (each key reaches as far as the bound allows) keeps close to
+the fewest keys, but it is sequential: one span test after another. Here it runs in blocks
+side by side. First a parallel decimation finds where the keys roughly fall: in rounds,
+every other key is tested for removal against all the samples its neighbours would then
+span, and all removals that pass are made together; this gives keys at power-of-two spacings,
+up to twice too many. Every 32nd of those keys then bounds a block, and the greedy search runs
+in all blocks at once, one vectorised span test per step for all of them. The cost is one key
+per block at most over a single greedy pass, in ``O(N log N)`` vectorised work instead of
+``O(N·L)`` Python steps.
 """
 
 from __future__ import annotations
@@ -18,13 +21,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..rotation import Interpolation, angle_between, sample_keyframes, slerp
+from ..rotation import Interpolation, angle_between, sample_keyframes
 from ..rotation.quaternion import Array
 
 __all__ = ["interpolation_errors", "reduce_keyframes"]
 
 Indices = NDArray[np.intp]
 
+# The greedy pass restarts at every this many decimated keys: at most one key in as many
+# is spent on a block boundary, and the blocks' searches run side by side.
+_KEYS_PER_BLOCK = 32
 # The spline moves every key's neighbourhood when one key is added; a few passes settle it.
 _SPLINE_REFINEMENT_PASSES = 50
 
@@ -50,19 +56,36 @@ def interpolation_errors(
     return angle_between(interpolated, orientations)
 
 
-def _spans(starts: Indices, ends: Indices) -> tuple[Indices, Indices, Indices]:
-    """Flattened indices strictly between each ``starts[i]`` and ``ends[i]``.
+def _spans_within(
+    times: Array, orientations: Array, starts: Indices, ends: Indices, cos_half_tolerance: float
+) -> NDArray[np.bool_]:
+    """Whether slerp from ``starts[i]`` to ``ends[i]`` stays within the bound at every sample
+    strictly between them (each span must hold at least one).
 
-    Returns the sample indices, the span each belongs to, and where each span begins.
+    The slerped quaternion is never formed: its dot product with a sample is
+    ``w₀ (q₀·q) + w₁ (q₁·q)``, and the angle between the keys is computed once per span.
     """
+    q0, q1 = orientations[starts], orientations[ends]
+    q1 = np.where(np.einsum("ij,ij->i", q0, q1)[:, None] < 0.0, -q1, q1)
+    theta = 2.0 * np.arctan2(np.linalg.norm(q0 - q1, axis=1), np.linalg.norm(q0 + q1, axis=1))
+    tiny = theta < 1e-9
+    sin_theta = np.sin(np.where(tiny, 1.0, theta))
     lengths = ends - starts - 1
     offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
     span = np.repeat(np.arange(len(starts)), lengths)
     samples = np.arange(lengths.sum()) - offsets[span] + starts[span] + 1
-    return samples, span, offsets
+    t0 = times[starts][span]
+    u = (times[samples] - t0) / (times[ends][span] - t0)
+    q = orientations[samples]
+    th, st, small = theta[span], sin_theta[span], tiny[span]
+    w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * th) / st)
+    w1 = np.where(small, u, np.sin(u * th) / st)
+    dot = w0 * np.einsum("ij,ij->i", q0[span], q) + w1 * np.einsum("ij,ij->i", q1[span], q)
+    return np.asarray(np.logical_and.reduceat(np.abs(dot) >= cos_half_tolerance, offsets))
 
 
-def _reduce_slerp(times: Array, orientations: Array, cos_half_tolerance: float) -> Indices:
+def _decimate(times: Array, orientations: Array, cos_half_tolerance: float) -> Indices:
+    """Remove every other key in parallel rounds while the spans left stay within the bound."""
     keys = np.arange(len(times))
     dirty = np.ones(len(times), dtype=bool)  # may be removable: untested since a neighbour changed
     parity = 1
@@ -72,20 +95,55 @@ def _reduce_slerp(times: Array, orientations: Array, cos_half_tolerance: float) 
         parity ^= 1
         if len(positions) == 0:
             continue
-        before, after = keys[positions - 1], keys[positions + 1]
-        samples, span, offsets = _spans(before, after)
-        t0, t1 = times[before][span], times[after][span]
-        interpolated = slerp(
-            orientations[before][span], orientations[after][span], (times[samples] - t0) / (t1 - t0)
+        removable = _spans_within(
+            times, orientations, keys[positions - 1], keys[positions + 1], cos_half_tolerance
         )
-        close = np.abs(np.sum(interpolated * orientations[samples], axis=-1)) >= cos_half_tolerance
-        removable = np.logical_and.reduceat(close, offsets)
         dirty[keys[positions[~removable]]] = False
         removed = positions[removable]
         dirty[keys[removed - 1]] = True
         dirty[keys[removed + 1]] = True
         keys = np.delete(keys, removed)
     return keys
+
+
+def _greedy_between(
+    times: Array, orientations: Array, boundaries: Indices, cos_half_tolerance: float
+) -> Indices:
+    """Furthest-reach greedy from each boundary to the next, all blocks searching at once.
+
+    Within a block each key reaches as far as a doubling-then-bisecting search finds valid;
+    the blocks advance together, one vectorised span test per step for all of them.
+    """
+    start, end = boundaries[:-1].copy(), boundaries[1:]
+    valid = np.ones(len(start), dtype=np.intp)  # longest span known to hold
+    invalid = np.full(len(start), -1, dtype=np.intp)  # shortest known to fail; -1: none yet
+    guess = np.full(len(start), 2, dtype=np.intp)  # the last span found: spans change slowly
+    found = [boundaries]
+    while True:
+        room = end - start
+        closed = (room > 0) & ((valid >= room) | ((invalid >= 0) & (invalid - valid <= 1)))
+        if closed.any():
+            reach = np.minimum(valid[closed], room[closed])
+            start[closed] += reach
+            found.append(start[closed].copy())
+            guess[closed] = np.maximum(reach, 2)
+            valid[closed], invalid[closed] = 1, -1
+            continue
+        active = np.flatnonzero(room > 0)
+        if len(active) == 0:
+            break
+        first_try = valid[active] == 1
+        trial = np.where(
+            invalid[active] < 0,
+            np.minimum(np.where(first_try, guess[active], 2 * valid[active]), room[active]),
+            (valid[active] + invalid[active]) // 2,
+        )
+        holds = _spans_within(
+            times, orientations, start[active], start[active] + trial, cos_half_tolerance
+        )
+        valid[active] = np.where(holds, trial, valid[active])
+        invalid[active] = np.where(holds, invalid[active], trial)
+    return np.unique(np.concatenate(found))
 
 
 def _refine_for_spline(
@@ -134,7 +192,11 @@ def reduce_keyframes(
     """
     if not tolerance > 0.0:
         raise ValueError(f"the tolerance must be positive, got {tolerance}")
-    keys = _reduce_slerp(times, orientations, float(np.cos(0.5 * tolerance)))
+    # A 0.1 % margin, so that rounding in the test never lets the reported error exceed it.
+    cos_half_tolerance = float(np.cos(0.5 * tolerance * (1.0 - 1e-3)))
+    decimated = _decimate(times, orientations, cos_half_tolerance)
+    boundaries = np.union1d(decimated[::_KEYS_PER_BLOCK], decimated[-1:])
+    keys = _greedy_between(times, orientations, boundaries, cos_half_tolerance)
     if interpolation == "spline":
         keys = _refine_for_spline(times, orientations, keys, tolerance)
     errors = interpolation_errors(times, orientations, keys, interpolation)

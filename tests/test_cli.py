@@ -1,0 +1,119 @@
+"""The command line, run as a real process."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from service.rotation import matrix_from_quaternion
+
+ROOT = Path(__file__).parents[1]
+EXAMPLE = ROOT / "examples" / "slow-stroke.json"
+
+
+def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "service", *args],
+        capture_output=True,
+        text=True,
+        input=stdin,
+        cwd=ROOT,
+        timeout=60,
+    )
+
+
+def test_keyframes_prints_the_document() -> None:
+    result = cli("keyframes", str(EXAMPLE))
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert set(doc) >= {"duration", "fps", "mode", "max_error_deg", "keyframes", "frames"}
+    assert doc["fps"] == 24 and doc["mode"] == "shoemake"
+    assert doc["max_error_deg"] <= 0.05
+    assert doc["keyframes"][0] == {"time": 0.0, "orientation": [1.0, 0.0, 0.0, 0.0]}
+    assert len(doc["frames"]) == int(doc["duration"] * 24 + 1e-9) + 1
+    assert "euler" not in doc and "samples" not in doc and "matrix" not in doc["frames"][0]
+
+
+def test_options_add_euler_matrix_and_samples(tmp_path: Path) -> None:
+    out = tmp_path / "nested" / "keys.json"
+    result = cli(
+        "keyframes",
+        str(EXAMPLE),
+        "--fps",
+        "30",
+        "--tolerance-deg",
+        "0.5",
+        "--euler",
+        "YXZ",
+        "--matrix",
+        "--samples",
+        "-o",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == ""
+    doc = json.loads(out.read_text())
+    assert doc["fps"] == 30
+    assert doc["euler"]["sequence"] == "YXZ"
+    assert len(doc["euler"]["degrees"]) == len(doc["euler"]["gimbal_lock"]) == len(doc["frames"])
+    frame = doc["frames"][-1]
+    m = np.array(frame["matrix"])
+    assert m.shape == (4, 4) and np.allclose(
+        m[:3, :3], matrix_from_quaternion(frame["orientation"])
+    )
+    assert len(doc["samples"]) > len(doc["keyframes"])
+
+
+def test_spline_and_stdin() -> None:
+    result = cli("keyframes", "-", "--interpolation", "spline", stdin=EXAMPLE.read_text())
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["interpolation"] == "spline"
+
+
+def test_summary_is_for_people() -> None:
+    result = cli("keyframes", str(EXAMPLE), "--summary")
+    assert result.returncode == 0
+    assert "keyframes" in result.stdout and "max error" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "stdin", "message"),
+    [
+        (["keyframes", "missing.json"], None, "missing.json: no such file"),
+        (["keyframes", "-"], "{", "-: not valid JSON"),
+        (
+            ["keyframes", "-"],
+            '{"viewport": {"width": 0, "height": 5}}',
+            "-: viewport.width: Input should be greater than 0",
+        ),
+        (
+            ["keyframes", "-"],
+            '{"viewport": {"width": 8, "height": 5}, "strokes": [{"samples": [[1, 0, 0], [0.5, 1, 1]]}]}',
+            "-: strokes[0].samples[1][0]: time goes backwards",
+        ),
+        (["keyframes", str(EXAMPLE), "--fps", "-1"], None, "fps must be a positive number"),
+        (
+            ["keyframes", str(EXAMPLE), "--tolerance-deg", "0"],
+            None,
+            "tolerance_deg must be a positive number",
+        ),
+        (["keyframes", str(EXAMPLE), "--euler", "XXZ"], None, "unknown Euler sequence 'XXZ'"),
+        (["keyframes", str(EXAMPLE), "-o", "/proc/forbidden/out.json"], None, "cannot write it"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(args: list[str], stdin: str | None, message: str) -> None:
+    result = cli(*args, stdin=stdin)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_version() -> None:
+    result = cli("--version")
+    assert result.returncode == 0 and result.stdout.startswith("arcball-render ")
