@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from service.rotation import (
+    CONSTRAINT_NAMES,
     IDENTITY,
     MODES,
     TransvectionRotator,
@@ -135,17 +136,7 @@ def test_grabbed_point_stays_under_the_cursor_in_sphere_mode(
     assert np.allclose(rotate_vectors(q, cursor[0]), cursor, atol=1e-9)
 
 
-CONSTRAINTS = [
-    "view-x",
-    "view-y",
-    "view-z",
-    "body-x",
-    "body-y",
-    "body-z",
-    "nearest-view",
-    "nearest-body",
-    (1.0, 2.0, -0.5),
-]
+CONSTRAINTS = [*CONSTRAINT_NAMES, (1.0, 2.0, -0.5)]
 
 
 @pytest.mark.parametrize("mode", MODES)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from service.rotation import (
+    CONSTRAINT_NAMES,
     MODES,
     ball_coordinates,
     lift_to_ball,
@@ -21,18 +22,7 @@ from service.rotation import (
 )
 
 PATH = Path(__file__).with_name("arcball.json")
-CONSTRAINTS: list[Any] = [
-    None,
-    "view-x",
-    "view-y",
-    "view-z",
-    "body-x",
-    "body-y",
-    "body-z",
-    "nearest-view",
-    "nearest-body",
-    [1.0, 2.0, -0.5],
-]
+CONSTRAINTS: list[Any] = [None, *CONSTRAINT_NAMES, [1.0, 2.0, -0.5]]
 
 
 def strokes() -> list[dict[str, Any]]:
