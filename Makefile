@@ -22,8 +22,8 @@ run: setup
 	$(BIN)/arcball-render keyframes $(EXAMPLE) --summary
 
 lint: setup
-	$(BIN)/ruff check service tests benchmarks examples
-	$(BIN)/ruff format --check service tests benchmarks examples
+	$(BIN)/ruff check service tests benchmarks examples scenes
+	$(BIN)/ruff format --check service tests benchmarks examples scenes
 	$(BIN)/mypy
 
 pytest: setup
@@ -33,6 +33,7 @@ test: lint pytest
 
 bench: setup
 	$(BIN)/python -m benchmarks.bench_rotation
+	$(BIN)/python -m benchmarks.bench_usd
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -1,0 +1,78 @@
+"""What the command-line modules share: exiting on bad input, reading, writing, options."""
+
+from __future__ import annotations
+
+import json
+import sys
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, NoReturn
+
+import typer
+
+__all__ = [
+    "USAGE_ERROR",
+    "Fps",
+    "InterpolationChoice",
+    "InterpolationOption",
+    "ToleranceDeg",
+    "fail",
+    "read_text",
+    "write_json",
+]
+
+USAGE_ERROR = 2
+
+
+class InterpolationChoice(StrEnum):
+    slerp = "slerp"
+    spline = "spline"
+
+
+Fps = Annotated[float, typer.Option(help="Frames per second.")]
+ToleranceDeg = Annotated[
+    float, typer.Option(help="Largest angle between any sample and the interpolated keyframes.")
+]
+InterpolationOption = Annotated[
+    InterpolationChoice, typer.Option(help="slerp (as USD plays quatf samples) or a C² spline.")
+]
+
+
+def fail(message: str) -> NoReturn:
+    """Print one line on stderr and exit with status 2 (bad input)."""
+    typer.echo(f"arcball-render: error: {message}", err=True)
+    raise typer.Exit(USAGE_ERROR)
+
+
+def read_bytes(path: Path) -> bytes:
+    """A file's bytes, or standard input's for ``-``; a missing or unreadable file fails."""
+    if str(path) == "-":
+        return sys.stdin.buffer.read()
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        fail(f"{path}: no such file")
+    except (IsADirectoryError, PermissionError) as exc:
+        fail(f"{path}: cannot read it ({exc.__class__.__name__})")
+
+
+def read_text(path: Path) -> str:
+    try:
+        return read_bytes(path).decode("utf-8")
+    except UnicodeDecodeError:
+        fail(f"{path}: not UTF-8 text")
+
+
+def write_json(document: object, output: Path | None) -> None:
+    """Print compact JSON, or write it whole to ``output`` (temporary name, then rename)."""
+    text = json.dumps(document, separators=(",", ":")) + "\n"
+    if output is None:
+        sys.stdout.write(text)
+        return
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        partial = output.with_name(f".{output.name}.partial")
+        partial.write_text(text, encoding="utf-8")
+        partial.replace(output)
+    except OSError as exc:
+        fail(f"{output}: cannot write it ({exc.strerror or exc})")

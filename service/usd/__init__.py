@@ -1,0 +1,39 @@
+"""USD: animations written from keyframes, transforms read from any stage, the scene library.
+
+Sits above :mod:`service.motion`; knows nothing of rendering or HTTP.
+"""
+
+from .reader import StageAnimation, animated_prims, read_animation
+from .scenes import SCENES_DIR, Scene, SceneError, copy_scene, resolve_scene, shipped_scenes
+from .validation import ValidationProblem, validate_stage, validation_errors
+from .writer import (
+    FORMATS,
+    NEAR_GIMBAL_LOCK_DEG,
+    ROTATION_OPS,
+    UsdWriteError,
+    WrittenAnimation,
+    keys_for_usd,
+    write_animation,
+)
+
+__all__ = [
+    "FORMATS",
+    "NEAR_GIMBAL_LOCK_DEG",
+    "ROTATION_OPS",
+    "SCENES_DIR",
+    "Scene",
+    "SceneError",
+    "StageAnimation",
+    "UsdWriteError",
+    "ValidationProblem",
+    "WrittenAnimation",
+    "animated_prims",
+    "copy_scene",
+    "keys_for_usd",
+    "read_animation",
+    "resolve_scene",
+    "shipped_scenes",
+    "validate_stage",
+    "validation_errors",
+    "write_animation",
+]

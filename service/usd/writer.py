@@ -1,0 +1,323 @@
+"""USD animations: an arcball motion on ``/World/Object`` with the scene's model beneath it.
+
+A stage per animation (``shared/CONVENTIONS.md``, USD section)::
+
+    /World                      Xform, default prim
+        Object                  Xform, xformOp:orient (quatf) sampled per keyframe
+            Model               references the scene's model
+        Environment             the scene's ground, camera and lights, which stay put
+
+The scene is copied next to the file (``scenes/NAME/``) and referenced by a relative path,
+so the folder can move as a whole.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import secrets
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux
+
+from .. import __version__
+from ..motion import MAX_KEY_STEP_DEG, Animation
+from ..rotation import angle_between, euler_curve_from_quaternions, slerp
+from ..rotation.euler import SEQUENCES
+from ..rotation.quaternion import Array
+from .scenes import Scene, copy_scene
+
+__all__ = [
+    "FORMATS",
+    "NEAR_GIMBAL_LOCK_DEG",
+    "ROTATION_OPS",
+    "UsdWriteError",
+    "WrittenAnimation",
+    "keys_for_usd",
+    "write_animation",
+]
+
+FORMATS = ("usda", "usdc")
+_TAIT_BRYAN = tuple(s for s in SEQUENCES if s[0] != s[2])
+#: ``orient`` (quaternion keys) or Euler curves in one of the six ``xformOp:rotateABC`` orders.
+ROTATION_OPS: tuple[str, ...] = ("orient", *(f"euler-{s}" for s in _TAIT_BRYAN))
+#: Euler curves closer than this to gimbal lock get a warning.
+NEAR_GIMBAL_LOCK_DEG = 2.0
+_ROTATE_OPS = {
+    s: getattr(UsdGeom.XformOp, f"TypeRotate{s}") for s in _TAIT_BRYAN
+}  # USD's rotateYZX turns about Y first, then Z, then X: scipy's extrinsic "yzx"
+_DEFAULT_FOV_DEG = 30.0
+_APERTURE_MM = 24.0
+
+
+class UsdWriteError(ValueError):
+    """An animation that cannot be written where or how it was asked."""
+
+
+@dataclass(frozen=True)
+class WrittenAnimation:
+    """What :func:`write_animation` wrote."""
+
+    path: Path
+    scene_path: Path
+    time_samples: int
+    warnings: tuple[str, ...] = field(default=())
+
+
+def keys_for_usd(
+    times: Array, orientations: Array, max_step_deg: float = MAX_KEY_STEP_DEG
+) -> tuple[Array, Array]:
+    """Insert slerp midpoints until consecutive keys are at most ``max_step_deg`` apart.
+
+    Both slerps take the short way, so this does not change the motion; it keeps every pair
+    of samples far from 180°, where float rounding could send USD's ``GfSlerp`` (on
+    single-precision quaternions) the other way round.
+
+    Parameters
+    ----------
+    times : ndarray, shape (K,)
+    orientations : ndarray, shape (K, 4)
+
+    Returns
+    -------
+    times : ndarray, shape (K',)
+    orientations : ndarray, shape (K', 4)
+    """
+    limit = math.radians(max_step_deg)
+    while len(times) > 1:
+        steps = angle_between(orientations[:-1], orientations[1:])
+        wide = np.flatnonzero(steps > limit)
+        if len(wide) == 0:
+            break
+        mid_t = 0.5 * (times[wide] + times[wide + 1])
+        mid_q = slerp(orientations[wide], orientations[wide + 1], 0.5)
+        times = np.insert(times, wide + 1, mid_t)
+        orientations = np.insert(orientations, wide + 1, mid_q, axis=0)
+    return times, orientations
+
+
+def _relative(target: Path, start: Path) -> str:
+    return "./" + Path(os.path.relpath(target, start)).as_posix()
+
+
+def _gimbal_warning(op: str, locked: np.ndarray) -> list[str]:
+    frames = np.flatnonzero(locked)
+    if len(frames) == 0:
+        return []
+    return [
+        f"{op}: {len(frames)} frame(s) within {NEAR_GIMBAL_LOCK_DEG:g}° of gimbal lock "
+        f"(first {int(frames[0])}, last {int(frames[-1])}); the Euler curves turn fast there"
+    ]
+
+
+def _author_rotation(
+    xform: UsdGeom.Xform, animation: Animation, rotation_op: str
+) -> tuple[int, list[str]]:
+    """Author the object's rotation; return the number of time samples and any warnings."""
+    fps = animation.fps
+    if rotation_op == "orient":
+        op = xform.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
+        if animation.interpolation == "slerp":
+            times, keys = keys_for_usd(animation.key_times, animation.key_orientations)
+            codes = times * fps
+        else:  # a spline is not what USD interpolates: sample it at every frame
+            keys, codes = (
+                animation.frame_orientations,
+                np.arange(len(animation.frame_times), dtype=float),
+            )
+        for code, (w, x, y, z) in zip(codes.tolist(), keys.tolist(), strict=True):
+            op.Set(Gf.Quatf(w, x, y, z), code)
+        return len(codes), []
+    sequence = rotation_op.removeprefix("euler-")
+    op = xform.AddXformOp(_ROTATE_OPS[sequence], UsdGeom.XformOp.PrecisionFloat)
+    curve = euler_curve_from_quaternions(
+        animation.frame_orientations, sequence.lower(), tolerance_deg=NEAR_GIMBAL_LOCK_DEG
+    )
+    # The op's value holds the X, Y, Z angles in that order whatever order they apply in.
+    by_axis = curve.degrees[:, [sequence.index(axis) for axis in "XYZ"]]
+    for code, angles in enumerate(by_axis.tolist()):
+        op.Set(Gf.Vec3f(*angles), float(code))
+    return len(curve.angles), _gimbal_warning(f"rotate{sequence}", curve.gimbal_lock)
+
+
+def _model_root(scene: Scene) -> tuple[str, list[str]]:
+    stage = scene.stage
+    if scene.model_prim is not None:
+        return scene.model_prim, []
+    if stage.GetDefaultPrim():
+        return str(stage.GetDefaultPrim().GetPath()), []
+    roots = [p for p in stage.GetPseudoRoot().GetChildren() if p.IsDefined()]
+    if not roots:
+        raise UsdWriteError(f"{scene.path}: no prim to reference")
+    skipped = (
+        [f"{scene.path.name} has no defaultPrim: only {roots[0].GetPath()} is used"]
+        if len(roots) > 1
+        else []
+    )
+    return str(roots[0].GetPath()), skipped
+
+
+def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> None:
+    """A camera on +Z looking down −Z that sees the model's bounds in every orientation."""
+    corners = np.array(
+        [
+            [x, y, z]
+            for x in (lower[0], upper[0])
+            for y in (lower[1], upper[1])
+            for z in (lower[2], upper[2])
+        ]
+    )
+    radius = float(np.max(np.linalg.norm(corners, axis=1))) or 1.0
+    half_fov = math.radians(_DEFAULT_FOV_DEG) / 2
+    distance = 1.05 * radius / math.sin(half_fov)  # the bounding sphere fits the view cone
+    camera = UsdGeom.Camera.Define(stage, path)
+    camera.CreateProjectionAttr(UsdGeom.Tokens.perspective)
+    camera.CreateHorizontalApertureAttr(_APERTURE_MM)
+    camera.CreateVerticalApertureAttr(_APERTURE_MM)
+    camera.CreateFocalLengthAttr(_APERTURE_MM / (2 * math.tan(half_fov)))
+    camera.CreateClippingRangeAttr(
+        Gf.Vec2f(max(distance - 1.5 * radius, 1e-3 * distance), distance + 1.5 * radius)
+    )
+    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, distance))
+
+
+def _default_lights(stage: Usd.Stage, parent: str) -> None:
+    key = UsdLux.DistantLight.Define(stage, f"{parent}/Key")
+    key.CreateIntensityAttr(2.5)
+    key.AddRotateXYZOp().Set(Gf.Vec3f(-45.0, 30.0, 0.0))
+    sky = UsdLux.DomeLight.Define(stage, f"{parent}/Sky")
+    sky.CreateIntensityAttr(0.4)
+
+
+def _user_environment(stage: Usd.Stage, scene: Scene, asset: str, model_root: str) -> list[str]:
+    """Cameras and lights of a user's file, moved out of the turning object, or defaults."""
+    environment = "/World/Environment"
+    UsdGeom.Xform.Define(stage, environment)
+    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    notes: list[str] = []
+    inner = [p for p in scene.cameras() + scene.lights() if p.GetPath().HasPrefix(model_root)]
+    for prim in inner:  # they would turn with the object: switch them off there…
+        stage.OverridePrim(
+            str(prim.GetPath()).replace(model_root, "/World/Object/Model", 1)
+        ).SetActive(False)
+    for prim in inner:  # …and bring them back, in place, outside it
+        moved = stage.DefinePrim(f"{environment}/{prim.GetName()}")
+        moved.GetReferences().AddReference(asset, prim.GetPath())
+        xformable = UsdGeom.Xformable(moved)
+        xformable.ClearXformOpOrder()
+        xformable.AddTransformOp().Set(cache.GetLocalToWorldTransform(prim))
+    if not scene.cameras():
+        _framing_camera(stage, f"{environment}/Camera", *scene.bounds())
+        notes.append("added a camera framing the model")
+    if not scene.lights():
+        _default_lights(stage, environment)
+        notes.append("added default lights")
+    return notes
+
+
+def write_animation(
+    animation: Animation,
+    scene: Scene,
+    output: str | os.PathLike[str],
+    *,
+    rotation_op: str = "orient",
+    provenance: Mapping[str, Any] | None = None,
+) -> WrittenAnimation:
+    """Write ``animation`` on ``scene`` as a USD stage at ``output`` (``.usda`` or ``.usdc``).
+
+    The file appears whole or not at all (written under a temporary name, then renamed);
+    the scene is copied to ``scenes/NAME/`` beside it.
+
+    Parameters
+    ----------
+    animation : Animation
+    scene : Scene
+    output : path
+        Its suffix picks the format.
+    rotation_op : str
+        ``"orient"`` (quaternion keys) or ``"euler-XYZ"`` … (one Euler sample per frame).
+    provenance : mapping, optional
+        Extra entries for ``customLayerData["arcball"]``, e.g. ``drag_sha256``.
+
+    Returns
+    -------
+    WrittenAnimation
+
+    Raises
+    ------
+    UsdWriteError
+        Unknown format or rotation op, or an output that cannot be written.
+    """
+    output = Path(output)
+    if output.suffix.lstrip(".") not in FORMATS:
+        raise UsdWriteError(f"{output}: the output must end in .usda or .usdc")
+    if rotation_op not in ROTATION_OPS:
+        raise UsdWriteError(
+            f"unknown rotation op {rotation_op!r}: use one of {', '.join(ROTATION_OPS)}"
+        )
+    folder = output.parent.resolve()
+    temporary = folder / f".{output.stem}.{secrets.token_hex(4)}{output.suffix}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        scene_root = copy_scene(scene, folder / "scenes" / scene.name)
+        stage = Usd.Stage.CreateNew(str(temporary))
+    except (OSError, RuntimeError) as exc:
+        raise UsdWriteError(
+            f"{output}: cannot write there ({getattr(exc, 'strerror', None) or exc})"
+        ) from None
+    try:
+        frames = len(animation.frame_times)
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        stage.SetTimeCodesPerSecond(animation.fps)
+        stage.SetFramesPerSecond(animation.fps)
+        stage.SetStartTimeCode(0)
+        stage.SetEndTimeCode(frames - 1)
+        world = UsdGeom.Xform.Define(stage, "/World")
+        stage.SetDefaultPrim(world.GetPrim())
+        Usd.ModelAPI(world).SetKind(Kind.Tokens.assembly)
+        xform = UsdGeom.Xform.Define(stage, "/World/Object")
+        Usd.ModelAPI(xform).SetKind(Kind.Tokens.group)
+        samples, warnings = _author_rotation(xform, animation, rotation_op)
+        asset = _relative(scene_root, folder)
+        model_root, notes = _model_root(scene)
+        stage.DefinePrim("/World/Object/Model").GetReferences().AddReference(
+            asset, Sdf.Path(model_root)
+        )
+        if scene.environment_prim is not None:
+            environment = stage.DefinePrim("/World/Environment")
+            environment.GetReferences().AddReference(asset, Sdf.Path(scene.environment_prim))
+        else:
+            notes += _user_environment(stage, scene, asset, model_root)
+        stage.GetRootLayer().customLayerData = {
+            "arcball": {
+                "version": __version__,
+                "scene": scene.name,
+                "mode": animation.mode,
+                "interpolation": animation.interpolation,
+                "rotation_op": rotation_op,
+                "fps": animation.fps,
+                "tolerance_deg": math.degrees(animation.tolerance),
+                "keyframes": len(animation.key_times),
+                "max_error_deg": math.degrees(animation.max_error),
+                **(provenance or {}),
+            }
+        }
+        stage.GetRootLayer().Save()
+        os.replace(temporary, output)
+    except OSError as exc:
+        temporary.unlink(missing_ok=True)
+        raise UsdWriteError(f"{output}: cannot write there ({exc.strerror or exc})") from None
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    stale = Sdf.Layer.Find(str(output.resolve()))
+    if stale is not None:  # a layer still open from an earlier write would shadow this one
+        stale.Reload(force=True)
+    return WrittenAnimation(
+        path=output, scene_path=scene_root, time_samples=samples, warnings=tuple(warnings + notes)
+    )
