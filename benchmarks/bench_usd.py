@@ -25,7 +25,7 @@ def wandering_animation(keys: int, fps: float = 24.0) -> Animation:
     """Keys one frame apart turning about a slowly wandering axis."""
     rng = np.random.default_rng(3)
     t = np.arange(keys) / fps
-    axes = np.cumsum(rng.normal(0, 0.05, (keys, 3)), axis=0) + [0.0, 1.0, 0.0]
+    axes = np.cumsum(rng.normal(0, 0.05, (keys, 3)), axis=0) + np.array([0.0, 1.0, 0.0])
     q = cumulative_product(quaternion_from_axis_angle(axes, np.full(keys, np.radians(3.0))))
     return Animation(t, q, fps, "slerp", float(t[-1]), 0.0, np.radians(0.05), "benchmark")
 
