@@ -31,7 +31,9 @@ def wandering_animation(keys: int, fps: float = 24.0) -> Animation:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--keys", type=int, default=10_000)
     args = parser.parse_args()
     animation = wandering_animation(args.keys)
