@@ -1,6 +1,9 @@
 # `make run` and `make test` set everything up on a fresh machine and are idempotent:
 # the virtual environment is made once, and reinstalled only when pyproject.toml changes.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
+# Mitsuba's LLVM variants need Debian's libllvm19 (LLVM 14 and 15 crash Dr.Jit).
+LIBLLVM ?= /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1
+export DRJIT_LIBLLVM_PATH ?= $(LIBLLVM)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
@@ -8,7 +11,13 @@ EXAMPLE ?= examples/slow-stroke.json
 
 .PHONY: setup run test lint pytest bench clean
 
-setup: $(STAMP)
+setup: $(STAMP) $(LIBLLVM)
+
+# System packages, installed once (as root, or through sudo when not root).
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+$(LIBLLVM):
+	$(SUDO) apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libllvm19
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)

@@ -400,7 +400,6 @@ def test_bad_scenes_and_outputs(tmp_path: Path) -> None:
             "unknown scene 'teapot': use one of die, globe, gnomon, knot",
         ),
         (["animate", "EXAMPLE", "-o", "/proc/nowhere/a.usda"], "cannot write there"),
-        (["turntable", "--scene", "die"], "pass --usd-only"),
         (["turntable", "--usd-only", "--axis", "0,0,0"], "not zero"),
         (["turntable", "--usd-only", "--axis", "sideways"], "--axis 'sideways'"),
         (["validate", "missing.usda"], "no such file"),

@@ -8,7 +8,8 @@ import typer
 
 from .. import __version__
 from .keyframes import keyframes
-from .usd import animate, scenes, turntable, validate
+from .render import make, render, turntable
+from .usd import animate, scenes, validate
 
 __all__ = ["app"]
 
@@ -19,7 +20,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-for command in (keyframes, animate, turntable, validate, scenes):
+for command in (keyframes, animate, turntable, render, make, validate, scenes):
     app.command()(command)
 
 

@@ -7,13 +7,12 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
 from pxr import Sdf, Tf, Usd
 from rich.console import Console
 from rich.table import Table
 
-from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, Animation, turntable_animation
+from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, Animation
 from ..usd import (
     ROTATION_OPS,
     Scene,
@@ -28,7 +27,15 @@ from ..usd import (
 from .common import Fps, InterpolationChoice, InterpolationOption, ToleranceDeg, fail
 from .keyframes import animation_from_file
 
-__all__ = ["animate", "scenes", "turntable", "validate"]
+__all__ = [
+    "FormatOption",
+    "SceneOption",
+    "animate",
+    "scenes",
+    "validate",
+    "with_format",
+    "write_usd",
+]
 
 RotationOpChoice = StrEnum("RotationOpChoice", {op: op for op in ROTATION_OPS})  # type: ignore[misc]
 
@@ -47,16 +54,17 @@ FormatOption = Annotated[
 ]
 
 
-def _scene(spec: str) -> Scene:
+def scene_or_exit(spec: str) -> Scene:
     try:
         return resolve_scene(spec)
     except SceneError as exc:
         fail(str(exc))
 
 
-def _write(
+def write_usd(
     animation: Animation, scene: Scene, output: Path, rotation_op: str, provenance: dict[str, str]
-) -> None:
+) -> Path:
+    """Write the animation, print a summary line (and warnings); exit 2 if it cannot be written."""
     try:
         written = write_animation(
             animation, scene, output, rotation_op=rotation_op, provenance=provenance
@@ -70,9 +78,10 @@ def _write(
         f"wrote {written.path} ({written.time_samples} time samples, {len(animation.frame_times)} frames, "
         f"scene {scene.name}, {len(errors)} validation errors)"
     )
+    return written.path
 
 
-def _with_format(output: Path, file_format: FormatChoice | None) -> Path:
+def with_format(output: Path, file_format: FormatChoice | None) -> Path:
     return output if file_format is None else output.with_suffix(f".{file_format.value}")
 
 
@@ -93,52 +102,10 @@ def animate(
     ] = RotationOpChoice.orient,  # type: ignore[attr-defined]
 ) -> None:
     """Write a drag path's motion as a USD animation of a scene."""
-    target = _scene(scene)
+    target = scene_or_exit(scene)
     animation, text = animation_from_file(drag_path, fps, tolerance_deg, interpolation)
     provenance = {"drag_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest()}
-    _write(animation, target, _with_format(output, file_format), rotation_op.value, provenance)
-
-
-def _axis(text: str) -> tuple[float, float, float]:
-    named = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-    sign, name = (-1.0, text[1:]) if text.startswith("-") else (1.0, text)
-    if name.lower() in named:
-        x, y, z = named[name.lower()]
-        return sign * x, sign * y, sign * z
-    try:
-        x, y, z = (float(c) for c in text.split(","))
-    except ValueError:
-        fail(f"--axis {text!r}: use x, y, z (optionally -x …) or three numbers such as 0,1,0")
-    if not np.all(np.isfinite([x, y, z])) or not any((x, y, z)):
-        fail(f"--axis {text!r}: the axis must be finite and not zero")
-    return x, y, z
-
-
-def turntable(
-    scene: SceneOption = "gnomon",
-    frames: Annotated[int, typer.Option(min=1, max=100_000, help="Frames in the turn.")] = 48,
-    axis: Annotated[str, typer.Option(help="World axis: x, y, z, -y … or ax,ay,az.")] = "y",
-    degrees: Annotated[float, typer.Option(help="Turn over all the frames.")] = 360.0,
-    fps: Fps = DEFAULT_FPS,
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
-        "out"
-    ),
-    file_format: FormatOption = None,
-    usd_only: Annotated[
-        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
-    ] = False,
-) -> None:
-    """Write a turntable of a scene as a USD animation."""
-    if not usd_only:
-        fail("rendering is not available yet: pass --usd-only to write the USD animation")
-    target = _scene(scene)
-    try:
-        animation = turntable_animation(frames=frames, axis=_axis(axis), degrees=degrees, fps=fps)
-    except ValueError as exc:
-        fail(str(exc))
-    provenance = {"turntable": f"{frames} frames, {degrees:g}° about {axis}"}
-    file = _with_format(output / "animation.usda", file_format)
-    _write(animation, target, file, "orient", provenance)
+    write_usd(animation, target, with_format(output, file_format), rotation_op.value, provenance)
 
 
 def validate(

@@ -1,0 +1,208 @@
+"""Rendering commands: ``render``, ``turntable`` and ``make`` (the whole main job)."""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from pxr import Sdf, Tf, Usd
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, turntable_animation
+from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
+from .common import Fps, InterpolationChoice, InterpolationOption, ToleranceDeg, fail
+from .keyframes import animation_from_file
+from .usd import FormatOption, SceneOption, scene_or_exit, with_format, write_usd
+
+__all__ = ["make", "render", "turntable"]
+
+Width = Annotated[int, typer.Option(help=f"Image width in pixels (1 … {MAX_SIZE}).")]
+Height = Annotated[int, typer.Option(help=f"Image height in pixels (1 … {MAX_SIZE}).")]
+Spp = Annotated[int, typer.Option(help="Samples per pixel (1 … 65536).")]
+MaxDepth = Annotated[int, typer.Option(help="Longest light path, in bounces.")]
+Aov = Annotated[
+    str | None, typer.Option(help="Extra EXR layers: any of depth,normal,albedo,position.")
+]
+Denoise = Annotated[
+    bool, typer.Option("--denoise", help="Denoise with Intel Open Image Denoise (CPU).")
+]
+Float32 = Annotated[bool, typer.Option("--float", help="32-bit float EXR instead of half.")]
+Png = Annotated[bool, typer.Option("--png", help="Also write an sRGB PNG per frame.")]
+Preview = Annotated[
+    bool, typer.Option("--preview", help="Also write a contact sheet and an animated GIF.")
+]
+
+
+def _options(
+    width: int,
+    height: int,
+    spp: int,
+    max_depth: int,
+    aov: str | None,
+    denoise: bool,
+    float32: bool,
+    png: bool,
+) -> RenderOptions:
+    aovs = tuple(a.strip() for a in aov.split(",") if a.strip()) if aov else ()
+    try:
+        return RenderOptions(width, height, spp, max_depth, aovs, denoise, float32, png)
+    except ValueError as exc:
+        fail(str(exc))
+
+
+def _open_stage(path: Path) -> Usd.Stage:
+    if not path.is_file():
+        fail(f"{path}: no such file")
+    try:
+        layer = Sdf.Layer.FindOrOpen(str(path.resolve()))
+    except Tf.ErrorException:
+        layer = None
+    if layer is None:
+        fail(f"{path}: not a USD file")
+    return Usd.Stage.Open(layer)
+
+
+def _render(
+    stage: Usd.Stage, folder: Path, options: RenderOptions, frames: str | None, preview: bool
+) -> None:
+    try:
+        indices = parse_frame_range(frames, frame_count(stage))
+    except ValueError as exc:
+        fail(str(exc))
+    columns = (TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, transient=True) as bar, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        task = bar.add_task("frames", total=len(indices))
+        try:
+            result = render_animation(
+                stage,
+                folder,
+                options,
+                indices,
+                preview=preview,
+                progress=lambda done, _: bar.update(task, completed=done),
+            )
+        except ValueError as exc:
+            fail(str(exc))
+    for warning in caught:
+        typer.echo(f"arcball-render: warning: {warning.message}", err=True)
+    for line in result.report:
+        typer.echo(f"arcball-render: not rendered: {line}", err=True)
+    seconds = np.mean(
+        [f.render_seconds for f in result.frames[1:]] or [result.frames[0].render_seconds]
+    )
+    typer.echo(
+        f"wrote {len(result.frames)} frames to {folder} ({options.width}x{options.height}, {options.spp} spp, "
+        f"{result.variant}, {seconds:.2f} s a frame)"
+    )
+
+
+def render(
+    animation: Annotated[Path, typer.Argument(help="A USD file with time-sampled transforms.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the frames.")] = Path(
+        "frames"
+    ),
+    width: Width = 512,
+    height: Height = 512,
+    spp: Spp = 64,
+    max_depth: MaxDepth = 6,
+    frames: Annotated[
+        str | None, typer.Option(help="Frames to render: 0-47, 5 or 0,3,10-12 (default all).")
+    ] = None,
+    aov: Aov = None,
+    denoise: Denoise = False,
+    float32: Float32 = False,
+    png: Png = False,
+    preview: Preview = False,
+) -> None:
+    """Render a USD animation to EXR frames with Mitsuba 3 on the CPU."""
+    options = _options(width, height, spp, max_depth, aov, denoise, float32, png)
+    _render(_open_stage(animation), output, options, frames, preview)
+
+
+def _axis(text: str) -> tuple[float, float, float]:
+    named = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+    sign, name = (-1.0, text[1:]) if text.startswith("-") else (1.0, text)
+    if name.lower() in named:
+        x, y, z = named[name.lower()]
+        return sign * x, sign * y, sign * z
+    try:
+        x, y, z = (float(c) for c in text.split(","))
+    except ValueError:
+        fail(f"--axis {text!r}: use x, y, z (optionally -x …) or three numbers such as 0,1,0")
+    if not np.all(np.isfinite([x, y, z])) or not any((x, y, z)):
+        fail(f"--axis {text!r}: the axis must be finite and not zero")
+    return x, y, z
+
+
+def turntable(
+    scene: SceneOption = "gnomon",
+    frames: Annotated[int, typer.Option(min=1, max=100_000, help="Frames in the turn.")] = 48,
+    axis: Annotated[str, typer.Option(help="World axis: x, y, z, -y … or ax,ay,az.")] = "y",
+    degrees: Annotated[float, typer.Option(help="Turn over all the frames.")] = 360.0,
+    fps: Fps = DEFAULT_FPS,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
+        "out"
+    ),
+    file_format: FormatOption = None,
+    usd_only: Annotated[
+        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
+    ] = False,
+    width: Width = 512,
+    height: Height = 512,
+    spp: Spp = 64,
+    max_depth: MaxDepth = 6,
+    aov: Aov = None,
+    denoise: Denoise = False,
+    float32: Float32 = False,
+    png: Png = False,
+    preview: Preview = False,
+) -> None:
+    """Write a turntable of a scene as a USD animation and render it (OUT/animation.usda, OUT/frames/)."""
+    options = (
+        None if usd_only else _options(width, height, spp, max_depth, aov, denoise, float32, png)
+    )
+    target = scene_or_exit(scene)
+    try:
+        animation = turntable_animation(frames=frames, axis=_axis(axis), degrees=degrees, fps=fps)
+    except ValueError as exc:
+        fail(str(exc))
+    provenance = {"turntable": f"{frames} frames, {degrees:g}° about {axis}"}
+    usd = write_usd(
+        animation, target, with_format(output / "animation.usda", file_format), "orient", provenance
+    )
+    if options is not None:
+        _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview)
+
+
+def make(
+    drag_path: Annotated[
+        Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
+    ],
+    scene: SceneOption = "gnomon",
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
+        "out"
+    ),
+    fps: Fps = DEFAULT_FPS,
+    tolerance_deg: ToleranceDeg = DEFAULT_TOLERANCE_DEG,
+    interpolation: InterpolationOption = InterpolationChoice.slerp,
+    width: Width = 512,
+    height: Height = 512,
+    spp: Spp = 64,
+    max_depth: MaxDepth = 6,
+    aov: Aov = None,
+    denoise: Denoise = False,
+    float32: Float32 = False,
+    png: Png = True,
+) -> None:
+    """The whole main job: drag → keyframes → USD → EXR frames → previews (OUT/)."""
+    options = _options(width, height, spp, max_depth, aov, denoise, float32, png)
+    target = scene_or_exit(scene)
+    animation, text = animation_from_file(drag_path, fps, tolerance_deg, interpolation)
+    provenance = {"drag_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest()}
+    usd = write_usd(animation, target, output / "animation.usda", "orient", provenance)
+    _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview=True)

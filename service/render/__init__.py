@@ -1,0 +1,38 @@
+"""Rendering USD animations with Mitsuba 3 on the CPU into EXR frames.
+
+Sits above :mod:`service.usd`; knows nothing of HTTP.
+"""
+
+from .frames import (
+    FrameRenderer,
+    FrameResult,
+    RenderResult,
+    frame_count,
+    frame_path,
+    render_animation,
+)
+from .options import AOVS, MAX_SIZE, MAX_SPP, RenderOptions, parse_frame_range
+from .translate import CameraSetup, MeshArrays, Translation, mesh_arrays, translate_stage
+from .variant import DEFAULT_VARIANT, FALLBACK_VARIANT, select_variant
+
+__all__ = [
+    "AOVS",
+    "DEFAULT_VARIANT",
+    "FALLBACK_VARIANT",
+    "MAX_SIZE",
+    "MAX_SPP",
+    "CameraSetup",
+    "FrameRenderer",
+    "FrameResult",
+    "MeshArrays",
+    "RenderOptions",
+    "RenderResult",
+    "Translation",
+    "frame_count",
+    "frame_path",
+    "mesh_arrays",
+    "parse_frame_range",
+    "render_animation",
+    "select_variant",
+    "translate_stage",
+]

@@ -1,0 +1,251 @@
+"""The frame loop: translate once, move what moves, render, write on a background thread.
+
+Per frame only the vertex buffers of moving meshes change (``mi.traverse`` +
+``params.update()``) and the seed is opaque, so after frame 1 every kernel is a cache hit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pxr import Usd
+
+from ..rotation import quaternion_from_matrix
+from ..rotation.quaternion import Array
+from ..usd import read_animation
+from .denoise import denoise
+from .options import RENDERED_AOVS, RenderOptions
+from .output import srgb_preview, write_contact_sheet, write_exr, write_gif, write_png
+from .translate import Translation, transform_normals, transform_points, translate_stage
+from .variant import DEFAULT_VARIANT, select_variant
+
+__all__ = [
+    "FrameRenderer",
+    "FrameResult",
+    "RenderResult",
+    "frame_count",
+    "frame_path",
+    "render_animation",
+]
+
+Progress = Callable[[int, int], None]
+
+
+def frame_count(stage: Usd.Stage) -> int:
+    """Frames of a stage: one per whole time code from its start to its end."""
+    return round(stage.GetEndTimeCode() - stage.GetStartTimeCode()) + 1
+
+
+def frame_path(folder: Path, index: int, suffix: str = ".exr") -> Path:
+    """``folder/frame.0007.exr``: zero-padded so that names sort as frames do."""
+    return folder / f"frame.{index:04d}{suffix}"
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """One written frame."""
+
+    index: int
+    time: float
+    path: Path
+    orientation: tuple[float, float, float, float]
+    render_seconds: float
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """What a render wrote, how, and what it could not translate."""
+
+    frames: list[FrameResult]
+    variant: str
+    report: list[str]
+    previews: list[Path] = field(default_factory=list)
+
+
+class FrameRenderer:
+    """A stage translated once into Mitsuba, rendered at any of its time codes.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    options : RenderOptions
+    variant : str
+        Preferred Mitsuba variant; see :func:`~service.render.variant.select_variant`.
+    """
+
+    def __init__(
+        self, stage: Usd.Stage, options: RenderOptions, variant: str = DEFAULT_VARIANT
+    ) -> None:
+        import mitsuba as mi
+
+        self.variant = select_variant(variant)
+        self.mi = mi
+        self.stage = stage
+        self.options = options
+        self.translation: Translation = translate_stage(stage, options)
+        self.params = mi.traverse(self.translation.scene)
+        self._float = (
+            type(self.params[f"{self.translation.moving[0].key}.vertex_positions"])
+            if self.translation.moving
+            else None
+        )
+
+    @property
+    def fps(self) -> float:
+        return float(self.stage.GetTimeCodesPerSecond())
+
+    def move(self, transforms: dict[str, Array]) -> None:
+        """Place the moving meshes by their local-to-world matrices."""
+        if not self.translation.moving:
+            return
+        assert self._float is not None
+        for mesh in self.translation.moving:
+            matrix = transforms[mesh.prim_path]
+            self.params[f"{mesh.key}.vertex_positions"] = self._float(
+                transform_points(matrix, mesh.points).astype(np.float32).ravel()
+            )
+            if mesh.normals is not None:
+                self.params[f"{mesh.key}.vertex_normals"] = self._float(
+                    transform_normals(matrix, mesh.normals).astype(np.float32).ravel()
+                )
+        self.params.update()
+
+    def render(self, index: int) -> Array:
+        """Render with frame ``index``'s seed; returns (H, W, 4 + AOV channels) float32."""
+        import drjit as dr
+
+        mi = self.mi
+        seed = dr.opaque(mi.UInt32, index) if self.variant.startswith(("llvm", "cuda")) else index
+        image = mi.render(self.translation.scene, spp=self.options.spp, seed=seed)
+        return np.asarray(image, dtype=np.float32)
+
+
+def rendered_aov(pixels: Array, options: RenderOptions, name: str) -> Array:
+    """One of the AOVs Mitsuba rendered (after RGBA, in ``options.render_aovs`` order)."""
+    start = 4
+    for aov in options.render_aovs:
+        width = RENDERED_AOVS[aov][1]
+        if aov == name:
+            return pixels[..., start : start + width]
+        start += width
+    raise KeyError(name)
+
+
+def exr_pixels(pixels: Array, options: RenderOptions, camera_to_world: Array) -> Array:
+    """RGBA and the asked-for AOVs, in ``options.channel_names()`` order.
+
+    Every channel stays premultiplied by alpha, as Mitsuba filters them; depth is the
+    distance along the view axis, affine in the position, so it is premultiplied too.
+    """
+    layers = [pixels[..., :4]]
+    for aov in options.aovs:
+        if aov == "depth":
+            position = rendered_aov(pixels, options, "position")
+            world_to_camera = np.linalg.inv(camera_to_world)
+            alpha = pixels[..., 3:4]
+            camera_z = position @ world_to_camera[2, :3] + alpha[..., 0] * world_to_camera[2, 3]
+            layers.append(-camera_z[..., None])
+        else:
+            layers.append(rendered_aov(pixels, options, aov))
+    return np.concatenate(layers, axis=-1)
+
+
+def _orientation(transforms: dict[str, Array]) -> tuple[float, float, float, float]:
+    matrix = transforms.get("/World/Object", next(iter(transforms.values()), np.eye(4)))
+    w, x, y, z = quaternion_from_matrix(matrix[:3, :3]).tolist()
+    return w, x, y, z
+
+
+def render_animation(
+    stage: Usd.Stage,
+    folder: Path,
+    options: RenderOptions,
+    frames: Sequence[int] | None = None,
+    *,
+    preview: bool = False,
+    progress: Progress | None = None,
+    variant: str = DEFAULT_VARIANT,
+) -> RenderResult:
+    """Render frames of a stage into ``folder`` as EXR (and PNG, contact sheet, GIF).
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    folder : Path
+    options : RenderOptions
+    frames : sequence of int, optional
+        Frame indices from 0 (time code ``start + i``); all frames by default.
+    preview : bool
+        Also write ``contact-sheet.png`` and ``preview.gif``.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each frame is rendered.
+    """
+    start = stage.GetStartTimeCode()
+    indices = list(range(frame_count(stage))) if frames is None else list(frames)
+    folder.mkdir(parents=True, exist_ok=True)
+    renderer = FrameRenderer(stage, options, variant)
+    animation = read_animation(stage, [start + i for i in indices])
+    camera = renderer.translation.camera
+    static_metadata: dict[str, Any] = {
+        "arcball:spp": options.spp,
+        "arcball:renderer": f"Mitsuba {renderer.mi.__version__}",
+        "arcball:variant": renderer.variant,
+        "arcball:fov_x_deg": camera.fov_x_deg,
+        # OpenEXR's standard attribute, in Imath's row-vector convention.
+        "worldToCamera": np.linalg.inv(camera.to_world).T,
+    }
+    results: list[FrameResult] = []
+    previews: list[Array] = []
+    pending: list[Future[None]] = []
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-writer") as writer:
+        for n, index in enumerate(indices):
+            transforms = {path: m[n] for path, m in animation.transforms.items()}
+            began = time.perf_counter()
+            renderer.move(transforms)
+            pixels = renderer.render(index)
+            if options.denoise:
+                albedo, normal = (rendered_aov(pixels, options, a) for a in ("albedo", "normal"))
+                pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
+            seconds = time.perf_counter() - began
+            orientation = _orientation(transforms)
+            metadata = {
+                **static_metadata,
+                "arcball:frame": index,
+                "arcball:time": float(index / renderer.fps),
+                "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
+            }
+            path = frame_path(folder, index)
+            pending.append(
+                writer.submit(
+                    write_exr,
+                    path,
+                    exr_pixels(pixels, options, camera.to_world),
+                    options.channel_names(),
+                    metadata,
+                    float32=options.float32,
+                )
+            )
+            if options.png or preview:
+                image = srgb_preview(pixels[..., :4])
+                previews.append(image)
+                if options.png:
+                    pending.append(
+                        writer.submit(write_png, frame_path(folder, index, ".png"), image)
+                    )
+            results.append(FrameResult(index, index / renderer.fps, path, orientation, seconds))
+            if progress is not None:
+                progress(n + 1, len(indices))
+        for future in pending:
+            future.result()
+    written_previews: list[Path] = []
+    if preview and previews:
+        write_contact_sheet(folder / "contact-sheet.png", previews, [f"{i}" for i in indices])
+        write_gif(folder / "preview.gif", previews, renderer.fps)
+        written_previews = [folder / "contact-sheet.png", folder / "preview.gif"]
+    return RenderResult(results, renderer.variant, renderer.translation.report, written_previews)

@@ -1,0 +1,99 @@
+"""Render settings, checked once, with the limits that bound a job."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["AOVS", "MAX_SIZE", "MAX_SPP", "RENDERED_AOVS", "RenderOptions", "parse_frame_range"]
+
+MAX_SIZE = 4096
+MAX_SPP = 65536
+#: AOV name → the channel names compositors expect.
+AOVS: dict[str, tuple[str, ...]] = {
+    "depth": ("Z",),
+    "normal": ("N.X", "N.Y", "N.Z"),
+    "albedo": ("albedo.R", "albedo.G", "albedo.B"),
+    "position": ("P.X", "P.Y", "P.Z"),
+}
+#: What Mitsuba's ``aov`` integrator renders for them. Depth is not Mitsuba's ``depth``
+#: (measured from the near clipping plane) but the view-axis distance, from the position.
+RENDERED_AOVS: dict[str, tuple[str, int]] = {
+    "normal": ("sh_normal", 3),
+    "albedo": ("albedo", 3),
+    "position": ("position", 3),
+}
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How frames are rendered and written.
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the setting that is out of range.
+    """
+
+    width: int = 512
+    height: int = 512
+    spp: int = 64
+    max_depth: int = 6
+    aovs: tuple[str, ...] = field(default=())
+    denoise: bool = False
+    float32: bool = False
+    png: bool = False
+    max_size: int = MAX_SIZE
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not 0 < value <= self.max_size:
+                raise ValueError(f"{name} must be between 1 and {self.max_size}, got {value}")
+        if not 1 <= self.spp <= MAX_SPP:
+            raise ValueError(f"spp must be between 1 and {MAX_SPP}, got {self.spp}")
+        if not 1 <= self.max_depth <= 1024:
+            raise ValueError(f"max_depth must be between 1 and 1024, got {self.max_depth}")
+        unknown = [a for a in self.aovs if a not in AOVS]
+        if unknown:
+            raise ValueError(f"unknown AOV {unknown[0]!r}: use any of {', '.join(AOVS)}")
+
+    @property
+    def render_aovs(self) -> tuple[str, ...]:
+        """The AOVs Mitsuba renders: for those asked, and albedo and normals to denoise with."""
+        wanted = ["position" if a == "depth" else a for a in self.aovs]
+        if self.denoise:
+            wanted += ["albedo", "normal"]
+        return tuple(dict.fromkeys(wanted))
+
+    def channel_names(self) -> list[str]:
+        """The EXR's channels: RGBA, then each asked-for AOV's."""
+        return ["R", "G", "B", "A", *(c for a in self.aovs for c in AOVS[a])]
+
+
+def parse_frame_range(text: str | None, frame_count: int) -> list[int]:
+    """Frames from ``"0-47"``, ``"5"`` or ``"0,3,10-12"``; all frames for None.
+
+    Raises
+    ------
+    ValueError
+        For a malformed range or a frame outside ``0 … frame_count − 1``.
+    """
+    if text is None:
+        return list(range(frame_count))
+    frames: list[int] = []
+    for part in text.split(","):
+        first, _, last = part.strip().partition("-")
+        try:
+            lo, hi = int(first), int(last or first)
+        except ValueError:
+            raise ValueError(
+                f"frame range {text!r}: use N, A-B or a comma list such as 0,5-9"
+            ) from None
+        if lo > hi:
+            raise ValueError(f"frame range {text!r}: {lo}-{hi} runs backwards")
+        if lo < 0 or hi >= frame_count:
+            raise ValueError(
+                f"frame range {text!r} is outside the animation's frames 0-{frame_count - 1}"
+            )
+        frames.extend(range(lo, hi + 1))
+    return sorted(set(frames))

@@ -1,0 +1,87 @@
+"""Choosing the Mitsuba variant: ``llvm_ad_rgb`` when its LLVM works, else ``scalar_rgb``.
+
+Dr.Jit's LLVM backend needs a recent LLVM: Debian's LLVM 14 and 15 abort the process
+("Cannot select ... fminimum") instead of raising, so the choice is made by a probe in a
+child process before this process loads the variant.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+from functools import cache
+from pathlib import Path
+
+__all__ = [
+    "DEFAULT_VARIANT",
+    "FALLBACK_VARIANT",
+    "LLVM_CANDIDATES",
+    "probe_variant",
+    "select_variant",
+]
+
+DEFAULT_VARIANT = "llvm_ad_rgb"
+FALLBACK_VARIANT = "scalar_rgb"
+#: Where Debian's libllvm19 (installed by ``make``) puts the library.
+LLVM_CANDIDATES = (
+    Path("/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1"),
+    Path("/usr/lib/aarch64-linux-gnu/libLLVM.so.19.1"),
+)
+
+# dr.minimum is where a too-old LLVM aborts ("Cannot select ... fminimum").
+_PROBE = """
+import drjit as dr, mitsuba as mi
+mi.set_variant({variant!r})
+total = dr.sum(dr.minimum(dr.sqrt(dr.arange(mi.Float, 64)), 5.0))[0]
+print("ok" if abs(total - 275.634) < 0.01 else total)
+"""
+
+
+def _ensure_llvm_path() -> None:
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return
+    for candidate in LLVM_CANDIDATES:
+        if candidate.is_file():
+            os.environ["DRJIT_LIBLLVM_PATH"] = str(candidate)
+            return
+
+
+def probe_variant(variant: str, timeout_s: float = 120.0) -> bool:
+    """Whether ``variant`` loads and runs a kernel, tried in a child process."""
+    try:
+        result = subprocess.run(
+            [sys.executable, "-c", _PROBE.format(variant=variant)],
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            env=os.environ.copy(),
+        )
+    except subprocess.TimeoutExpired:
+        return False
+    return result.returncode == 0 and result.stdout.strip().endswith("ok")
+
+
+@cache
+def select_variant(preferred: str = DEFAULT_VARIANT) -> str:
+    """The variant to render with, set in this process: ``preferred`` if it works.
+
+    LLVM variants are probed first (pointing ``DRJIT_LIBLLVM_PATH`` at Debian's libllvm19
+    when it is unset); if the probe fails, ``scalar_rgb`` is used with a warning.
+    """
+    import mitsuba as mi
+
+    chosen = preferred
+    if preferred.startswith("llvm_"):
+        _ensure_llvm_path()
+        if not probe_variant(preferred):
+            warnings.warn(
+                f"Mitsuba variant {preferred} does not run here (no working LLVM: install libllvm19 and set "
+                f"DRJIT_LIBLLVM_PATH); rendering with {FALLBACK_VARIANT}, several times slower",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            chosen = FALLBACK_VARIANT
+    mi.set_variant(chosen)
+    return chosen

@@ -1,0 +1,432 @@
+"""Mitsuba renders of USD animations: tiny, real, and checked against geometry."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from pxr import Gf, Usd, UsdGeom
+
+from service.motion import animation_from_drag, parse_drag_path, turntable_animation
+from service.render import (
+    FrameRenderer,
+    RenderOptions,
+    mesh_arrays,
+    parse_frame_range,
+    render_animation,
+)
+from service.render.variant import probe_variant
+from service.rotation import angle_between, quaternion_from_axis_angle, rotate_vectors
+from service.usd import resolve_scene, write_animation
+
+ROOT = Path(__file__).parents[1]
+TINY = RenderOptions(width=64, height=64, spp=4, max_depth=3)
+
+
+def read_exr(path: Path) -> tuple[np.ndarray, oiio.ImageSpec]:
+    image = oiio.ImageInput.open(str(path))
+    assert image is not None, oiio.geterror()
+    try:
+        return image.read_image(format=oiio.FLOAT), image.spec()
+    finally:
+        image.close()
+
+
+def channel(pixels: np.ndarray, spec: oiio.ImageSpec, name: str) -> np.ndarray:
+    return pixels[..., list(spec.channelnames).index(name)]
+
+
+@pytest.fixture(scope="module")
+def tilted_turntable(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("turntable")
+    animation = turntable_animation(frames=8, axis=(1.0, 1.0, 0.2), degrees=360)
+    return write_animation(animation, resolve_scene("gnomon"), folder / "animation.usda").path
+
+
+def project(
+    camera_to_world: np.ndarray, fov_x_deg: float, point: np.ndarray, size: int
+) -> np.ndarray:
+    """Pixel (x right, y down) of a world point seen by a USD-style camera (looking down −Z)."""
+    p = np.linalg.inv(camera_to_world) @ np.append(point, 1.0)
+    scale = math.tan(math.radians(fov_x_deg) / 2)
+    ndc = p[:2] / (-p[2]) / scale
+    return np.array([(ndc[0] + 1) / 2 * size, (1 - ndc[1]) / 2 * size])
+
+
+def test_frames_are_written_with_metadata_and_the_object_turns(
+    tmp_path: Path, tilted_turntable: Path
+) -> None:
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    options = RenderOptions(width=128, height=128, spp=8, max_depth=3, aovs=("albedo",))
+    result = render_animation(stage, tmp_path, options)
+    assert [f.index for f in result.frames] == list(range(8))
+    animation = turntable_animation(frames=8, axis=(1.0, 1.0, 0.2), degrees=360)
+    camera = FrameRenderer(stage, options).translation.camera
+    for frame, expected in zip(result.frames, animation.frame_orientations, strict=True):
+        pixels, spec = read_exr(frame.path)
+        assert spec.format == oiio.HALF and spec.get_string_attribute("compression") == "zip"
+        assert spec.get_int_attribute("arcball:frame") == frame.index
+        assert math.isclose(
+            spec.get_float_attribute("arcball:time"), frame.index / 24, rel_tol=1e-6
+        )
+        assert spec.get_int_attribute("arcball:spp") == 8
+        assert spec.get_string_attribute("arcball:variant") == result.variant
+        assert spec.get_string_attribute("arcball:renderer").startswith("Mitsuba 3")
+        stored = np.array(
+            [float(c) for c in spec.get_string_attribute("arcball:orientation").split()]
+        )
+        assert angle_between(stored, expected) < 1e-6
+        assert np.isfinite(pixels).all() and pixels[..., :3].max() > 0.05
+        # The red arrow's tip is the red pixel farthest from the hub, where projection says.
+        albedo = np.stack([channel(pixels, spec, f"albedo.{c}") for c in "RGB"], axis=-1)
+        red = (albedo[..., 0] > 0.5) & (albedo[..., 1] < 0.2) & (albedo[..., 2] < 0.2)
+        tip = project(
+            camera.to_world, camera.fov_x_deg, rotate_vectors(expected, [0.9, 0.0, 0.0]), 128
+        )
+        hub = project(camera.to_world, camera.fov_x_deg, np.zeros(3), 128)
+        ys, xs = np.nonzero(red)
+        assert len(xs) > 5
+        pixels_xy = np.column_stack([xs + 0.5, ys + 0.5])
+        farthest = pixels_xy[np.argmax(np.linalg.norm(pixels_xy - hub, axis=1))]
+        assert np.linalg.norm(farthest - tip) < 4.0, (frame.index, farthest, tip)
+
+
+def test_no_kernel_is_compiled_after_the_first_frame(tilted_turntable: Path) -> None:
+    import drjit as dr
+
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    renderer = FrameRenderer(stage, TINY)
+    if not renderer.variant.startswith("llvm"):
+        pytest.fail(
+            f"the LLVM variant should run here (make installs libllvm19), got {renderer.variant}"
+        )
+    from service.usd import read_animation
+
+    animation = read_animation(stage)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        for index in range(4):
+            if index == 1:
+                dr.kernel_history()  # forget frame 0, which compiles everything once
+            renderer.move({p: m[index] for p, m in animation.transforms.items()})
+            renderer.render(index)
+        kernels = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert kernels, "rendering frames 1-3 launched no kernel at all"
+    assert all(k["cache_hit"] for k in kernels), [
+        k.get("hash") for k in kernels if not k["cache_hit"]
+    ]
+
+
+def cube_model(path: Path) -> Path:
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    root = UsdGeom.Xform.Define(stage, "/Model")
+    stage.SetDefaultPrim(root.GetPrim())
+    cube = UsdGeom.Cube.Define(stage, "/Model/Cube")
+    cube.CreateSizeAttr(1.0)
+    cube.CreateExtentAttr([(-0.5, -0.5, -0.5), (0.5, 0.5, 0.5)])
+    cube.CreateDisplayColorAttr([Gf.Vec3f(0.2, 0.6, 0.3)])
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_alpha_covers_the_model_and_aovs_are_plausible(tmp_path: Path) -> None:
+    model = cube_model(tmp_path / "cube.usda")
+    animation = turntable_animation(frames=2, axis=(1, 1, 0), degrees=90)
+    usd = write_animation(animation, resolve_scene(model), tmp_path / "out" / "a.usda").path
+    options = RenderOptions(
+        width=64,
+        height=64,
+        spp=8,
+        max_depth=3,
+        aovs=("depth", "normal", "albedo", "position"),
+        float32=True,
+    )
+    result = render_animation(Usd.Stage.Open(str(usd)), tmp_path / "frames", options, [1])
+    pixels, spec = read_exr(result.frames[0].path)
+    assert spec.format == oiio.FLOAT
+    assert list(spec.channelnames)[:4] == ["R", "G", "B", "A"]
+    assert set(spec.channelnames) == {
+        "R",
+        "G",
+        "B",
+        "A",
+        "Z",
+        "N.X",
+        "N.Y",
+        "N.Z",
+        "albedo.R",
+        "albedo.G",
+        "albedo.B",
+        "P.X",
+        "P.Y",
+        "P.Z",
+    }
+    alpha, depth = channel(pixels, spec, "A"), channel(pixels, spec, "Z")
+    inside, outside = alpha > 0.999, alpha == 0.0
+    assert 0.1 < inside.mean() < 0.9 and outside.mean() > 0.1
+    assert np.all(depth[outside] == 0.0) and np.all(depth[inside] > 0.0)
+    normal = np.stack([channel(pixels, spec, f"N.{c}") for c in "XYZ"], axis=-1)
+    lengths = np.linalg.norm(
+        normal[inside], axis=-1
+    )  # pixels across a cube edge average two normals
+    assert np.median(lengths) > 0.99 and np.mean(np.abs(lengths - 1.0) < 0.02) > 0.8
+    albedo = np.stack([channel(pixels, spec, f"albedo.{c}") for c in "RGB"], axis=-1)
+    assert np.allclose(albedo[inside].mean(axis=0), [0.2, 0.6, 0.3], atol=0.02)
+    # Z is the distance along the view axis: the camera is on +Z looking down −Z.
+    position = np.stack([channel(pixels, spec, f"P.{c}") for c in "XYZ"], axis=-1)
+    camera_z = FrameRenderer(Usd.Stage.Open(str(usd)), TINY).translation.camera.to_world[2, 3]
+    a = alpha[inside]  # every channel is premultiplied by alpha
+    assert np.allclose(depth[inside] / a, camera_z - position[inside][:, 2] / a, atol=1e-4)
+    assert (
+        camera_z - 0.9 < depth[inside].min() < depth[inside].max() < camera_z + 0.9
+    )  # within the bounding sphere
+
+
+def test_depth_increases_away_from_the_camera(tmp_path: Path, tilted_turntable: Path) -> None:
+    options = RenderOptions(width=64, height=64, spp=4, max_depth=2, aovs=("depth",))
+    result = render_animation(Usd.Stage.Open(str(tilted_turntable)), tmp_path, options, [0])
+    pixels, spec = read_exr(result.frames[0].path)
+    depth, alpha = channel(pixels, spec, "Z")[:, 2], channel(pixels, spec, "A")[:, 2]
+    column = depth[alpha > 0.999]  # the ground, left of the gnomon: far at the top
+    assert len(column) > 40
+    assert np.all(column[:-1] >= column[1:] - 1e-3) and column[0] > column[-1] + 0.5
+
+
+def rmse(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
+def test_denoising_gets_closer_to_the_reference(tmp_path: Path, tilted_turntable: Path) -> None:
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    base = {"width": 64, "height": 64, "max_depth": 3}
+    noisy = render_animation(
+        stage, tmp_path / "noisy", RenderOptions(spp=4, **base, aovs=("albedo",)), [2]
+    )
+    clean = render_animation(
+        stage, tmp_path / "clean", RenderOptions(spp=4, denoise=True, **base), [2]
+    )
+    reference = render_animation(stage, tmp_path / "ref", RenderOptions(spp=512, **base), [2])
+    images = [read_exr(r.frames[0].path)[0][..., :3] for r in (noisy, clean, reference)]
+    assert rmse(images[1], images[2]) < 0.7 * rmse(images[0], images[2])
+    assert read_exr(clean.frames[0].path)[1].nchannels == 4  # guides are not kept unless asked
+
+
+def test_previews(tmp_path: Path, tilted_turntable: Path) -> None:
+    result = render_animation(
+        Usd.Stage.Open(str(tilted_turntable)),
+        tmp_path,
+        RenderOptions(width=48, height=48, spp=2, png=True),
+        [0, 1, 2],
+        preview=True,
+    )
+    assert [p.name for p in result.previews] == ["contact-sheet.png", "preview.gif"]
+    png = oiio.ImageInput.open(str(tmp_path / "frame.0001.png"))
+    assert png.spec().width == 48 and png.spec().nchannels == 3
+    png.close()
+    gif = oiio.ImageInput.open(str(tmp_path / "preview.gif"))
+    subimages = 0
+    while gif.seek_subimage(subimages, 0):
+        subimages += 1
+    gif.close()
+    assert subimages == 3
+    sheet = oiio.ImageBuf(str(tmp_path / "contact-sheet.png"))
+    assert sheet.spec().width == 3 * 48 and sheet.spec().height > 48
+
+
+def test_mesh_translation_handles_polygons_winding_and_face_varying(tmp_path: Path) -> None:
+    stage = Usd.Stage.CreateInMemory()
+    mesh = UsdGeom.Mesh.Define(stage, "/M")
+    mesh.CreatePointsAttr(
+        [(0, 0, 0), (1, 0, 0), (1.3, 0.8, 0), (0.5, 1.3, 0), (-0.3, 0.8, 0), (0, 0, 1)]
+    )
+    mesh.CreateFaceVertexCountsAttr([5, 3])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3, 4, 0, 5, 1])
+    shared = mesh_arrays(mesh)
+    assert shared.faces.shape == (4, 3) and len(shared.points) == 6
+    assert shared.faces[0].tolist() == [0, 1, 2]
+    normal = np.cross(*(shared.points[shared.faces[0, 1:]] - shared.points[shared.faces[0, 0]]))
+    assert normal[2] > 0  # right-handed, counter-clockwise: +z
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.leftHanded)
+    assert mesh_arrays(mesh).faces[0].tolist() == [0, 2, 1]
+    mesh.CreateNormalsAttr([(0, 0, 1)] * 8)
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
+    unwelded = mesh_arrays(mesh)
+    assert (
+        len(unwelded.points) == 8
+        and unwelded.normals is not None
+        and unwelded.normals.shape == (8, 3)
+    )
+    assert np.allclose(unwelded.points[unwelded.faces[3]], [(0, 0, 0), (1, 0, 0), (0, 0, 1)])
+
+
+def test_frame_ranges() -> None:
+    assert parse_frame_range(None, 3) == [0, 1, 2]
+    assert parse_frame_range("0-2,5,4", 6) == [0, 1, 2, 4, 5]
+    for bad, message in (
+        ("0-10", "outside"),
+        ("3-1", "backwards"),
+        ("a", "use N"),
+        ("-1", "use N"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            parse_frame_range(bad, 6)
+
+
+def test_llvm_probe_fails_cleanly_without_llvm() -> None:
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
+    assert probe_variant("llvm_ad_rgb")
+    saved = os.environ["DRJIT_LIBLLVM_PATH"]
+    os.environ["DRJIT_LIBLLVM_PATH"] = "/nonexistent/libLLVM.so"
+    try:
+        assert not probe_variant("llvm_ad_rgb")
+    finally:
+        os.environ["DRJIT_LIBLLVM_PATH"] = saved
+
+
+def cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "service", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+        env=env,
+    )
+
+
+def test_fallback_to_scalar_with_a_warning(tmp_path: Path, tilted_turntable: Path) -> None:
+    env = {**os.environ, "DRJIT_LIBLLVM_PATH": "/nonexistent/libLLVM.so"}
+    result = cli(
+        "render",
+        str(tilted_turntable),
+        "-o",
+        str(tmp_path),
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--spp",
+        "1",
+        "--frames",
+        "0",
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "rendering with scalar_rgb" in result.stderr and "scalar_rgb" in result.stdout
+    assert (
+        read_exr(tmp_path / "frame.0000.exr")[1].get_string_attribute("arcball:variant")
+        == "scalar_rgb"
+    )
+
+
+def test_make_runs_the_whole_job(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    result = cli(
+        "make",
+        str(ROOT / "examples" / "flick-spin.json"),
+        "--scene",
+        "die",
+        "-o",
+        str(out),
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--spp",
+        "2",
+    )
+    assert result.returncode == 0, result.stderr
+    drag = parse_drag_path((ROOT / "examples" / "flick-spin.json").read_text())
+    frames = len(animation_from_drag(drag).frame_times)
+    assert len(list((out / "frames").glob("frame.*.exr"))) == frames
+    assert len(list((out / "frames").glob("frame.*.png"))) == frames
+    assert (out / "frames" / "contact-sheet.png").is_file() and (
+        out / "frames" / "preview.gif"
+    ).is_file()
+    assert (out / "animation.usda").is_file()
+
+
+def test_turntable_renders_by_default(tmp_path: Path) -> None:
+    result = cli(
+        "turntable",
+        "--scene",
+        "globe",
+        "--frames",
+        "3",
+        "-o",
+        str(tmp_path),
+        "--width",
+        "24",
+        "--height",
+        "24",
+        "--spp",
+        "1",
+    )
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "frames").glob("*.exr")) == [
+        "frame.0000.exr",
+        "frame.0001.exr",
+        "frame.0002.exr",
+    ]
+
+
+def test_render_orientation_follows_a_drag(tmp_path: Path) -> None:
+    drag = parse_drag_path((ROOT / "examples" / "slow-stroke.json").read_text())
+    animation = animation_from_drag(drag)
+    usd = write_animation(animation, resolve_scene("gnomon"), tmp_path / "a.usda").path
+    result = render_animation(
+        Usd.Stage.Open(str(usd)), tmp_path / "f", TINY, [0, len(animation.frame_times) - 1]
+    )
+    for frame in result.frames:
+        stored = np.array(
+            [
+                float(c)
+                for c in read_exr(frame.path)[1].get_string_attribute("arcball:orientation").split()
+            ]
+        )
+        assert angle_between(stored, animation.frame_orientations[frame.index]) < 1e-6
+    assert (
+        angle_between(
+            np.array(result.frames[-1].orientation), quaternion_from_axis_angle([0, 1, 0], 0.0)
+        )
+        > 0.5
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--frames", "0-99"], "outside the animation's frames 0-7"),
+        (["--width", "0"], "width must be between 1 and 4096"),
+        (["--height", "5000"], "height must be between 1 and 4096"),
+        (["--spp", "0"], "spp must be between 1 and 65536"),
+        (["--spp", "70000"], "spp must be between 1 and 65536"),
+        (["--aov", "depth,motion"], "unknown AOV 'motion'"),
+    ],
+)
+def test_bad_render_input_exits_2(
+    tmp_path: Path, tilted_turntable: Path, args: list[str], message: str
+) -> None:
+    result = cli("render", str(tilted_turntable), "-o", str(tmp_path), *args)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in result.stderr
+
+
+def test_stage_without_camera_or_geometry_exits_2(tmp_path: Path) -> None:
+    stage = Usd.Stage.CreateNew(str(tmp_path / "empty.usda"))
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/Nothing").GetPrim())
+    stage.GetRootLayer().Save()
+    result = cli("render", str(tmp_path / "empty.usda"), "-o", str(tmp_path / "f"))
+    assert result.returncode == 2 and "no camera and no geometry" in result.stderr
+    assert "Traceback" not in result.stderr
