@@ -43,6 +43,7 @@ test: lint pytest
 bench: setup
 	$(BIN)/python -m benchmarks.bench_rotation
 	$(BIN)/python -m benchmarks.bench_usd
+	$(BIN)/python -m benchmarks.bench_render
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

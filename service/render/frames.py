@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from pxr import Usd
 
 from ..rotation import quaternion_from_matrix
@@ -35,6 +36,7 @@ __all__ = [
 ]
 
 Progress = Callable[[int, int], None]
+Image = NDArray[Any]  # (H, W, C) float32 pixels
 
 
 def frame_count(stage: Usd.Stage) -> int:
@@ -116,17 +118,25 @@ class FrameRenderer:
                 )
         self.params.update()
 
-    def render(self, index: int) -> Array:
-        """Render with frame ``index``'s seed; returns (H, W, 4 + AOV channels) float32."""
+    def render(self, index: int) -> Image:
+        """Render with frame ``index``'s seed; returns (H, W, 4 + AOV channels) float32.
+
+        The AOVs come from a pass of their own with the same seed, hence the same primary
+        rays and the same coverage as the beauty pass.
+        """
         import drjit as dr
 
         mi = self.mi
         seed = dr.opaque(mi.UInt32, index) if self.variant.startswith(("llvm", "cuda")) else index
-        image = mi.render(self.translation.scene, spp=self.options.spp, seed=seed)
-        return np.asarray(image, dtype=np.float32)
+        scene, spp = self.translation.scene, self.options.spp
+        beauty = np.asarray(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
+        if self.translation.aov_integrator is None:
+            return beauty
+        aovs = mi.render(scene, spp=spp, seed=seed, integrator=self.translation.aov_integrator)
+        return np.concatenate([beauty, np.asarray(aovs, dtype=np.float32)], axis=-1)
 
 
-def rendered_aov(pixels: Array, options: RenderOptions, name: str) -> Array:
+def rendered_aov(pixels: Image, options: RenderOptions, name: str) -> Image:
     """One of the AOVs Mitsuba rendered (after RGBA, in ``options.render_aovs`` order)."""
     start = 4
     for aov in options.render_aovs:
@@ -137,7 +147,7 @@ def rendered_aov(pixels: Array, options: RenderOptions, name: str) -> Array:
     raise KeyError(name)
 
 
-def exr_pixels(pixels: Array, options: RenderOptions, camera_to_world: Array) -> Array:
+def exr_pixels(pixels: Image, options: RenderOptions, camera_to_world: Array) -> Image:
     """RGBA and the asked-for AOVs, in ``options.channel_names()`` order.
 
     Every channel stays premultiplied by alpha, as Mitsuba filters them; depth is the

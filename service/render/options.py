@@ -42,6 +42,7 @@ class RenderOptions:
     denoise: bool = False
     float32: bool = False
     png: bool = False
+    pixel_filter: str = "gaussian"
     max_size: int = MAX_SIZE
 
     def __post_init__(self) -> None:
@@ -53,6 +54,8 @@ class RenderOptions:
             raise ValueError(f"spp must be between 1 and {MAX_SPP}, got {self.spp}")
         if not 1 <= self.max_depth <= 1024:
             raise ValueError(f"max_depth must be between 1 and 1024, got {self.max_depth}")
+        if self.pixel_filter not in ("gaussian", "box"):
+            raise ValueError(f"pixel_filter must be gaussian or box, got {self.pixel_filter!r}")
         unknown = [a for a in self.aovs if a not in AOVS]
         if unknown:
             raise ValueError(f"unknown AOV {unknown[0]!r}: use any of {', '.join(AOVS)}")
@@ -64,6 +67,11 @@ class RenderOptions:
         if self.denoise:
             wanted += ["albedo", "normal"]
         return tuple(dict.fromkeys(wanted))
+
+    @property
+    def reconstruction_filter(self) -> str:
+        """OIDN needs uncorrelated pixels: denoising always uses a box filter."""
+        return "box" if self.denoise else self.pixel_filter
 
     def channel_names(self) -> list[str]:
         """The EXR's channels: RGBA, then each asked-for AOV's."""

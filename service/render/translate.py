@@ -74,6 +74,7 @@ class Translation:
     """What :func:`translate_stage` made: the scene, what moves, the camera and the report."""
 
     scene: Any
+    aov_integrator: Any
     moving: list[MovingMesh]
     camera: CameraSetup
     report: list[str] = field(default_factory=list)
@@ -360,11 +361,16 @@ def _camera(
 
 
 def _integrator(options: RenderOptions) -> dict[str, Any]:
-    path = {"type": "path", "max_depth": options.max_depth, "hide_emitters": True}
+    return {"type": "path", "max_depth": options.max_depth, "hide_emitters": True}
+
+
+def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
+    """A pass of its own for the AOVs: primary hits only, a fraction of the path tracer's cost
+    (nesting the path tracer inside Mitsuba's ``aov`` integrator makes it ~2.3× slower)."""
     if not options.render_aovs:
-        return path
+        return None
     aovs = ",".join(f"{name}:{RENDERED_AOVS[name][0]}" for name in options.render_aovs)
-    return {"type": "aov", "aovs": aovs, "integrator": path}
+    return mi.load_dict({"type": "aov", "aovs": aovs})
 
 
 def _sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, Any]:
@@ -378,8 +384,7 @@ def _sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, A
         "height": options.height,
         "pixel_format": "rgba",
     }
-    if options.denoise:  # OIDN needs uncorrelated pixels: a box filter, not Mitsuba's Gaussian
-        film["rfilter"] = {"type": "box"}
+    film["rfilter"] = {"type": options.reconstruction_filter}
     return {
         "type": "perspective",
         "fov": camera.fov_x_deg,
@@ -427,8 +432,10 @@ def transform_normals(matrix: Array, normals: Array) -> Array:
     return np.asarray(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30))
 
 
-def translate_stage(stage: Usd.Stage, options: RenderOptions) -> Translation:
-    """Translate a composed stage (at its first time code) into a Mitsuba scene.
+def translate_stage(
+    stage: Usd.Stage, options: RenderOptions, time_code: float | None = None
+) -> Translation:
+    """Translate a composed stage, as it is at ``time_code`` (its start by default), into Mitsuba.
 
     Must run after :func:`~service.render.variant.select_variant`.
 
@@ -440,7 +447,7 @@ def translate_stage(stage: Usd.Stage, options: RenderOptions) -> Translation:
     import mitsuba as mi
 
     report: list[str] = []
-    start = Usd.TimeCode(stage.GetStartTimeCode())
+    start = Usd.TimeCode(stage.GetStartTimeCode() if time_code is None else time_code)
     cache = UsdGeom.XformCache(start)
     moving_paths = {str(p.GetPath()) for p in animated_prims(stage)}
     materials = _Materials(mi, report)
@@ -503,5 +510,10 @@ def translate_stage(stage: Usd.Stage, options: RenderOptions) -> Translation:
         }
     )
     return Translation(
-        scene=scene, moving=moving, camera=camera, report=report, triangles=triangles
+        scene=scene,
+        aov_integrator=_aov_integrator(mi, options),
+        moving=moving,
+        camera=camera,
+        report=report,
+        triangles=triangles,
     )
