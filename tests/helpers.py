@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 from hypothesis import strategies as st
 
@@ -32,3 +36,21 @@ def same_rotation(q1: np.ndarray, q2: np.ndarray, atol: float = 1e-12) -> bool:
     from service.rotation import angle_between
 
     return bool(np.all(angle_between(q1, q2) <= atol))
+
+
+ROOT = Path(__file__).parents[1]
+
+
+def cli(
+    *args: str, stdin: str | None = None, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """Run ``arcball-render`` as a real process from the repository root."""
+    return subprocess.run(
+        [sys.executable, "-m", "service", *args],
+        capture_output=True,
+        text=True,
+        input=stdin,
+        cwd=ROOT,
+        timeout=300,
+        env=env,
+    )

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,19 +10,9 @@ import pytest
 
 from service.rotation import matrix_from_quaternion
 
-ROOT = Path(__file__).parents[1]
+from .helpers import ROOT, cli
+
 EXAMPLE = ROOT / "examples" / "slow-stroke.json"
-
-
-def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "service", *args],
-        capture_output=True,
-        text=True,
-        input=stdin,
-        cwd=ROOT,
-        timeout=60,
-    )
 
 
 def test_keyframes_prints_the_document() -> None:

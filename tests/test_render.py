@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +23,8 @@ from service.render.variant import probe_variant
 from service.rotation import angle_between, quaternion_from_axis_angle, rotate_vectors
 from service.usd import resolve_scene, write_animation
 
-ROOT = Path(__file__).parents[1]
+from .helpers import ROOT, cli
+
 TINY = RenderOptions(width=64, height=64, spp=4, max_depth=3)
 
 
@@ -291,17 +290,6 @@ def test_llvm_probe_fails_cleanly_without_llvm() -> None:
         assert not probe_variant("llvm_ad_rgb")
     finally:
         os.environ["DRJIT_LIBLLVM_PATH"] = saved
-
-
-def cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "service", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-        env=env,
-    )
 
 
 def test_fallback_to_scalar_with_a_warning(tmp_path: Path, tilted_turntable: Path) -> None:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +30,8 @@ from service.usd import (
     write_animation,
 )
 
-ROOT = Path(__file__).parents[1]
+from .helpers import ROOT, cli
+
 EXAMPLES = sorted((ROOT / "examples").glob("*.json"))
 
 
@@ -52,16 +51,6 @@ def attribute_orientations(stage: Usd.Stage) -> np.ndarray:
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 1)
     values = [op.Get(float(code)) for code in frames]
     return np.array([[q.GetReal(), *q.GetImaginary()] for q in values])
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "service", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-    )
 
 
 def test_every_shipped_scene_is_valid_and_complete() -> None:

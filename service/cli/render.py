@@ -9,14 +9,14 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from pxr import Sdf, Tf, Usd
+from pxr import Usd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, turntable_animation
 from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
 from .common import Fps, InterpolationChoice, InterpolationOption, ToleranceDeg, fail
 from .keyframes import animation_from_file
-from .usd import FormatOption, SceneOption, scene_or_exit, with_format, write_usd
+from .usd import FormatOption, SceneOption, scene_or_exit, stage_or_exit, with_format, write_usd
 
 __all__ = ["make", "render", "turntable"]
 
@@ -52,18 +52,6 @@ def _options(
         return RenderOptions(width, height, spp, max_depth, aovs, denoise, float32, png)
     except ValueError as exc:
         fail(str(exc))
-
-
-def _open_stage(path: Path) -> Usd.Stage:
-    if not path.is_file():
-        fail(f"{path}: no such file")
-    try:
-        layer = Sdf.Layer.FindOrOpen(str(path.resolve()))
-    except Tf.ErrorException:
-        layer = None
-    if layer is None:
-        fail(f"{path}: not a USD file")
-    return Usd.Stage.Open(layer)
 
 
 def _render(
@@ -121,7 +109,7 @@ def render(
 ) -> None:
     """Render a USD animation to EXR frames with Mitsuba 3 on the CPU."""
     options = _options(width, height, spp, max_depth, aov, denoise, float32, png)
-    _render(_open_stage(animation), output, options, frames, preview)
+    _render(stage_or_exit(animation), output, options, frames, preview)
 
 
 def _axis(text: str) -> tuple[float, float, float]:

@@ -54,6 +54,19 @@ FormatOption = Annotated[
 ]
 
 
+def stage_or_exit(path: Path) -> Usd.Stage:
+    """Open a USD file; exit 2 when it is missing or not USD."""
+    if not path.is_file():
+        fail(f"{path}: no such file")
+    try:
+        layer = Sdf.Layer.FindOrOpen(str(path.resolve()))
+    except Tf.ErrorException:
+        layer = None
+    if layer is None:
+        fail(f"{path}: not a USD file")
+    return Usd.Stage.Open(layer)
+
+
 def scene_or_exit(spec: str) -> Scene:
     try:
         return resolve_scene(spec)
@@ -112,15 +125,7 @@ def validate(
     usd_file: Annotated[Path, typer.Argument(help="A USD file.")],
 ) -> None:
     """Check a USD file with OpenUSD's validators; exit 1 if any reports an error."""
-    if not usd_file.is_file():
-        fail(f"{usd_file}: no such file")
-    try:
-        layer = Sdf.Layer.FindOrOpen(str(usd_file.resolve()))
-    except Tf.ErrorException:
-        layer = None
-    if layer is None:
-        fail(f"{usd_file}: not a USD file")
-    problems = validate_stage(Usd.Stage.Open(layer))
+    problems = validate_stage(stage_or_exit(usd_file))
     for problem in problems:
         typer.echo(str(problem))
     errors = sum(p.severity == "error" for p in problems)
