@@ -7,7 +7,6 @@ export DRJIT_LIBLLVM_PATH ?= $(LIBLLVM)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-EXAMPLE ?= examples/slow-stroke.json
 
 .PHONY: setup run test lint pytest bench clean
 
@@ -28,7 +27,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 run: setup
-	$(BIN)/arcball-render keyframes $(EXAMPLE) --summary
+	$(BIN)/arcball-render serve --host 127.0.0.1 --port 8000 --data-dir data
 
 lint: setup
 	$(BIN)/ruff check service tests benchmarks examples scenes

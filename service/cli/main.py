@@ -9,6 +9,7 @@ import typer
 from .. import __version__
 from .keyframes import keyframes
 from .render import make, render, turntable
+from .serve import serve
 from .usd import animate, scenes, validate
 
 __all__ = ["app"]
@@ -20,7 +21,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-for command in (keyframes, animate, turntable, render, make, validate, scenes):
+for command in (keyframes, animate, turntable, render, make, validate, scenes, serve):
     app.command()(command)
 
 

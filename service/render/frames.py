@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -166,6 +167,12 @@ def exr_pixels(pixels: Image, options: RenderOptions, camera_to_world: Array) ->
     return np.concatenate(layers, axis=-1)
 
 
+def _authored_at(stage: Usd.Stage) -> str:
+    path = Path(stage.GetRootLayer().realPath or "")
+    stamp = path.stat().st_mtime if path.is_file() else 0.0
+    return datetime.fromtimestamp(stamp, UTC).strftime("%Y:%m:%d %H:%M:%S")
+
+
 def _orientation(transforms: dict[str, Array]) -> tuple[float, float, float, float]:
     matrix = transforms.get("/World/Object", next(iter(transforms.values()), np.eye(4)))
     w, x, y, z = quaternion_from_matrix(matrix[:3, :3]).tolist()
@@ -181,6 +188,7 @@ def render_animation(
     preview: bool = False,
     progress: Progress | None = None,
     variant: str = DEFAULT_VARIANT,
+    renderer: FrameRenderer | None = None,
 ) -> RenderResult:
     """Render frames of a stage into ``folder`` as EXR (and PNG, contact sheet, GIF).
 
@@ -195,11 +203,13 @@ def render_animation(
         Also write ``contact-sheet.png`` and ``preview.gif``.
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame is rendered.
+    renderer : FrameRenderer, optional
+        One already translated for this stage and options, to reuse between calls.
     """
     start = stage.GetStartTimeCode()
     indices = list(range(frame_count(stage))) if frames is None else list(frames)
     folder.mkdir(parents=True, exist_ok=True)
-    renderer = FrameRenderer(stage, options, variant)
+    renderer = renderer or FrameRenderer(stage, options, variant)
     animation = read_animation(stage, [start + i for i in indices])
     camera = renderer.translation.camera
     static_metadata: dict[str, Any] = {
@@ -209,6 +219,9 @@ def render_animation(
         "arcball:fov_x_deg": camera.fov_x_deg,
         # OpenEXR's standard attribute, in Imath's row-vector convention.
         "worldToCamera": np.linalg.inv(camera.to_world).T,
+        # The animation's time, not the render's: the same frame gives the same bytes, so a
+        # frame rendered twice (a worker lost mid-chunk) is stored once by its hash.
+        "DateTime": _authored_at(stage),
     }
     results: list[FrameResult] = []
     previews: list[Array] = []

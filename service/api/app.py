@@ -1,0 +1,75 @@
+"""The FastAPI application: job state in SQLite, frames rendered on a Dask cluster."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from distributed import Client, LocalCluster
+from fastapi import FastAPI
+
+from .. import __version__
+from ..jobs.artifacts import ArtifactStore
+from ..jobs.runner import JobRunner
+from ..jobs.store import JobStore
+from . import catalog, files, jobs
+from .problems import BodyLimit, install_problem_handlers
+from .settings import Settings
+from .state import AppState
+
+__all__ = ["create_app"]
+
+DESCRIPTION = """
+Arcball drag paths and turntables rendered into USD animations and EXR frames.
+
+POST a drag path to `/v1/keyframes` for the math alone, or a job to `/v1/jobs` to render it;
+follow `/v1/jobs/{id}/events` (Server-Sent Events) and download the results. Every error is
+`application/problem+json` (RFC 9457). The limits in force are at `/v1/limits`.
+"""
+
+
+def create_app(settings: Settings) -> FastAPI:
+    """The service, with its cluster started (or joined) for the app's lifetime."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        cluster = None
+        if settings.scheduler:
+            client = Client(settings.scheduler)
+        else:
+            cluster = LocalCluster(
+                n_workers=settings.workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            client = Client(cluster)
+        store = JobStore(settings.data_dir / "jobs.sqlite3")
+        artifacts = ArtifactStore(settings.data_dir / "artifacts")
+        runner = JobRunner(
+            store,
+            artifacts,
+            settings.data_dir / "jobs",
+            client,
+            settings.chunk_size,
+            settings.retries,
+        )
+        app.state.arcball = AppState(settings, store, artifacts, runner)
+        runner.start()
+        try:
+            yield
+        finally:
+            runner.stop()
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+    app = FastAPI(
+        title="arcball-render", version=__version__, description=DESCRIPTION, lifespan=lifespan
+    )
+    install_problem_handlers(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
+    for module in (catalog, jobs, files):
+        app.include_router(module.router)
+    return app

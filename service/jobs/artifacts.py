@@ -1,0 +1,34 @@
+"""A content-addressed artifact store: files named by their SHA-256, written whole."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+__all__ = ["ArtifactStore"]
+
+
+class ArtifactStore:
+    """``ROOT/ab/abcdef…``: the same bytes are stored once, under one name."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        root.mkdir(parents=True, exist_ok=True)
+
+    def path(self, digest: str) -> Path:
+        if len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
+            raise ValueError(f"not a SHA-256 digest: {digest!r}")
+        return self.root / digest[:2] / digest
+
+    def put(self, source: Path) -> str:
+        """Move a finished file into the store (a rename on the same file system)."""
+        sha = hashlib.sha256()
+        with source.open("rb") as file:
+            for block in iter(lambda: file.read(1 << 20), b""):
+                sha.update(block)
+        digest = sha.hexdigest()
+        target = self.path(digest)
+        target.parent.mkdir(exist_ok=True)
+        os.replace(source, target)
+        return digest

@@ -1,0 +1,148 @@
+"""Render jobs as the API speaks them: requests (``JobCreate``) and answers (``JobPublic``)."""
+
+from __future__ import annotations
+
+import math
+from datetime import datetime
+from enum import StrEnum
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, field_validator, model_validator
+
+from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, DragPathError, parse_drag_path
+from ..render import MAX_SIZE, MAX_SPP, RenderOptions
+
+__all__ = [
+    "AnimationSettings",
+    "FramePublic",
+    "JobCreate",
+    "JobKind",
+    "JobPublic",
+    "JobStatus",
+    "RenderSettings",
+    "TurntableSpec",
+]
+
+
+class JobStatus(StrEnum):
+    queued = "queued"
+    running = "running"
+    succeeded = "succeeded"
+    failed = "failed"
+    canceled = "canceled"
+
+    @property
+    def finished(self) -> bool:
+        return self in (JobStatus.succeeded, JobStatus.failed, JobStatus.canceled)
+
+
+class JobKind(StrEnum):
+    drag = "drag"
+    turntable = "turntable"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class AnimationSettings(_Strict):
+    """How a drag becomes keyframes and frames."""
+
+    fps: FiniteFloat = Field(DEFAULT_FPS, gt=0, le=240)
+    tolerance_deg: FiniteFloat = Field(DEFAULT_TOLERANCE_DEG, gt=0, le=90)
+    interpolation: Literal["slerp", "spline"] = "slerp"
+
+
+class RenderSettings(_Strict):
+    """How frames are rendered."""
+
+    width: int = Field(256, ge=1, le=MAX_SIZE)
+    height: int = Field(256, ge=1, le=MAX_SIZE)
+    spp: int = Field(64, ge=1, le=MAX_SPP)
+    max_depth: int = Field(6, ge=1, le=64)
+    aovs: list[Literal["depth", "normal", "albedo", "position"]] = Field(
+        default_factory=list, max_length=4
+    )
+    denoise: bool = False
+
+    def options(self) -> RenderOptions:
+        return RenderOptions(
+            width=self.width,
+            height=self.height,
+            spp=self.spp,
+            max_depth=self.max_depth,
+            aovs=tuple(dict.fromkeys(self.aovs)),
+            denoise=self.denoise,
+            png=True,
+        )
+
+
+class TurntableSpec(_Strict):
+    """A constant-speed turn about a world axis."""
+
+    frames: int = Field(48, ge=1, le=100_000)
+    axis: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 1.0, 0.0)
+    degrees: FiniteFloat = 360.0
+
+    @field_validator("axis")
+    @classmethod
+    def _axis_not_zero(cls, axis: tuple[float, float, float]) -> tuple[float, float, float]:
+        if math.hypot(*axis) == 0.0:
+            raise ValueError("the axis must not be the zero vector")
+        return axis
+
+
+class JobCreate(_Strict):
+    """A render job: a drag path or a turntable, on a shipped scene."""
+
+    drag: dict[str, Any] | None = Field(None, description="A drag path (shared/CONVENTIONS.md).")
+    turntable: TurntableSpec | None = None
+    scene: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
+    animation: AnimationSettings = Field(default_factory=AnimationSettings)
+    render: RenderSettings = Field(default_factory=RenderSettings)
+    priority: int = Field(50, ge=0, le=100, description="Higher runs first.")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> JobCreate:
+        if (self.drag is None) == (self.turntable is None):
+            raise ValueError("give exactly one of drag and turntable")
+        return self
+
+    @property
+    def kind(self) -> JobKind:
+        return JobKind.drag if self.drag is not None else JobKind.turntable
+
+    def drag_problems(self, max_samples: int) -> list[tuple[str, str]]:
+        """The drag path's problems as ``(path within the drag, message)``."""
+        if self.drag is None:
+            return []
+        try:
+            parse_drag_path(self.drag, max_samples=max_samples)
+        except DragPathError as exc:
+            return exc.problems
+        return []
+
+
+class FramePublic(BaseModel):
+    index: int
+    status: str
+    attempts: int
+    exr: str | None = None
+    png: str | None = None
+    error: str | None = None
+
+
+class JobPublic(BaseModel):
+    id: str
+    kind: JobKind
+    status: JobStatus
+    cancel_requested: bool
+    scene: str
+    priority: int
+    frames_total: int
+    frames_done: int
+    activity: str
+    error: str | None
+    created_at: datetime
+    updated_at: datetime
+    links: dict[str, str]

@@ -1,0 +1,544 @@
+"""The HTTP service for real: uvicorn on 127.0.0.1, a Dask cluster, SQLite, killed processes."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from pxr import Usd
+
+from service.usd import validation_errors
+
+from .helpers import ROOT
+
+DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
+TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
+BIN = Path(sys.executable).parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    """``arcball-render serve`` in a subprocess, on a free loopback port."""
+
+    def __init__(self, data_dir: Path, *args: str) -> None:
+        self.data_dir = data_dir
+        self.args = args
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.process: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> Server:
+        command = [
+            sys.executable,
+            "-m",
+            "service",
+            "serve",
+            "--port",
+            str(self.port),
+            "--data-dir",
+            str(self.data_dir),
+            *self.args,
+        ]
+        log = (self.data_dir.parent / f"server-{self.port}.log").open("ab")
+        self.process = subprocess.Popen(
+            command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True
+        )
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{self.url}/healthz", timeout=2).status_code == 200:
+                    return self
+            except httpx.TransportError:
+                pass
+            assert self.process.poll() is None, "the server exited while starting"
+            time.sleep(0.3)
+        raise TimeoutError("the server did not start")
+
+    def stop(self, sig: int = signal.SIGTERM) -> None:
+        if self.process is not None and self.process.poll() is None:
+            os.killpg(self.process.pid, sig)
+            self.process.wait(timeout=60)
+
+    def client(self) -> httpx.Client:
+        return httpx.Client(base_url=self.url, timeout=60)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    running = Server(tmp_path_factory.mktemp("service") / "data", "--workers", "2").start()
+    yield running
+    running.stop()
+
+
+def wait_for(
+    client: httpx.Client, job_id: str, statuses: tuple[str, ...], timeout: float = 240
+) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] in statuses:
+            return job
+        time.sleep(0.25)
+    raise TimeoutError(f"job {job_id} stayed {job['status']}")
+
+
+def sse_events(
+    client: httpx.Client, job_id: str, last_event_id: int | None = None
+) -> list[tuple[int, str, dict[str, Any]]]:
+    headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
+    events, current = [], {}
+    with client.stream(
+        "GET", f"/v1/jobs/{job_id}/events", headers=headers, timeout=240
+    ) as response:
+        assert response.headers["content-type"].startswith("text/event-stream")
+        for line in response.iter_lines():
+            if not line:
+                if current:
+                    events.append(
+                        (int(current["id"]), current["event"], json.loads(current["data"]))
+                    )
+                current = {}
+                continue
+            key, _, value = line.partition(": ")
+            current[key] = value
+    return events
+
+
+def test_drag_job_end_to_end(server: Server, tmp_path: Path) -> None:
+    with server.client() as client:
+        created = client.post("/v1/jobs", json={"drag": DRAG, "scene": "die", "render": TINY})
+        assert created.status_code == 202, created.text
+        job = created.json()
+        assert created.headers["location"] == f"/v1/jobs/{job['id']}" and job["status"] == "queued"
+        events = sse_events(client, job["id"])
+        kinds = [kind for _, kind, _ in events]
+        assert kinds[0] == "status" and events[-1][2]["status"] == "succeeded"
+        progress = [data["frames_done"] for _, kind, data in events if kind == "progress"]
+        assert progress == sorted(progress) and progress[-1] == events[-2][2].get(
+            "frames_total", progress[-1]
+        )
+        resumed = sse_events(client, job["id"], last_event_id=events[2][0])
+        assert [e[0] for e in resumed] == [e[0] for e in events[3:]]
+        done = client.get(f"/v1/jobs/{job['id']}").json()
+        assert done["status"] == "succeeded" and done["frames_done"] == done["frames_total"] == 22
+
+        usd = client.get(f"/v1/jobs/{job['id']}/animation.usda")
+        assert usd.status_code == 200 and usd.headers["content-type"].startswith("model/vnd.usda")
+        keyframes = client.get(f"/v1/jobs/{job['id']}/keyframes.json").json()
+        local = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "service",
+                "keyframes",
+                str(ROOT / "examples" / "flick-spin.json"),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        assert keyframes["frames"] == json.loads(local.stdout)["frames"]
+
+        frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
+        assert [f["index"] for f in frames] == list(range(22)) and all(
+            f["status"] == "done" for f in frames
+        )
+        exr = client.get(frames[5]["links"]["exr"])
+        assert exr.status_code == 200 and exr.headers["content-type"] == "image/x-exr"
+        etag = exr.headers["etag"]
+        assert etag == f'"{frames[5]["exr"]}"'
+        (tmp_path / "f.exr").write_bytes(exr.content)
+        image = oiio.ImageInput.open(str(tmp_path / "f.exr"))
+        assert image.spec().get_int_attribute("arcball:frame") == 5
+        orientation = np.array(
+            [float(c) for c in image.spec().get_string_attribute("arcball:orientation").split()]
+        )
+        image.close()
+        assert np.allclose(
+            np.abs(orientation @ np.array(keyframes["frames"][5]["orientation"])), 1.0, atol=1e-6
+        )
+        partial = client.get(frames[5]["links"]["exr"], headers={"Range": "bytes=0-3"})
+        assert (
+            partial.status_code == 206 and partial.content == b"\x76\x2f\x31\x01"
+        )  # the EXR magic number
+        png = client.get(f"/v1/jobs/{job['id']}/frames/0.png")
+        assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+        for name, media in (("contact-sheet.png", "image/png"), ("preview.gif", "image/gif")):
+            preview = client.get(f"/v1/jobs/{job['id']}/{name}")
+            assert preview.status_code == 200 and preview.headers["content-type"] == media
+
+        archive = zipfile.ZipFile(
+            io.BytesIO(client.get(f"/v1/jobs/{job['id']}/frames.zip").content)
+        )
+        names = archive.namelist()
+        assert sum(n.startswith("frames/") for n in names) == 22 and "animation.usda" in names
+        assert all(i.compress_type == zipfile.ZIP_STORED for i in archive.infolist())
+        archive.extractall(tmp_path / "unzipped")
+        assert (
+            validation_errors(Usd.Stage.Open(str(tmp_path / "unzipped" / "animation.usda"))) == []
+        )
+
+        log = client.get(f"/v1/jobs/{job['id']}/log")
+        assert log.headers["content-type"].startswith("text/plain") and "succeeded" in log.text
+        listing = client.get("/v1/jobs", params={"status": "succeeded"}).json()
+        assert job["id"] in [j["id"] for j in listing["items"]]
+
+
+def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
+    with server.client() as client:
+        body = {
+            "turntable": {"frames": 240},
+            "scene": "knot",
+            "render": {**TINY, "spp": 4, "width": 48, "height": 48},
+            "priority": 90,
+        }
+        job = client.post("/v1/jobs", json=body).json()
+        deadline = time.monotonic() + 120
+        while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 4:
+            assert time.monotonic() < deadline
+            time.sleep(0.2)
+        canceled = client.post(f"/v1/jobs/{job['id']}/cancel")
+        assert canceled.status_code == 200
+        final = wait_for(client, job["id"], ("canceled",))
+        assert 4 <= final["frames_done"] < 240
+        assert client.post(f"/v1/jobs/{job['id']}/cancel").status_code == 409
+        assert client.patch(f"/v1/jobs/{job['id']}", json={"priority": 10}).status_code == 409
+        retried = client.post(f"/v1/jobs/{job['id']}/retry")
+        assert retried.status_code == 200 and retried.json()["status"] == "queued"
+        assert retried.json()["frames_done"] == final["frames_done"]  # kept
+        done = wait_for(client, job["id"], ("succeeded",))
+        assert done["frames_done"] == 240
+        attempts = [f["attempts"] for f in client.get(f"/v1/jobs/{job['id']}/frames").json()]
+        assert max(attempts) <= 2 and attempts.count(1) >= final["frames_done"]
+        assert client.post(f"/v1/jobs/{job['id']}/retry").status_code == 409
+
+
+def test_idempotency_and_priority(server: Server) -> None:
+    with server.client() as client:
+        body = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
+        first = client.post("/v1/jobs", json=body, headers={"Idempotency-Key": "abc-1"})
+        again = client.post("/v1/jobs", json=body, headers={"Idempotency-Key": "abc-1"})
+        assert (
+            first.status_code == again.status_code == 202
+            and first.json()["id"] == again.json()["id"]
+        )
+        other = client.post(
+            "/v1/jobs", json={**body, "scene": "die"}, headers={"Idempotency-Key": "abc-1"}
+        )
+        assert other.status_code == 422 and "Idempotency-Key" in other.json()["detail"]
+        wait_for(client, first.json()["id"], ("succeeded",))
+
+
+def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
+    """(method, path, httpx kwargs, status, text in the detail)."""
+    job = {"turntable": {"frames": 2}, "scene": "die", "render": TINY}
+    huge = "x" * (17 * 1024 * 1024)
+    return [
+        (
+            "POST",
+            "/v1/jobs",
+            {"content": b"{not json", "headers": {"content-type": "application/json"}},
+            422,
+            "malformed JSON",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"content": b"[]", "headers": {"content-type": "application/json"}},
+            422,
+            "",
+        ),
+        ("POST", "/v1/jobs", {"json": {"scene": "die"}}, 422, "exactly one of drag and turntable"),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "drag": DRAG}},
+            422,
+            "exactly one of drag and turntable",
+        ),
+        ("POST", "/v1/jobs", {"json": {**job, "scene": "teapot"}}, 422, "unknown scene 'teapot'"),
+        ("POST", "/v1/jobs", {"json": {**job, "scene": "../../etc/passwd"}}, 422, "scene"),
+        ("POST", "/v1/jobs", {"json": {**job, "render": {"width": 0}}}, 422, "render.width"),
+        ("POST", "/v1/jobs", {"json": {**job, "render": {"width": -5}}}, 422, "render.width"),
+        ("POST", "/v1/jobs", {"json": {**job, "render": {"width": "wide"}}}, 422, "render.width"),
+        ("POST", "/v1/jobs", {"json": {**job, "render": {"width": 10**30}}}, 422, "render.width"),
+        ("POST", "/v1/jobs", {"json": {**job, "render": {"spp": 0}}}, 422, "render.spp"),
+        ("POST", "/v1/jobs", {"json": {**job, "render": {"spp": 10_000}}}, 422, "render.spp"),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "render": {"aovs": ["motion"]}}},
+            422,
+            "render.aovs[0]",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "render": {"width": 4096, "height": 4096}}},
+            422,
+            "pixels",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "turntable": {"frames": 1_000_000}}},
+            422,
+            "turntable.frames",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "turntable": {"frames": 5000}}},
+            422,
+            "more than the limit",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "turntable": {"axis": [0, 0, 0]}}},
+            422,
+            "turntable.axis",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {
+                "content": json.dumps({**job, "turntable": {"degrees": "NaN"}}).replace(
+                    '"NaN"', "NaN"
+                ),
+                "headers": {"content-type": "application/json"},
+            },
+            422,
+            "turntable.degrees",
+        ),
+        ("POST", "/v1/jobs", {"json": {**job, "priority": 101}}, 422, "priority"),
+        ("POST", "/v1/jobs", {"json": {**job, "extra": 1}}, 422, "extra"),
+        ("POST", "/v1/jobs", {"json": {**job, "animation": {"fps": -1}}}, 422, "animation.fps"),
+        (
+            "POST",
+            "/v1/jobs",
+            {
+                "json": {
+                    "drag": {**DRAG, "viewport": {"width": 0, "height": 5}},
+                    "scene": "die",
+                    "render": TINY,
+                }
+            },
+            422,
+            "drag.viewport.width",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {
+                "json": {
+                    "drag": {**DRAG, "strokes": [{"samples": [[1, 0, 0], [0, 1, 1]]}]},
+                    "scene": "die",
+                }
+            },
+            422,
+            "drag.strokes[0].samples[1][0]: time goes backwards",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"content": huge, "headers": {"content-type": "application/json"}},
+            413,
+            "larger than",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {
+                "content": iter([huge.encode()[:9_000_000], huge.encode()[:9_000_000]]),
+                "headers": {"content-type": "application/json"},
+            },
+            413,
+            "larger than",
+        ),
+        (
+            "POST",
+            "/v1/keyframes",
+            {"json": {"viewport": {"width": 8, "height": 8}, "mode": "trackball"}},
+            422,
+            "mode",
+        ),
+        ("POST", "/v1/keyframes?fps=0", {"json": DRAG}, 422, "fps"),
+        ("POST", "/v1/keyframes?euler=XXY", {"json": DRAG}, 422, "euler"),
+        ("POST", "/v1/keyframes?interpolation=cubic", {"json": DRAG}, 422, "interpolation"),
+        ("GET", "/v1/jobs/0123456789abcdef", {}, 404, "no job"),
+        ("GET", "/v1/jobs/..%2f..%2fetc%2fpasswd", {}, 404, ""),
+        ("GET", "/v1/jobs/..%2f..%2fetc%2fpasswd/frames/0.exr", {}, 404, ""),
+        ("GET", "/v1/jobs?status=bogus", {}, 422, "status"),
+        ("GET", "/v1/jobs?limit=0", {}, 422, "limit"),
+        ("GET", "/v1/scenes/teapot", {}, 404, "no scene"),
+        ("GET", "/v1/nothing-here", {}, 404, ""),
+        ("DELETE", "/v1/jobs", {}, 405, ""),
+        ("POST", "/v1/jobs/0123456789abcdef/cancel", {}, 404, "no job"),
+    ]
+
+
+def test_bad_requests_get_problem_json_and_the_server_keeps_serving(server: Server) -> None:
+    cases = bad_requests()
+    assert len(cases) >= 30
+    with server.client() as client:
+        for method, path, kwargs, status, text in cases:
+            response = client.request(method, path, **kwargs)
+            assert response.status_code == status, (method, path, response.text[:300])
+            assert response.headers["content-type"].startswith("application/problem+json"), path
+            problem = response.json()
+            assert problem["status"] == status and text in problem["detail"] + json.dumps(
+                problem.get("errors", [])
+            ), (path, problem)
+        assert client.get("/healthz").json()["status"] == "ok"
+        finished = client.get("/v1/jobs", params={"limit": 200}).json()["items"]
+        job = next(j for j in finished if j["status"] == "succeeded")
+        for index in (-1, 99999):
+            assert client.get(f"/v1/jobs/{job['id']}/frames/{index}.exr").status_code in (404, 422)
+
+
+def test_openapi_documents_every_route(server: Server) -> None:
+    with server.client() as client:
+        spec = client.get("/openapi.json").json()
+        assert client.get("/docs").status_code == 200
+    paths = set(spec["paths"])
+    for route in (
+        "/healthz",
+        "/v1/scenes",
+        "/v1/keyframes",
+        "/v1/jobs",
+        "/v1/jobs/{job_id}/events",
+        "/v1/jobs/{job_id}/frames.zip",
+        "/v1/limits",
+    ):
+        assert route in paths
+    render = spec["components"]["schemas"]["RenderSettings"]["properties"]
+    assert render["width"]["maximum"] == 4096 and render["spp"]["minimum"] == 1
+
+
+def test_server_killed_mid_job_finishes_after_restart(tmp_path: Path) -> None:
+    first = Server(tmp_path / "data", "--workers", "1").start()
+    try:
+        with first.client() as client:
+            job = client.post(
+                "/v1/jobs",
+                json={
+                    "turntable": {"frames": 60},
+                    "scene": "globe",
+                    "render": {**TINY, "width": 48, "height": 48, "spp": 4},
+                },
+            ).json()
+            deadline = time.monotonic() + 120
+            while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 2:
+                assert time.monotonic() < deadline
+                time.sleep(0.1)
+    finally:
+        first.stop(signal.SIGKILL)
+    second = Server(tmp_path / "data", "--workers", "1")
+    second.port, second.url = first.port, first.url
+    second.start()
+    try:
+        with second.client() as client:
+            done = wait_for(client, job["id"], ("succeeded", "failed"))
+            assert done["status"] == "succeeded" and done["frames_done"] == 60
+            frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
+            assert all(f["status"] == "done" for f in frames)
+    finally:
+        second.stop()
+
+
+def test_external_dask_cluster_and_a_worker_killed_mid_job(tmp_path: Path) -> None:
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = (tmp_path / "dask.log").open("ab")
+    scheduler = subprocess.Popen(
+        [
+            str(BIN / "dask"),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--no-dashboard",
+        ],
+        stdout=logs,
+        stderr=logs,
+        start_new_session=True,
+    )
+    workers = [
+        subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "worker",
+                address,
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--name",
+                f"w{i}",
+            ],
+            cwd=ROOT,
+            stdout=logs,
+            stderr=logs,
+            start_new_session=True,
+        )
+        for i in range(2)
+    ]
+    server = Server(tmp_path / "data", "--scheduler", address)
+    try:
+        server.start()
+        with server.client() as client:
+            deadline = time.monotonic() + 60
+            while client.get("/healthz").json()["workers"] < 2:
+                assert time.monotonic() < deadline
+                time.sleep(0.2)
+            job = client.post(
+                "/v1/jobs",
+                json={
+                    "turntable": {"frames": 48},
+                    "scene": "knot",
+                    "render": {**TINY, "width": 48, "height": 48, "spp": 8},
+                },
+            ).json()
+            while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 2:
+                assert time.monotonic() < deadline + 120
+                time.sleep(0.1)
+            os.killpg(workers[0].pid, signal.SIGKILL)  # one worker dies mid-job
+            done = wait_for(client, job["id"], ("succeeded", "failed"))
+            assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job['id']}/log").text
+            frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
+            assert len(frames) == 48 and all(f["status"] == "done" for f in frames)
+            stored = [
+                p
+                for p in (tmp_path / "data" / "artifacts").rglob("*")
+                if p.is_file() and not p.name.startswith(".")
+            ]
+            assert (
+                len(stored) == len({f["exr"] for f in frames} | {f["png"] for f in frames}) == 96
+            )  # each frame once
+    finally:
+        server.stop()
+        for process in (*workers, scheduler):
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGTERM)
+                process.wait(timeout=30)
