@@ -21,6 +21,20 @@ class ArtifactStore:
             raise ValueError(f"not a SHA-256 digest: {digest!r}")
         return self.root / digest[:2] / digest
 
+    def sweep(self, keep: set[str], since: float) -> int:
+        """Remove files stored at or after ``since`` (a ``time.time()``) that are not in ``keep``.
+
+        A chunk whose worker died after storing its frames is run again elsewhere; Dr.Jit's
+        parallel BVH build may change the last bits of a pixel, so the copy that nobody
+        references is swept away. Returns how many files went.
+        """
+        removed = 0
+        for path in self.root.glob("??/*"):
+            if path.name not in keep and path.stat().st_mtime >= since:
+                path.unlink(missing_ok=True)
+                removed += 1
+        return removed
+
     def put(self, source: Path) -> str:
         """Move a finished file into the store (a rename on the same file system)."""
         sha = hashlib.sha256()

@@ -93,11 +93,16 @@ class JobRunner:
             if job is None:
                 self._stop.wait(0.2)
                 continue
+            started = time.time() - 1.0  # file times may be coarser than the clock
             try:
-                self._run(job)
+                status, error = self._run(job)
             except Exception as exc:  # a job must end, whatever went wrong in it
                 log.exception("job %s failed", job.id)
-                self.store.finish(job.id, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
+                status, error = JobStatus.failed, f"{exc.__class__.__name__}: {exc}"
+            swept = self.artifacts.sweep(self.store.referenced_digests(), started)
+            if swept:
+                log.info("job %s: removed %d unreferenced frame file(s)", job.id, swept)
+            self.store.finish(job.id, status, error)
 
     def _prepare(self, job: JobRow) -> Path:
         """Keyframes and USD for the job, made once (kept across restarts)."""
@@ -129,7 +134,8 @@ class JobRunner:
         self.store.set_frames(job.id, len(animation.frame_times))
         return usd
 
-    def _run(self, job: JobRow) -> None:
+    def _run(self, job: JobRow) -> tuple[JobStatus, str | None]:
+        """Render the job's outstanding frames; return how it ended."""
         usd = self._prepare(job)
         options = JobCreate.model_validate(job.request).render.options()
         pending = [f.index for f in self.store.frames(job.id) if f.status != "done"]
@@ -155,8 +161,7 @@ class JobRunner:
             current = self.store.get(job.id)
             if current is not None and current.cancel_requested:
                 self.client.cancel(list(waiting))
-                self.store.finish(job.id, JobStatus.canceled)
-                return
+                return JobStatus.canceled, None
             try:
                 done, not_done = wait(list(waiting), timeout=0.5, return_when="FIRST_COMPLETED")
             except TimeoutError:
@@ -174,14 +179,12 @@ class JobRunner:
                 for frame in results:
                     self.store.frame_done(job.id, frame["index"], frame["exr"], frame["png"])
         if failures:
-            self.store.finish(
-                job.id,
+            return (
                 JobStatus.failed,
                 f"{len(failures)} chunk(s) failed after {self.retries + 1} tries; first: {failures[0]}",
             )
-            return
         self._previews(job.id, JobCreate.model_validate(job.request).animation.fps)
-        self.store.finish(job.id, JobStatus.succeeded)
+        return JobStatus.succeeded, None
 
     def _previews(self, job_id: str, fps: float) -> None:
         """The contact sheet and animated GIF of a finished job, from its PNG frames."""

@@ -249,6 +249,12 @@ class JobStore:
             for r in rows
         ]
 
+    def referenced_digests(self) -> set[str]:
+        """Every artifact digest a frame of any job points to."""
+        with self._lock:
+            rows = self._db.execute("SELECT exr, png FROM frames WHERE exr IS NOT NULL").fetchall()
+        return {d for row in rows for d in (row["exr"], row["png"]) if d}
+
     def frame_started(self, job_id: str, indices: list[int]) -> None:
         with self._transaction() as db:
             db.executemany(
