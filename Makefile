@@ -30,8 +30,8 @@ run: setup
 	$(BIN)/arcball-render serve --host 127.0.0.1 --port 8000 --data-dir data
 
 lint: setup
-	$(BIN)/ruff check service tests benchmarks examples scenes
-	$(BIN)/ruff format --check service tests benchmarks examples scenes
+	$(BIN)/ruff check service tests benchmarks examples scenes clients
+	$(BIN)/ruff format --check service tests benchmarks examples scenes clients
 	$(BIN)/mypy
 
 pytest: setup

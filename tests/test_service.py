@@ -248,6 +248,28 @@ def test_idempotency_and_priority(server: Server) -> None:
         wait_for(client, first.json()["id"], ("succeeded",))
 
 
+def test_batch_of_three_turntables(server: Server) -> None:
+    with server.client() as client:
+        body = {"scenes": ["gnomon", "die", "globe"], "turntable": {"frames": 3}, "renders": [TINY]}
+        created = client.post("/v1/batches", json=body, headers={"Idempotency-Key": "batch-1"})
+        assert created.status_code == 202, created.text
+        batch = created.json()
+        assert created.headers["location"] == f"/v1/batches/{batch['id']}"
+        assert [j["scene"] for j in batch["jobs"]] == ["gnomon", "die", "globe"]
+        again = client.post("/v1/batches", json=body, headers={"Idempotency-Key": "batch-1"})
+        assert again.json()["id"] == batch["id"]
+        deadline = time.monotonic() + 240
+        while (current := client.get(f"/v1/batches/{batch['id']}").json())["status"] != "succeeded":
+            assert current["status"] in ("queued", "running") and time.monotonic() < deadline, (
+                current
+            )
+            time.sleep(0.3)
+        assert current["frames_done"] == current["frames_total"] == 9
+        for job in current["jobs"]:
+            assert client.get(f"/v1/jobs/{job['id']}/frames/2.exr").status_code == 200
+        assert client.get("/v1/batches/0123456789abcdef").status_code == 404
+
+
 def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
     """(method, path, httpx kwargs, status, text in the detail)."""
     job = {"turntable": {"frames": 2}, "scene": "die", "render": TINY}
@@ -394,6 +416,15 @@ def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
         ("GET", "/v1/nothing-here", {}, 404, ""),
         ("DELETE", "/v1/jobs", {}, 405, ""),
         ("POST", "/v1/jobs/0123456789abcdef/cancel", {}, 404, "no job"),
+        ("POST", "/v1/batches", {"json": {"scenes": []}}, 422, "scenes"),
+        (
+            "POST",
+            "/v1/batches",
+            {"json": {"scenes": ["die", "teapot"]}},
+            422,
+            "unknown scene 'teapot'",
+        ),
+        ("GET", "/v1/batches/nope", {}, 404, "no batch"),
     ]
 
 
@@ -542,3 +573,87 @@ def test_external_dask_cluster_and_a_worker_killed_mid_job(tmp_path: Path) -> No
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGTERM)
                 process.wait(timeout=30)
+
+
+def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:
+    from arcball_client import ArcballClient, ServiceError
+
+    with ArcballClient(server.url) as client:
+        job = client.submit_turntable("gnomon", turntable={"frames": 2}, render=TINY)
+        kinds = [event.type for event in client.events(job["id"])]
+        assert kinds[0] == "status" and "progress" in kinds
+        assert client.job(job["id"])["status"] == "succeeded"
+        written = client.download(job["id"], tmp_path / "client")
+        assert {p.name for p in written} >= {
+            "animation.usda",
+            "keyframes.json",
+            "frame.0001.exr",
+            "frame.0001.png",
+        }
+        with pytest.raises(ServiceError) as info:
+            client.submit_turntable("teapot")
+        assert info.value.status == 422 and "teapot" in info.value.detail
+    example = str(ROOT / "examples" / "slow-stroke.json")
+    args = [
+        "--server",
+        server.url,
+        "--scene",
+        "die",
+        "--width",
+        "24",
+        "--height",
+        "24",
+        "--spp",
+        "1",
+    ]
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "service",
+            "submit",
+            example,
+            *args,
+            "--download",
+            str(tmp_path / "cli"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert (
+        "succeeded" in result.stdout
+        and len(list((tmp_path / "cli" / "frames").glob("*.exr"))) == 36
+    )
+    listing = subprocess.run(
+        [sys.executable, "-m", "service", "jobs", "--server", server.url],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
+    assert listing.returncode == 0 and "succeeded" in listing.stdout
+    refused = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "service",
+            "submit",
+            example,
+            "--server",
+            server.url,
+            "--scene",
+            "teapot",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
+    assert (
+        refused.returncode == 2
+        and "unknown scene 'teapot'" in refused.stderr
+        and "Traceback" not in refused.stderr
+    )

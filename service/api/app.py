@@ -12,7 +12,7 @@ from .. import __version__
 from ..jobs.artifacts import ArtifactStore
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
-from . import catalog, files, jobs
+from . import batches, catalog, files, jobs
 from .problems import BodyLimit, install_problem_handlers
 from .settings import Settings
 from .state import AppState
@@ -70,6 +70,6 @@ def create_app(settings: Settings) -> FastAPI:
     )
     install_problem_handlers(app)
     app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
-    for module in (catalog, jobs, files):
+    for module in (catalog, jobs, batches, files):
         app.include_router(module.router)
     return app

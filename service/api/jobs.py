@@ -20,7 +20,7 @@ from .catalog import drag_problem
 from .problems import Problem
 from .state import AppState, Job, State
 
-__all__ = ["job_public", "router"]
+__all__ = ["check_job", "frames_public", "job_public", "router"]
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
 
@@ -51,7 +51,7 @@ def _frames_needed(request: JobCreate) -> int:
     return math.floor(motion.duration * request.animation.fps + 1e-9) + 1
 
 
-def _check(request: JobCreate, state: AppState) -> None:
+def check_job(request: JobCreate, state: AppState) -> None:
     """Refuse what cannot run or would run too long, naming the field."""
     limits = state.settings.limits
     if request.scene not in shipped_scenes():
@@ -109,7 +109,7 @@ def submit_job(
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
 ) -> JobPublic:
     """Queue a render job: a drag path (``drag``) or a turntable, on a shipped scene."""
-    _check(request, state)
+    check_job(request, state)
     body = request.model_dump(mode="json")
     job, created = state.store.create(
         body, request.kind, request.scene, request.priority, idempotency_key

@@ -7,6 +7,7 @@ from typing import Annotated
 import typer
 
 from .. import __version__
+from .client import cancel, download, job, jobs, retry, submit
 from .keyframes import keyframes
 from .render import make, render, turntable
 from .serve import serve
@@ -21,7 +22,22 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-for command in (keyframes, animate, turntable, render, make, validate, scenes, serve):
+for command in (
+    keyframes,
+    animate,
+    turntable,
+    render,
+    make,
+    validate,
+    scenes,
+    serve,
+    submit,
+    jobs,
+    job,
+    cancel,
+    retry,
+    download,
+):
     app.command()(command)
 
 

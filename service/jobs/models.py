@@ -14,6 +14,8 @@ from ..render import MAX_SIZE, MAX_SPP, RenderOptions
 
 __all__ = [
     "AnimationSettings",
+    "BatchCreate",
+    "BatchPublic",
     "FramePublic",
     "JobCreate",
     "JobKind",
@@ -123,6 +125,31 @@ class JobCreate(_Strict):
         return []
 
 
+class BatchCreate(_Strict):
+    """Many turntables at once: every scene with every render setting."""
+
+    scenes: list[str] = Field(min_length=1, max_length=50)
+    turntable: TurntableSpec = Field(default_factory=TurntableSpec)
+    animation: AnimationSettings = Field(default_factory=AnimationSettings)
+    renders: list[RenderSettings] = Field(
+        default_factory=lambda: [RenderSettings()], min_length=1, max_length=20
+    )
+    priority: int = Field(50, ge=0, le=100)
+
+    def jobs(self) -> list[JobCreate]:
+        return [
+            JobCreate(
+                turntable=self.turntable,
+                scene=scene,
+                animation=self.animation,
+                render=render,
+                priority=self.priority,
+            )
+            for scene in self.scenes
+            for render in self.renders
+        ]
+
+
 class FramePublic(BaseModel):
     index: int
     status: str
@@ -146,3 +173,11 @@ class JobPublic(BaseModel):
     created_at: datetime
     updated_at: datetime
     links: dict[str, str]
+
+
+class BatchPublic(BaseModel):
+    id: str
+    status: JobStatus
+    frames_total: int
+    frames_done: int
+    jobs: list[JobPublic]

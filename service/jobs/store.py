@@ -18,6 +18,12 @@ from .models import JobKind, JobStatus
 __all__ = ["EventRow", "FrameRow", "JobRow", "JobStore"]
 
 _SCHEMA = """
+CREATE TABLE IF NOT EXISTS batches (
+    id TEXT PRIMARY KEY,
+    idempotency_key TEXT UNIQUE,
+    request TEXT NOT NULL,
+    created_at TEXT NOT NULL
+);
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,
     kind TEXT NOT NULL,
@@ -31,7 +37,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     activity TEXT NOT NULL DEFAULT '',
     error TEXT,
     created_at TEXT NOT NULL,
-    updated_at TEXT NOT NULL
+    updated_at TEXT NOT NULL,
+    batch_id TEXT REFERENCES batches(id)
 );
 CREATE INDEX IF NOT EXISTS jobs_queue ON jobs (status, priority DESC, created_at);
 CREATE TABLE IF NOT EXISTS frames (
@@ -152,26 +159,79 @@ class JobStore:
                 ).fetchone()
                 if row is not None:
                     return self._job(row), False
-            job_id = uuid.uuid4().hex
-            now = _now()
-            db.execute(
-                "INSERT INTO jobs (id, kind, status, scene, priority, request, idempotency_key, activity, created_at, updated_at)"
-                " VALUES (?, ?, 'queued', ?, ?, ?, ?, 'waiting in the queue', ?, ?)",
-                (
-                    job_id,
-                    kind.value,
-                    scene,
-                    priority,
-                    json.dumps(request),
-                    idempotency_key,
-                    now,
-                    now,
-                ),
-            )
-            self._event(db, job_id, "status", {"status": "queued"})
+            job_id = self._insert_job(db, request, kind, scene, priority, idempotency_key, None)
         job = self.get(job_id)
         assert job is not None
         return job, True
+
+    def _insert_job(
+        self,
+        db: sqlite3.Connection,
+        request: dict[str, Any],
+        kind: JobKind,
+        scene: str,
+        priority: int,
+        idempotency_key: str | None,
+        batch_id: str | None,
+    ) -> str:
+        job_id = uuid.uuid4().hex
+        now = _now()
+        db.execute(
+            "INSERT INTO jobs (id, kind, status, scene, priority, request, idempotency_key, activity,"
+            " created_at, updated_at, batch_id) VALUES (?, ?, 'queued', ?, ?, ?, ?, 'waiting in the queue', ?, ?, ?)",
+            (
+                job_id,
+                kind.value,
+                scene,
+                priority,
+                json.dumps(request),
+                idempotency_key,
+                now,
+                now,
+                batch_id,
+            ),
+        )
+        self._event(db, job_id, "status", {"status": "queued"})
+        return job_id
+
+    def create_batch(
+        self,
+        request: dict[str, Any],
+        jobs: list[tuple[dict[str, Any], str, int]],
+        idempotency_key: str | None,
+    ) -> tuple[str, dict[str, Any], bool]:
+        """A batch of turntable jobs ``(request, scene, priority)`` made at once, or the one
+        already made with this key. Returns its id, its request and whether it is new."""
+        with self._transaction() as db:
+            if idempotency_key is not None:
+                row = db.execute(
+                    "SELECT * FROM batches WHERE idempotency_key = ?", (idempotency_key,)
+                ).fetchone()
+                if row is not None:
+                    return row["id"], json.loads(row["request"]), False
+            batch_id = uuid.uuid4().hex
+            db.execute(
+                "INSERT INTO batches (id, idempotency_key, request, created_at) VALUES (?, ?, ?, ?)",
+                (batch_id, idempotency_key, json.dumps(request), _now()),
+            )
+            for job_request, scene, priority in jobs:
+                self._insert_job(
+                    db, job_request, JobKind.turntable, scene, priority, None, batch_id
+                )
+        return batch_id, request, True
+
+    def batch_jobs(self, batch_id: str) -> list[JobRow] | None:
+        """The jobs of a batch in the order they were made; None for an unknown batch."""
+        with self._lock:
+            if (
+                self._db.execute("SELECT 1 FROM batches WHERE id = ?", (batch_id,)).fetchone()
+                is None
+            ):
+                return None
+            rows = self._db.execute(
+                "SELECT * FROM jobs WHERE batch_id = ? ORDER BY rowid", (batch_id,)
+            ).fetchall()
+            return [self._job(r) for r in rows]
 
     def get(self, job_id: str) -> JobRow | None:
         with self._lock:

@@ -1,0 +1,135 @@
+"""Commands that talk to a running service over HTTP, through ``arcball_client``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from arcball_client import ArcballClient, ServiceError
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+from .common import fail, read_text
+
+__all__ = ["cancel", "download", "job", "jobs", "retry", "submit"]
+
+Server = Annotated[str, typer.Option("--server", help="The service's base URL.")]
+DEFAULT_SERVER = "http://127.0.0.1:8000"
+
+
+def _print(data: Any) -> None:
+    typer.echo(json.dumps(data, indent=2))
+
+
+def _follow(client: ArcballClient, job_id: str) -> dict[str, Any]:
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
+    ) as bar:
+        task = bar.add_task("queued", total=None)
+        for event in client.events(job_id):
+            if event.type == "progress":
+                bar.update(
+                    task,
+                    total=event.data["frames_total"],
+                    completed=event.data["frames_done"],
+                    description="rendering",
+                )
+            elif event.type in ("status", "activity"):
+                bar.update(
+                    task, description=str(event.data.get("status") or event.data.get("activity"))
+                )
+    return client.job(job_id)
+
+
+def submit(
+    drag_path: Annotated[
+        Path | None, typer.Argument(help="Drag-path JSON (omit with --turntable).")
+    ] = None,
+    server: Server = DEFAULT_SERVER,
+    scene: Annotated[str, typer.Option(help="A shipped scene.")] = "gnomon",
+    turntable: Annotated[
+        int | None, typer.Option(help="Submit a turntable of this many frames instead.")
+    ] = None,
+    width: int = 256,
+    height: int = 256,
+    spp: int = 64,
+    denoise: Annotated[bool, typer.Option("--denoise")] = False,
+    priority: int = 50,
+    wait: Annotated[bool, typer.Option("--wait", help="Follow the job until it ends.")] = False,
+    download_to: Annotated[
+        Path | None, typer.Option("--download", help="Download the results here (implies --wait).")
+    ] = None,
+) -> None:
+    """Submit a drag path (or a turntable) to a running service."""
+    render = {"width": width, "height": height, "spp": spp, "denoise": denoise}
+    with ArcballClient(server) as client:
+        try:
+            if turntable is not None:
+                created = client.submit_turntable(
+                    scene, turntable={"frames": turntable}, render=render, priority=priority
+                )
+            elif drag_path is not None:
+                created = client.submit_drag(
+                    json.loads(read_text(drag_path)), scene, render=render, priority=priority
+                )
+            else:
+                fail("give a drag-path file or --turntable FRAMES")
+            if not (wait or download_to):
+                _print(created)
+                return
+            finished = _follow(client, created["id"])
+            if download_to is not None:
+                written = client.download(created["id"], download_to)
+                typer.echo(f"downloaded {len(written)} files to {download_to}")
+        except ServiceError as exc:
+            fail(f"{server}: {exc}")
+        except (OSError, json.JSONDecodeError) as exc:
+            fail(str(exc))
+    typer.echo(
+        f"job {finished['id']}: {finished['status']} ({finished['frames_done']}/{finished['frames_total']} frames)"
+    )
+    if finished["status"] != "succeeded":
+        raise typer.Exit(1)
+
+
+def _call(server: str, action: str, *args: Any) -> Any:
+    with ArcballClient(server) as client:
+        try:
+            return getattr(client, action)(*args)
+        except ServiceError as exc:
+            fail(f"{server}: {exc}")
+        except OSError as exc:
+            fail(f"{server}: {exc}")
+
+
+def jobs(
+    server: Server = DEFAULT_SERVER,
+    status: Annotated[str | None, typer.Option(help="Only jobs of this status.")] = None,
+) -> None:
+    """List jobs, newest first."""
+    for item in _call(server, "jobs", status)["items"]:
+        typer.echo(
+            f"{item['id']}  {item['status']:<10} {item['kind']:<9} {item['scene']:<8} {item['frames_done']}/{item['frames_total']}"
+        )
+
+
+def job(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+    """Show one job."""
+    _print(_call(server, "job", job_id))
+
+
+def cancel(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+    """Cancel a job."""
+    _print(_call(server, "cancel", job_id))
+
+
+def retry(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+    """Retry a failed or canceled job's missing frames."""
+    _print(_call(server, "retry", job_id))
+
+
+def download(job_id: str, folder: Path, server: Server = DEFAULT_SERVER) -> None:
+    """Download a job's USD, keyframes, previews and frames."""
+    written = _call(server, "download", job_id, folder)
+    typer.echo(f"downloaded {len(written)} files to {folder}")
