@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query
+from fastapi.responses import JSONResponse
 
 from ..jobs.models import JobStatus
 from ..motion import DragPathError, animation_document, animation_from_drag, parse_drag_path
@@ -71,7 +72,7 @@ def drag_problem(problems: list[tuple[str, str]], prefix: str = "") -> Problem:
     )
 
 
-@router.post("/v1/keyframes", tags=["keyframes"])
+@router.post("/v1/keyframes", tags=["keyframes"], response_class=JSONResponse)
 def keyframes(
     state: State,
     drag: Annotated[dict[str, Any], Body(description="A drag path (shared/CONVENTIONS.md).")],
@@ -80,7 +81,7 @@ def keyframes(
     interpolation: Literal["slerp", "spline"] = "slerp",
     euler: Annotated[str | None, Query(description="An Euler sequence such as YXZ or xyz.")] = None,
     matrix: bool = False,
-) -> dict[str, Any]:
+) -> JSONResponse:
     """The math only: a drag path in, its keyframes and frames out (as ``arcball-render keyframes``)."""
     if euler is not None:
         try:
@@ -96,4 +97,6 @@ def keyframes(
     animation = animation_from_drag(
         path, fps=fps, tolerance_deg=tolerance_deg, interpolation=interpolation
     )
-    return animation_document(animation, euler=euler, matrix=matrix)
+    # Plain json.dumps: the document is numbers in lists, and FastAPI's generic encoder would
+    # walk every one of them (12 ms for 400 frames).
+    return JSONResponse(animation_document(animation, euler=euler, matrix=matrix))

@@ -10,10 +10,11 @@ the fewest keys, but it is sequential: one span test after another. Here it runs
 side by side. First a parallel decimation finds where the keys roughly fall: in rounds,
 every other key is tested for removal against all the samples its neighbours would then
 span, and all removals that pass are made together; this gives keys at power-of-two spacings,
-up to twice too many. Every 32nd of those keys then bounds a block, and the greedy search runs
-in all blocks at once, one vectorised span test per step for all of them. The cost is one key
-per block at most over a single greedy pass, in ``O(N log N)`` vectorised work instead of
-``O(N·L)`` Python steps.
+up to twice too many. Every 32nd of those keys then bounds a block, and the greedy
+search runs in all blocks at once, one vectorised span test per step for all of them. The cost
+is at most one key per block over a single greedy pass, and a last decimation round drops
+the boundaries that can go; all in ``O(N log N)`` vectorised work instead of ``O(N·L)``
+Python steps.
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ __all__ = ["interpolation_errors", "reduce_keyframes"]
 
 Indices = NDArray[np.intp]
 
-# The greedy pass restarts at every this many decimated keys: at most one key in as many
-# is spent on a block boundary, and the blocks' searches run side by side.
+# The greedy pass restarts every this many decimated keys: at most one key per block is spent
+# on its boundary (and dropped again if it can go), and the blocks search side by side, so the
+# steps in sequence, ~5 per key of a block, set the latency of a short drag (~17 ms).
 _KEYS_PER_BLOCK = 32
 # The spline moves every key's neighbourhood when one key is added; a few passes settle it.
 _SPLINE_REFINEMENT_PASSES = 50
@@ -84,12 +86,22 @@ def _spans_within(
     return np.asarray(np.logical_and.reduceat(np.abs(dot) >= cos_half_tolerance, offsets))
 
 
-def _decimate(times: Array, orientations: Array, cos_half_tolerance: float) -> Indices:
-    """Remove every other key in parallel rounds while the spans left stay within the bound."""
-    keys = np.arange(len(times))
+def _decimate(
+    times: Array,
+    orientations: Array,
+    cos_half_tolerance: float,
+    keys: Indices | None = None,
+    rounds: int | None = None,
+) -> Indices:
+    """Remove every other key in parallel rounds while the spans left stay within the bound.
+
+    Starts from every sample, or from ``keys``; runs until nothing more can go, or ``rounds``.
+    """
+    keys = np.arange(len(times)) if keys is None else keys
     dirty = np.ones(len(times), dtype=bool)  # may be removable: untested since a neighbour changed
     parity = 1
-    while len(keys) > 2 and dirty[keys[1:-1]].any():
+    while len(keys) > 2 and dirty[keys[1:-1]].any() and rounds != 0:
+        rounds = None if rounds is None else rounds - 1
         positions = np.arange(parity, len(keys) - 1, 2)
         positions = positions[(positions > 0) & dirty[keys[positions]]]
         parity ^= 1
@@ -197,6 +209,8 @@ def reduce_keyframes(
     decimated = _decimate(times, orientations, cos_half_tolerance)
     boundaries = np.union1d(decimated[::_KEYS_PER_BLOCK], decimated[-1:])
     keys = _greedy_between(times, orientations, boundaries, cos_half_tolerance)
+    # Two rounds (both parities) drop the block boundaries that can go; more find little.
+    keys = _decimate(times, orientations, cos_half_tolerance, keys, rounds=2)
     if interpolation == "spline":
         keys = _refine_for_spline(times, orientations, keys, tolerance)
     errors = interpolation_errors(times, orientations, keys, interpolation)
