@@ -657,3 +657,51 @@ def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:
         and "unknown scene 'teapot'" in refused.stderr
         and "Traceback" not in refused.stderr
     )
+
+
+def test_catalog_routes_and_priority(server: Server) -> None:
+    with server.client() as client:
+        health = client.get("/healthz").json()
+        assert health["status"] == "ok" and health["workers"] == 2
+        limits = client.get("/v1/limits").json()
+        assert limits["max_samples"] == 200_000 and limits["max_body_bytes"] == 16 * 1024 * 1024
+        scenes = client.get("/v1/scenes").json()
+        assert {s["name"] for s in scenes} == {"gnomon", "die", "knot", "globe"}
+        die = client.get("/v1/scenes/die").json()
+        assert die["triangles"] == 390 and die["bounds"]["max"][0] > 0.4
+        document = client.post(
+            "/v1/keyframes", params={"euler": "YXZ", "matrix": True}, json=DRAG
+        ).json()
+        local = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "service",
+                "keyframes",
+                str(ROOT / "examples" / "flick-spin.json"),
+                "--euler",
+                "YXZ",
+                "--matrix",
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        assert document == json.loads(local.stdout)
+        blocker = client.post(
+            "/v1/jobs",
+            json={
+                "turntable": {"frames": 40},
+                "scene": "knot",
+                "render": {**TINY, "width": 48, "height": 48, "spp": 4},
+            },
+        ).json()
+        waiting = client.post(
+            "/v1/jobs",
+            json={"turntable": {"frames": 2}, "scene": "die", "render": TINY, "priority": 5},
+        ).json()
+        changed = client.patch(f"/v1/jobs/{waiting['id']}", json={"priority": 99})
+        assert changed.status_code == 200 and changed.json()["priority"] == 99
+        assert client.patch(f"/v1/jobs/{waiting['id']}", json={"priority": 101}).status_code == 422
+        for job in (blocker, waiting):
+            wait_for(client, job["id"], ("succeeded",))

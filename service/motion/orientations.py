@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..rotation import (
+    IDENTITY,
     axis_angle_from_quaternion,
     make_sign_continuous,
     quaternion_conjugate,
@@ -144,6 +145,7 @@ def sample_orientations(drag: DragPath, *, tolerance: float = np.radians(0.05)) 
     """
     view = np.asarray(drag.view_orientation, dtype=np.float64)
     view_inverse = quaternion_conjugate(view)
+    through_default = bool(np.array_equal(view, IDENTITY))
     ball = drag.resolved_ball()
     orientation = np.asarray(drag.initial_orientation, dtype=np.float64)
     pieces_t: list[Array] = []
@@ -166,7 +168,12 @@ def sample_orientations(drag: DragPath, *, tolerance: float = np.radians(0.05)) 
             constraint=stroke.constraint,
             body_orientation=body_in_view,
         )
-        drag_world = quaternion_multiply(quaternion_multiply(view, drag_view), view_inverse)
+        # c q c⁻¹; the default camera is the identity, and 100 000 samples need not learn it.
+        drag_world = (
+            drag_view
+            if through_default
+            else quaternion_multiply(quaternion_multiply(view, drag_view), view_inverse)
+        )
         q = quaternion_multiply(drag_world, orientation)
         pieces_t.append(t)
         pieces_q.append(q)

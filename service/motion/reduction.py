@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..rotation import Interpolation, angle_between, sample_keyframes
+from ..rotation import Interpolation, angle_between, sample_keyframes, slerp
 from ..rotation.quaternion import Array
 
 __all__ = ["interpolation_errors", "reduce_keyframes"]
@@ -58,14 +58,14 @@ def interpolation_errors(
     return angle_between(interpolated, orientations)
 
 
-def _spans_within(
-    times: Array, orientations: Array, starts: Indices, ends: Indices, cos_half_tolerance: float
-) -> NDArray[np.bool_]:
-    """Whether slerp from ``starts[i]`` to ``ends[i]`` stays within the bound at every sample
-    strictly between them (each span must hold at least one).
+def _span_dots(
+    times: Array, orientations: Array, starts: Indices, ends: Indices
+) -> tuple[Array, Indices, Indices]:
+    """``|slerp · sample|`` at every sample strictly between ``starts[i]`` and ``ends[i]``.
 
     The slerped quaternion is never formed: its dot product with a sample is
     ``w₀ (q₀·q) + w₁ (q₁·q)``, and the angle between the keys is computed once per span.
+    Returns the dots, the sample indices they belong to, and where each span's run begins.
     """
     q0, q1 = orientations[starts], orientations[ends]
     q1 = np.where(np.einsum("ij,ij->i", q0, q1)[:, None] < 0.0, -q1, q1)
@@ -83,7 +83,30 @@ def _spans_within(
     w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * th) / st)
     w1 = np.where(small, u, np.sin(u * th) / st)
     dot = w0 * np.einsum("ij,ij->i", q0[span], q) + w1 * np.einsum("ij,ij->i", q1[span], q)
-    return np.asarray(np.logical_and.reduceat(np.abs(dot) >= cos_half_tolerance, offsets))
+    return np.abs(dot), samples, offsets
+
+
+def _spans_within(
+    times: Array, orientations: Array, starts: Indices, ends: Indices, cos_half_tolerance: float
+) -> NDArray[np.bool_]:
+    """Whether slerp from ``starts[i]`` to ``ends[i]`` stays within the bound at every sample
+    strictly between them (each span must hold at least one)."""
+    dots, _, offsets = _span_dots(times, orientations, starts, ends)
+    return np.asarray(np.logical_and.reduceat(dots >= cos_half_tolerance, offsets))
+
+
+def _max_slerp_error(times: Array, orientations: Array, keys: Indices) -> float:
+    """The largest angle between a sample and the slerp of ``keys``: the worst sample found by
+    the cheap dot product, its angle then measured exactly."""
+    inner = np.flatnonzero(np.diff(keys) > 1)
+    if len(inner) == 0:
+        return 0.0
+    dots, samples, _ = _span_dots(times, orientations, keys[inner], keys[inner + 1])
+    worst = samples[np.argmin(dots)]
+    span = np.searchsorted(keys, worst) - 1
+    a, b = keys[span], keys[span + 1]
+    u = (times[worst] - times[a]) / (times[b] - times[a])
+    return float(angle_between(slerp(orientations[a], orientations[b], u), orientations[worst]))
 
 
 def _decimate(
@@ -213,5 +236,5 @@ def reduce_keyframes(
     keys = _decimate(times, orientations, cos_half_tolerance, keys, rounds=2)
     if interpolation == "spline":
         keys = _refine_for_spline(times, orientations, keys, tolerance)
-    errors = interpolation_errors(times, orientations, keys, interpolation)
-    return keys, float(errors.max())
+        return keys, float(interpolation_errors(times, orientations, keys, "spline").max())
+    return keys, _max_slerp_error(times, orientations, keys)
