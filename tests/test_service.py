@@ -23,7 +23,7 @@ from pxr import Usd
 
 from service.usd import validation_errors
 
-from .helpers import ROOT
+from .helpers import ROOT, cli
 
 DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
 TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
@@ -101,6 +101,18 @@ def wait_for(
     raise TimeoutError(f"job {job_id} stayed {job['status']}")
 
 
+def submit_and_wait_for_frames(
+    client: httpx.Client, body: dict[str, Any], frames: int, timeout: float = 180
+) -> dict[str, Any]:
+    """Submit a job and return once it has rendered ``frames`` frames."""
+    job: dict[str, Any] = client.post("/v1/jobs", json=body).json()
+    deadline = time.monotonic() + timeout
+    while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < frames:
+        assert time.monotonic() < deadline, f"job {job['id']} rendered fewer than {frames} frames"
+        time.sleep(0.1)
+    return job
+
+
 def sse_events(
     client: httpx.Client, job_id: str, last_event_id: int | None = None
 ) -> list[tuple[int, str, dict[str, Any]]]:
@@ -144,18 +156,7 @@ def test_drag_job_end_to_end(server: Server, tmp_path: Path) -> None:
         usd = client.get(f"/v1/jobs/{job['id']}/animation.usda")
         assert usd.status_code == 200 and usd.headers["content-type"].startswith("model/vnd.usda")
         keyframes = client.get(f"/v1/jobs/{job['id']}/keyframes.json").json()
-        local = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "service",
-                "keyframes",
-                str(ROOT / "examples" / "flick-spin.json"),
-            ],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-        )
+        local = cli("keyframes", str(ROOT / "examples" / "flick-spin.json"))
         assert keyframes["frames"] == json.loads(local.stdout)["frames"]
 
         frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
@@ -211,11 +212,7 @@ def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
             "render": {**TINY, "spp": 4, "width": 48, "height": 48},
             "priority": 90,
         }
-        job = client.post("/v1/jobs", json=body).json()
-        deadline = time.monotonic() + 120
-        while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 4:
-            assert time.monotonic() < deadline
-            time.sleep(0.2)
+        job = submit_and_wait_for_frames(client, body, 4)
         canceled = client.post(f"/v1/jobs/{job['id']}/cancel")
         assert canceled.status_code == 200
         final = wait_for(client, job["id"], ("canceled",))
@@ -470,18 +467,12 @@ def test_server_killed_mid_job_finishes_after_restart(tmp_path: Path) -> None:
     first = Server(tmp_path / "data", "--workers", "1").start()
     try:
         with first.client() as client:
-            job = client.post(
-                "/v1/jobs",
-                json={
-                    "turntable": {"frames": 60},
-                    "scene": "globe",
-                    "render": {**TINY, "width": 48, "height": 48, "spp": 4},
-                },
-            ).json()
-            deadline = time.monotonic() + 120
-            while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 2:
-                assert time.monotonic() < deadline
-                time.sleep(0.1)
+            body = {
+                "turntable": {"frames": 60},
+                "scene": "globe",
+                "render": {**TINY, "width": 48, "height": 48, "spp": 4},
+            }
+            job = submit_and_wait_for_frames(client, body, 2)
     finally:
         first.stop(signal.SIGKILL)
     second = Server(tmp_path / "data", "--workers", "1")
@@ -543,17 +534,12 @@ def test_external_dask_cluster_and_a_worker_killed_mid_job(tmp_path: Path) -> No
             while client.get("/healthz").json()["workers"] < 2:
                 assert time.monotonic() < deadline
                 time.sleep(0.2)
-            job = client.post(
-                "/v1/jobs",
-                json={
-                    "turntable": {"frames": 48},
-                    "scene": "knot",
-                    "render": {**TINY, "width": 48, "height": 48, "spp": 8},
-                },
-            ).json()
-            while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 2:
-                assert time.monotonic() < deadline + 120
-                time.sleep(0.1)
+            body = {
+                "turntable": {"frames": 48},
+                "scene": "knot",
+                "render": {**TINY, "width": 48, "height": 48, "spp": 8},
+            }
+            job = submit_and_wait_for_frames(client, body, 2)
             os.killpg(workers[0].pid, signal.SIGKILL)  # one worker dies mid-job
             done = wait_for(client, job["id"], ("succeeded", "failed"))
             assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job['id']}/log").text
@@ -606,52 +592,15 @@ def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:
         "--spp",
         "1",
     ]
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "service",
-            "submit",
-            example,
-            *args,
-            "--download",
-            str(tmp_path / "cli"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
+    result = cli("submit", example, *args, "--download", str(tmp_path / "cli"))
     assert result.returncode == 0, result.stderr
     assert (
         "succeeded" in result.stdout
         and len(list((tmp_path / "cli" / "frames").glob("*.exr"))) == 36
     )
-    listing = subprocess.run(
-        [sys.executable, "-m", "service", "jobs", "--server", server.url],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=60,
-    )
+    listing = cli("jobs", "--server", server.url)
     assert listing.returncode == 0 and "succeeded" in listing.stdout
-    refused = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "service",
-            "submit",
-            example,
-            "--server",
-            server.url,
-            "--scene",
-            "teapot",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=60,
-    )
+    refused = cli("submit", example, "--server", server.url, "--scene", "teapot")
     assert (
         refused.returncode == 2
         and "unknown scene 'teapot'" in refused.stderr
@@ -672,20 +621,8 @@ def test_catalog_routes_and_priority(server: Server) -> None:
         document = client.post(
             "/v1/keyframes", params={"euler": "YXZ", "matrix": True}, json=DRAG
         ).json()
-        local = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "service",
-                "keyframes",
-                str(ROOT / "examples" / "flick-spin.json"),
-                "--euler",
-                "YXZ",
-                "--matrix",
-            ],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
+        local = cli(
+            "keyframes", str(ROOT / "examples" / "flick-spin.json"), "--euler", "YXZ", "--matrix"
         )
         assert document == json.loads(local.stdout)
         blocker = client.post(
