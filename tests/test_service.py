@@ -642,3 +642,34 @@ def test_catalog_routes_and_priority(server: Server) -> None:
         assert client.patch(f"/v1/jobs/{waiting['id']}", json={"priority": 101}).status_code == 422
         for job in (blocker, waiting):
             wait_for(client, job["id"], ("succeeded",))
+
+
+def test_full_queue_answers_503_and_limits_are_configurable(tmp_path: Path) -> None:
+    (tmp_path / "limits.json").write_text(json.dumps({"max_queued": 1, "max_frames": 100}))
+    server = Server(
+        tmp_path / "data", "--workers", "1", "--limits", str(tmp_path / "limits.json")
+    ).start()
+    try:
+        with server.client() as client:
+            assert client.get("/v1/limits").json()["max_queued"] == 1
+            body = {
+                "turntable": {"frames": 100},
+                "scene": "knot",
+                "render": {**TINY, "width": 48, "height": 48, "spp": 4},
+            }
+            answers = [client.post("/v1/jobs", json=body) for _ in range(3)]
+            full = [a for a in answers if a.status_code == 503]
+            assert full and full[0].headers["content-type"].startswith("application/problem+json")
+            assert (
+                "queue is full" in full[0].json()["detail"]
+                and full[0].headers["retry-after"] == "30"
+            )
+            too_long = client.post("/v1/jobs", json={**body, "turntable": {"frames": 101}})
+            assert too_long.status_code == 422 and "limit of 100" in too_long.json()["detail"]
+            for answer in answers:
+                if answer.status_code == 202:
+                    client.post(f"/v1/jobs/{answer.json()['id']}/cancel")
+    finally:
+        server.stop()
+    bad = cli("serve", "--limits", str(tmp_path / "nope.json"))
+    assert bad.returncode == 2 and "no such file" in bad.stderr

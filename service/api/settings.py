@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict
 
 from ..motion import DEFAULT_MAX_SAMPLES
 
@@ -13,7 +13,9 @@ __all__ = ["Limits", "Settings"]
 
 
 class Limits(BaseModel):
-    """What one request may ask for; ``GET /v1/limits`` shows them."""
+    """What one request may ask for; ``GET /v1/limits`` shows them, ``serve --limits`` sets them."""
+
+    model_config = ConfigDict(extra="forbid")
 
     max_body_bytes: int = 16 * 1024 * 1024
     max_samples: int = DEFAULT_MAX_SAMPLES

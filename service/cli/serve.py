@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from .common import fail, read_text
+
 __all__ = ["serve"]
 
 
@@ -25,11 +27,25 @@ def serve(
     workers: Annotated[
         int, typer.Option(min=1, max=64, help="Worker processes of the local cluster.")
     ] = 2,
+    limits: Annotated[
+        Path | None,
+        typer.Option(help="A JSON file overriding any of the limits shown at /v1/limits."),
+    ] = None,
 ) -> None:
     """Run the HTTP service (FastAPI on uvicorn; OpenAPI docs at /docs)."""
     import uvicorn
+    from pydantic import ValidationError
 
-    from ..api import Settings, create_app
+    from ..api import Limits, Settings, create_app
 
-    app = create_app(Settings(data_dir=data_dir, scheduler=scheduler, workers=workers))
+    chosen = Limits()
+    if limits is not None:
+        try:
+            chosen = Limits.model_validate_json(read_text(limits))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            fail(f"{limits}: {'.'.join(map(str, first['loc'])) or 'body'}: {first['msg']}")
+    app = create_app(
+        Settings(data_dir=data_dir, scheduler=scheduler, workers=workers, limits=chosen)
+    )
     uvicorn.run(app, host=host, port=port, log_level="info")
