@@ -8,7 +8,7 @@ from fastapi import APIRouter, Header, Response
 
 from ..jobs.models import BatchCreate, BatchPublic, JobStatus
 from ..jobs.store import JobRow
-from .jobs import check_job, job_public
+from .jobs import check_job, job_public, reused_key
 from .problems import Problem
 from .state import State
 
@@ -57,11 +57,7 @@ def submit_batch(
     specs = [(job.model_dump(mode="json"), job.scene, job.priority) for job in jobs]
     batch_id, stored, created = state.store.create_batch(body, specs, idempotency_key)
     if not created and stored != body:
-        raise Problem(
-            422,
-            "Idempotency-Key: this key was used with a different request body",
-            errors=[{"path": "Idempotency-Key", "message": "reused with a different body"}],
-        )
+        raise reused_key()
     response.headers["Location"] = f"/v1/batches/{batch_id}"
     listed = state.store.batch_jobs(batch_id)
     assert listed is not None

@@ -37,7 +37,7 @@ def _file(path: Path, filename: str, etag: str | None = None) -> FileResponse:
     headers = {"ETag": f'"{etag}"'} if etag else None
     return FileResponse(
         path,
-        media_type=MEDIA_TYPES[path.suffix if path.suffix else Path(filename).suffix],
+        media_type=MEDIA_TYPES[Path(filename).suffix],
         filename=filename,
         headers=headers,
     )

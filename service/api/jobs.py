@@ -14,13 +14,13 @@ from pydantic import BaseModel, Field
 
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus
 from ..jobs.store import JobRow
-from ..motion import parse_drag_path, sample_orientations
+from ..motion import DragPathError, parse_drag_path, sample_orientations
 from ..usd import shipped_scenes
 from .catalog import drag_problem
 from .problems import Problem
 from .state import AppState, Job, State
 
-__all__ = ["check_job", "frames_public", "job_public", "router"]
+__all__ = ["check_job", "frames_public", "job_public", "reused_key", "router"]
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
 
@@ -43,12 +43,26 @@ def job_public(job: JobRow) -> JobPublic:
     )
 
 
-def _frames_needed(request: JobCreate) -> int:
+def _frames_needed(request: JobCreate, max_samples: int) -> int:
+    """Frames the job will render; a drag path is validated (once) on the way."""
     if request.turntable is not None:
         return request.turntable.frames
     assert request.drag is not None
-    motion = sample_orientations(parse_drag_path(request.drag))
+    try:
+        drag = parse_drag_path(request.drag, max_samples=max_samples)
+    except DragPathError as exc:
+        raise drag_problem(exc.problems, "drag") from None
+    motion = sample_orientations(drag)
     return math.floor(motion.duration * request.animation.fps + 1e-9) + 1
+
+
+def reused_key() -> Problem:
+    """The answer to an ``Idempotency-Key`` sent again with another body."""
+    return Problem(
+        422,
+        "Idempotency-Key: this key was used with a different request body",
+        errors=[{"path": "Idempotency-Key", "message": "reused with a different body"}],
+    )
 
 
 def check_job(request: JobCreate, state: AppState) -> None:
@@ -60,11 +74,8 @@ def check_job(request: JobCreate, state: AppState) -> None:
             f"scene: unknown scene {request.scene!r}",
             errors=[{"path": "scene", "message": f"use one of {', '.join(shipped_scenes())}"}],
         )
-    problems = request.drag_problems(limits.max_samples)
-    if problems:
-        raise drag_problem(problems, "drag")
     render = request.render
-    frames = _frames_needed(request)
+    frames = _frames_needed(request, limits.max_samples)
     checks = [
         (
             frames <= limits.max_frames,
@@ -115,11 +126,7 @@ def submit_job(
         body, request.kind, request.scene, request.priority, idempotency_key
     )
     if not created and job.request != body:
-        raise Problem(
-            422,
-            "Idempotency-Key: this key was used with a different request body",
-            errors=[{"path": "Idempotency-Key", "message": "reused with a different body"}],
-        )
+        raise reused_key()
     response.headers["Location"] = f"/v1/jobs/{job.id}"
     return job_public(job)
 

@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, field_validator, model_validator
 
-from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, DragPathError, parse_drag_path
+from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG
 from ..render import MAX_SIZE, MAX_SPP, RenderOptions
 
 __all__ = [
@@ -113,16 +113,6 @@ class JobCreate(_Strict):
     @property
     def kind(self) -> JobKind:
         return JobKind.drag if self.drag is not None else JobKind.turntable
-
-    def drag_problems(self, max_samples: int) -> list[tuple[str, str]]:
-        """The drag path's problems as ``(path within the drag, message)``."""
-        if self.drag is None:
-            return []
-        try:
-            parse_drag_path(self.drag, max_samples=max_samples)
-        except DragPathError as exc:
-            return exc.problems
-        return []
 
 
 class BatchCreate(_Strict):
