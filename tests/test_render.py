@@ -15,13 +15,13 @@ from service.motion import animation_from_drag, parse_drag_path, turntable_anima
 from service.render import (
     FrameRenderer,
     RenderOptions,
-    mesh_arrays,
     parse_frame_range,
     render_animation,
 )
 from service.render.variant import probe_variant
 from service.rotation import angle_between, quaternion_from_axis_angle, rotate_vectors
 from service.usd import resolve_scene, write_animation
+from service.usd.geometry import mesh_arrays
 
 from .helpers import ROOT, cli
 

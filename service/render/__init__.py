@@ -12,7 +12,7 @@ from .frames import (
     render_animation,
 )
 from .options import AOVS, MAX_SIZE, MAX_SPP, RenderOptions, parse_frame_range
-from .translate import CameraSetup, MeshArrays, Translation, mesh_arrays, translate_stage
+from .translate import Translation, translate_stage
 from .variant import DEFAULT_VARIANT, FALLBACK_VARIANT, select_variant
 
 __all__ = [
@@ -21,16 +21,13 @@ __all__ = [
     "FALLBACK_VARIANT",
     "MAX_SIZE",
     "MAX_SPP",
-    "CameraSetup",
     "FrameRenderer",
     "FrameResult",
-    "MeshArrays",
     "RenderOptions",
     "RenderResult",
     "Translation",
     "frame_count",
     "frame_path",
-    "mesh_arrays",
     "parse_frame_range",
     "render_animation",
     "select_variant",

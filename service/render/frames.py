@@ -21,10 +21,11 @@ from pxr import Usd
 from ..rotation import quaternion_from_matrix
 from ..rotation.quaternion import Array
 from ..usd import read_animation
+from ..usd.geometry import transform_normals, transform_points
 from .denoise import denoise
 from .options import RENDERED_AOVS, RenderOptions
 from .output import srgb_preview, write_contact_sheet, write_exr, write_gif, write_png
-from .translate import Translation, transform_normals, transform_points, translate_stage
+from .translate import Translation, translate_stage
 from .variant import DEFAULT_VARIANT, select_variant
 
 __all__ = [

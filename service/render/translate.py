@@ -8,7 +8,6 @@ the report. Moving meshes keep their local vertices so the frame loop can move t
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,16 +16,20 @@ from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..rotation.quaternion import Array
 from ..usd import animated_prims
+from ..usd.geometry import (
+    CameraSetup,
+    MeshArrays,
+    connected_texture,
+    gprim_arrays,
+    primvar,
+    scene_camera,
+    transform_normals,
+    transform_points,
+    usd_matrix,
+)
 from .options import RENDERED_AOVS, RenderOptions
 
-__all__ = [
-    "CameraSetup",
-    "MeshArrays",
-    "MovingMesh",
-    "Translation",
-    "mesh_arrays",
-    "translate_stage",
-]
+__all__ = ["MovingMesh", "Translation", "translate_stage"]
 
 _SUPPORTED_LIGHTS = (
     UsdLux.DistantLight,
@@ -35,17 +38,6 @@ _SUPPORTED_LIGHTS = (
     UsdLux.DiskLight,
     UsdLux.DomeLight,
 )
-_DEFAULT_FOV_DEG = 30.0
-
-
-@dataclass(frozen=True)
-class MeshArrays:
-    """A triangle mesh: ``points`` (V, 3), ``faces`` (T, 3), optional ``normals`` and ``st``."""
-
-    points: Array
-    faces: np.ndarray
-    normals: Array | None = None
-    st: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -58,17 +50,6 @@ class MovingMesh:
     normals: Array | None
 
 
-@dataclass(frozen=True)
-class CameraSetup:
-    """The sensor: camera-to-world (column vectors, USD's −Z view), horizontal field of view."""
-
-    prim_path: str | None
-    to_world: Array
-    fov_x_deg: float
-    near: float
-    far: float
-
-
 @dataclass
 class Translation:
     """What :func:`translate_stage` made: the scene, what moves, the camera and the report."""
@@ -79,106 +60,6 @@ class Translation:
     camera: CameraSetup
     report: list[str] = field(default_factory=list)
     triangles: int = 0
-
-
-def _matrix(m: Any) -> Array:
-    return np.array(m).T  # USD row vectors → column vectors
-
-
-def _expand(
-    values: Array, interpolation: str, indices: np.ndarray, face_of_corner: np.ndarray
-) -> Array:
-    """Per-corner values of a primvar, whatever its interpolation."""
-    if interpolation in ("vertex", "varying"):
-        return values[indices]
-    if interpolation == "faceVarying":
-        return values
-    if interpolation == "uniform":
-        return values[face_of_corner]
-    return np.repeat(values[:1], len(indices), axis=0)
-
-
-def _primvar(prim: Usd.Prim, name: str, code: Usd.TimeCode) -> tuple[Array | None, str]:
-    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
-    if primvar and primvar.HasValue():
-        value = primvar.ComputeFlattened(code)
-        if value is not None and len(value):
-            return np.asarray(value, dtype=np.float64), str(primvar.GetInterpolation())
-    return None, ""
-
-
-def mesh_arrays(mesh: UsdGeom.Mesh, code: Usd.TimeCode | None = None) -> MeshArrays:
-    """Triangulated local-space geometry of a ``UsdGeom.Mesh`` (polygons fanned).
-
-    Vertices are shared when every attribute is per vertex; with face-varying normals or
-    texture coordinates each face corner becomes a vertex of its own. Left-handed meshes are
-    rewound; ``st`` is flipped to Mitsuba's top-left texture origin.
-    """
-    code = Usd.TimeCode.EarliestTime() if code is None else code
-    points = np.asarray(mesh.GetPointsAttr().Get(code), dtype=np.float64).reshape(-1, 3)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(code), dtype=np.int64)
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(code), dtype=np.int64)
-    if len(points) == 0 or len(counts) == 0:
-        return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.uint32))
-    starts = np.cumsum(counts) - counts
-    per_face = np.maximum(counts - 2, 0)
-    face_of_triangle = np.repeat(np.arange(len(counts)), per_face)
-    k = np.arange(per_face.sum()) - np.repeat(np.cumsum(per_face) - per_face, per_face)
-    first = starts[face_of_triangle]
-    corners = np.stack([first, first + k + 1, first + k + 2], axis=1)
-    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
-        corners = corners[:, [0, 2, 1]]
-    face_of_corner = np.repeat(np.arange(len(counts)), counts)
-    prim = mesh.GetPrim()
-    normals, normal_interp = _primvar(prim, "normals", code)
-    if normals is None and mesh.GetNormalsAttr().HasValue():
-        normals = np.asarray(mesh.GetNormalsAttr().Get(code), dtype=np.float64)
-        normal_interp = str(mesh.GetNormalsInterpolation())
-    st, st_interp = _primvar(prim, "st", code)
-    if st is not None:
-        st = np.column_stack([st[:, 0], 1.0 - st[:, 1]])
-    shared = all(interp in ("vertex", "varying", "") for interp in (normal_interp, st_interp))
-    if shared:
-        return MeshArrays(points, indices[corners].astype(np.uint32), normals, st)
-    return MeshArrays(
-        points[indices],
-        corners.astype(np.uint32),
-        None if normals is None else _expand(normals, normal_interp, indices, face_of_corner),
-        None if st is None else _expand(st, st_interp, indices, face_of_corner),
-    )
-
-
-def _cube_arrays(cube: UsdGeom.Cube) -> MeshArrays:
-    h = 0.5 * float(cube.GetSizeAttr().Get())
-    points = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)])
-    quads = np.array(
-        [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
-    )
-    faces = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]).astype(np.uint32)
-    return MeshArrays(points, faces)
-
-
-def _sphere_arrays(sphere: UsdGeom.Sphere, rows: int = 24, cols: int = 48) -> MeshArrays:
-    r = float(sphere.GetRadiusAttr().Get())
-    theta, phi = np.meshgrid(
-        np.linspace(0, np.pi, rows + 1), np.linspace(0, 2 * np.pi, cols + 1), indexing="ij"
-    )
-    normals = np.stack(
-        [np.sin(theta) * np.sin(phi), np.cos(theta), np.sin(theta) * np.cos(phi)], -1
-    ).reshape(-1, 3)
-    a = (np.arange(rows)[:, None] * (cols + 1) + np.arange(cols)[None]).ravel()
-    faces = np.concatenate(
-        [np.stack([a, a + cols + 1, a + cols + 2], 1), np.stack([a, a + cols + 2, a + 1], 1)]
-    )
-    return MeshArrays(r * normals, faces.astype(np.uint32), normals)
-
-
-def _connected_texture(shader_input: UsdShade.Input) -> UsdShade.Shader | None:
-    sources, _ = shader_input.GetConnectedSources()
-    if not sources:
-        return None
-    shader = UsdShade.Shader(sources[0].source.GetPrim())
-    return shader if shader.GetIdAttr().Get() == "UsdUVTexture" else None
 
 
 class _Materials:
@@ -198,7 +79,7 @@ class _Materials:
 
     def _base_color(self, shader: UsdShade.Shader, path: str) -> dict[str, Any]:
         shader_input = shader.GetInput("diffuseColor")
-        texture = _connected_texture(shader_input) if shader_input else None
+        texture = connected_texture(shader_input) if shader_input else None
         if texture is not None:
             asset = texture.GetInput("file").Get() if texture.GetInput("file") else None
             if asset is not None and asset.resolvedPath:
@@ -234,7 +115,7 @@ class _Materials:
                 )
                 shader = None
         if shader is None:
-            color, _ = _primvar(prim, "displayColor", Usd.TimeCode.EarliestTime())
+            color, _ = primvar(prim, "displayColor", Usd.TimeCode.EarliestTime())
             rgb = [0.18, 0.18, 0.18] if color is None else [float(c) for c in color[0]]
             return {"type": "diffuse", "reflectance": {"type": "rgb", "value": rgb}}
         path = str(material.GetPath()) if material else str(prim.GetPath())
@@ -326,40 +207,6 @@ def _light(mi: Any, prim: Usd.Prim, world: Array, report: list[str]) -> dict[str
     return None
 
 
-def _camera(
-    stage: Usd.Stage, cache: UsdGeom.XformCache, geometry: list[Array], report: list[str]
-) -> CameraSetup:
-    cameras = sorted(
-        (p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)), key=lambda p: str(p.GetPath())
-    )
-    if cameras:
-        prim = cameras[0]
-        gf = UsdGeom.Camera(prim).GetCamera(Usd.TimeCode.EarliestTime())
-        if gf.projection != gf.Perspective:
-            report.append(f"{prim.GetPath()}: orthographic projection rendered as perspective")
-        fov = math.degrees(2.0 * math.atan(gf.horizontalAperture / (2.0 * gf.focalLength)))
-        near, far = gf.clippingRange.min, gf.clippingRange.max
-        if len(cameras) > 1:
-            report.append(f"{len(cameras)} cameras: rendering through {prim.GetPath()}")
-        return CameraSetup(
-            str(prim.GetPath()), _matrix(cache.GetLocalToWorldTransform(prim)), fov, near, far
-        )
-    if not geometry:
-        raise ValueError("the stage has no camera and no geometry to frame with one")
-    radius = max(float(np.max(np.linalg.norm(points, axis=1))) for points in geometry) or 1.0
-    distance = 1.05 * radius / math.sin(math.radians(_DEFAULT_FOV_DEG) / 2)
-    to_world = np.eye(4)
-    to_world[2, 3] = distance
-    report.append("no camera: added one on +Z framing all geometry")
-    return CameraSetup(
-        None,
-        to_world,
-        _DEFAULT_FOV_DEG,
-        max(distance - 1.5 * radius, 1e-3),
-        distance + 1.5 * radius,
-    )
-
-
 def _integrator(options: RenderOptions) -> dict[str, Any]:
     return {"type": "path", "max_depth": options.max_depth, "hide_emitters": True}
 
@@ -421,17 +268,6 @@ def _make_mesh(mi: Any, key: str, arrays: MeshArrays, bsdf: Any) -> Any:
     return mesh
 
 
-def transform_points(matrix: Array, points: Array) -> Array:
-    """``M p`` for points, shape (V, 3)."""
-    return np.asarray(points @ matrix[:3, :3].T + matrix[:3, 3])
-
-
-def transform_normals(matrix: Array, normals: Array) -> Array:
-    """Normals by the inverse transpose, renormalised, shape (V, 3)."""
-    n = normals @ np.linalg.inv(matrix[:3, :3])
-    return np.asarray(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30))
-
-
 def translate_stage(
     stage: Usd.Stage, options: RenderOptions, time_code: float | None = None
 ) -> Translation:
@@ -466,25 +302,20 @@ def translate_stage(
                 continue
             if str(prim.GetPath()) in moving_paths:
                 report.append(f"{prim.GetPath()}: moving lights are rendered where they start")
-            light = _light(mi, prim, _matrix(cache.GetLocalToWorldTransform(prim)), report)
+            light = _light(mi, prim, usd_matrix(cache.GetLocalToWorldTransform(prim)), report)
             if light is not None:
                 lights[f"light_{len(lights):03d}"] = light
             continue
         if not prim.IsA(UsdGeom.Gprim):
             continue
-        if prim.IsA(UsdGeom.Mesh):
-            arrays = mesh_arrays(UsdGeom.Mesh(prim), start)
-        elif prim.IsA(UsdGeom.Cube):
-            arrays = _cube_arrays(UsdGeom.Cube(prim))
-        elif prim.IsA(UsdGeom.Sphere):
-            arrays = _sphere_arrays(UsdGeom.Sphere(prim))
-        else:
+        arrays = gprim_arrays(prim, start)
+        if arrays is None:
             report.append(f"{prim.GetPath()}: {prim.GetTypeName()} is not translated")
             continue
         if len(arrays.faces) == 0:
             continue
         key = f"shape_{len(shapes):03d}"
-        world = _matrix(cache.GetLocalToWorldTransform(prim))
+        world = usd_matrix(cache.GetLocalToWorldTransform(prim))
         placed = MeshArrays(
             transform_points(world, arrays.points),
             arrays.faces,
@@ -496,7 +327,7 @@ def translate_stage(
         triangles += len(arrays.faces)
         if str(prim.GetPath()) in moving_paths:
             moving.append(MovingMesh(key, str(prim.GetPath()), arrays.points, arrays.normals))
-    camera = _camera(stage, cache, world_geometry, report)
+    camera = scene_camera(stage, cache, world_geometry, report)
     if not lights:
         lights["light_default"] = {"type": "constant", "radiance": _rgb(np.full(3, 0.5))}
         report.append("no lights: added a uniform grey sky")
