@@ -8,15 +8,28 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test lint pytest bench clean
+.PHONY: setup test-setup run test lint pytest jstest bench clean
+
+# The browser tests drive Debian's Chromium (Playwright cannot download its own here).
+CHROMIUM ?= /usr/bin/chromium
+NODE ?= $(shell command -v node || echo /usr/bin/node)
 
 setup: $(STAMP) $(LIBLLVM)
+test-setup: setup $(CHROMIUM) $(NODE)
 
 # System packages, installed once (as root, or through sudo when not root).
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 $(LIBLLVM):
 	$(SUDO) apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libllvm19
+
+$(CHROMIUM):
+	$(SUDO) apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium
+
+$(NODE):
+	$(SUDO) apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq nodejs
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,10 +47,14 @@ lint: setup
 	$(BIN)/ruff format --check service tests benchmarks examples scenes clients
 	$(BIN)/mypy
 
-pytest: setup
-	$(BIN)/pytest
+pytest: test-setup
+	CHROMIUM=$(CHROMIUM) $(BIN)/pytest
 
-test: lint pytest
+# The web page's arcball against the vectors the Python suite checks.
+jstest: test-setup
+	$(NODE) --test tests/js/*.test.mjs
+
+test: lint jstest pytest
 
 bench: setup
 	$(BIN)/python -m benchmarks.bench_rotation

@@ -6,7 +6,6 @@ import io
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -23,63 +22,11 @@ from pxr import Usd
 
 from service.usd import validation_errors
 
-from .helpers import ROOT, cli
+from .helpers import ROOT, Server, cli, free_port
 
 DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
 TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
 BIN = Path(sys.executable).parent
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class Server:
-    """``arcball-render serve`` in a subprocess, on a free loopback port."""
-
-    def __init__(self, data_dir: Path, *args: str) -> None:
-        self.data_dir = data_dir
-        self.args = args
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.process: subprocess.Popen[bytes] | None = None
-
-    def start(self) -> Server:
-        command = [
-            sys.executable,
-            "-m",
-            "service",
-            "serve",
-            "--port",
-            str(self.port),
-            "--data-dir",
-            str(self.data_dir),
-            *self.args,
-        ]
-        log = (self.data_dir.parent / f"server-{self.port}.log").open("ab")
-        self.process = subprocess.Popen(
-            command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True
-        )
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.url}/healthz", timeout=2).status_code == 200:
-                    return self
-            except httpx.TransportError:
-                pass
-            assert self.process.poll() is None, "the server exited while starting"
-            time.sleep(0.3)
-        raise TimeoutError("the server did not start")
-
-    def stop(self, sig: int = signal.SIGTERM) -> None:
-        if self.process is not None and self.process.poll() is None:
-            os.killpg(self.process.pid, sig)
-            self.process.wait(timeout=60)
-
-    def client(self) -> httpx.Client:
-        return httpx.Client(base_url=self.url, timeout=60)
 
 
 @pytest.fixture(scope="module")
@@ -295,6 +242,14 @@ def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
             "exactly one of drag and turntable",
         ),
         ("POST", "/v1/jobs", {"json": {**job, "scene": "teapot"}}, 422, "unknown scene 'teapot'"),
+        ("GET", "/v1/scenes/teapot/preview-mesh", {}, 404, "no scene 'teapot'"),
+        (
+            "GET",
+            "/v1/scenes/die/preview-mesh",
+            {"params": {"max_triangles": 5}},
+            422,
+            "max_triangles",
+        ),
         ("POST", "/v1/jobs", {"json": {**job, "scene": "../../etc/passwd"}}, 422, "scene"),
         ("POST", "/v1/jobs", {"json": {**job, "render": {"width": 0}}}, 422, "render.width"),
         ("POST", "/v1/jobs", {"json": {**job, "render": {"width": -5}}}, 422, "render.width"),
@@ -452,6 +407,7 @@ def test_openapi_documents_every_route(server: Server) -> None:
     for route in (
         "/healthz",
         "/v1/scenes",
+        "/v1/scenes/{name}/preview-mesh",
         "/v1/keyframes",
         "/v1/jobs",
         "/v1/jobs/{job_id}/events",

@@ -20,6 +20,11 @@ def test_vectors_file_is_current() -> None:
             k: v for k, v in b.items() if k != "drag_rotation"
         }
         assert np.allclose(a["drag_rotation"], b["drag_rotation"], atol=1e-12, rtol=0)
+    assert [d["name"] for d in stored["drag_paths"]] == [d["name"] for d in fresh["drag_paths"]]
+    for a, b in zip(stored["drag_paths"], fresh["drag_paths"], strict=True):
+        assert a["drag"] == b["drag"]
+        assert np.allclose(a["times"], b["times"], atol=1e-12, rtol=0)
+        assert np.allclose(a["orientations"], b["orientations"], atol=1e-12, rtol=0)
 
 
 def test_core_reproduces_every_vector() -> None:

@@ -16,13 +16,15 @@ from . import batches, catalog, files, jobs
 from .problems import BodyLimit, install_problem_handlers
 from .settings import Settings
 from .state import AppState
+from .web import mount_web
 
 __all__ = ["create_app"]
 
 DESCRIPTION = """
 Arcball drag paths and turntables rendered into USD animations and EXR frames.
 
-POST a drag path to `/v1/keyframes` for the math alone, or a job to `/v1/jobs` to render it;
+The web page at `/` records drags with the mouse and renders them. POST a drag path to
+`/v1/keyframes` for the math alone, or a job to `/v1/jobs` to render it;
 follow `/v1/jobs/{id}/events` (Server-Sent Events) and download the results. Every error is
 `application/problem+json` (RFC 9457). The limits in force are at `/v1/limits`.
 """
@@ -72,4 +74,5 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
     for module in (catalog, jobs, batches, files):
         app.include_router(module.router)
+    mount_web(app)
     return app

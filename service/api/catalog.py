@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
 
 from ..jobs.models import JobStatus
 from ..motion import DragPathError, animation_document, animation_from_drag, parse_drag_path
 from ..rotation import check_sequence
 from ..usd import shipped_scenes
+from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
 from .problems import Problem
 from .settings import Limits
 from .state import State
@@ -53,12 +56,85 @@ def list_scenes() -> list[dict[str, Any]]:
     return [_scene_public(name) for name in shipped_scenes()]
 
 
+def _known_scene(name: str) -> str:
+    if name not in shipped_scenes():
+        raise Problem(404, f"no scene {name!r}: use one of {', '.join(shipped_scenes())}")
+    return name
+
+
 @router.get("/v1/scenes/{name}", tags=["scenes"])
 def get_scene(name: str) -> dict[str, Any]:
     """One shipped scene."""
-    if name not in shipped_scenes():
-        raise Problem(404, f"no scene {name!r}: use one of {', '.join(shipped_scenes())}")
-    return _scene_public(name)
+    return _scene_public(_known_scene(name))
+
+
+class PreviewCamera(BaseModel):
+    """The camera the renderer looks through."""
+
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float] = Field(
+        description="Camera-to-world [w, x, y, z]; a drag path's view_orientation."
+    )
+    fov_x_deg: float = Field(description="Horizontal field of view, across the image width.")
+    near: float
+    far: float
+
+
+class PreviewPartPublic(BaseModel):
+    """One prim's triangles in world space at rest, as flat arrays."""
+
+    path: str
+    moving: bool = Field(description="Turns with the model (else environment: ground, props).")
+    points: list[float] = Field(description="x, y, z per vertex.")
+    triangles: list[int] = Field(description="Three vertex indices per triangle, CCW outside.")
+    colors: list[float] = Field(description="Linear Rec.709 r, g, b per vertex.")
+
+
+class PreviewMeshPublic(BaseModel):
+    """A low-poly scene for a live preview; the model turns about the world origin."""
+
+    scene: str
+    camera: PreviewCamera
+    parts: list[PreviewPartPublic]
+    triangles: int
+    source_triangles: int
+
+
+@lru_cache(maxsize=32)
+def _preview_public(name: str, max_triangles: int) -> PreviewMeshPublic:
+    mesh = preview_mesh(shipped_scenes()[name], max_triangles)
+    camera = mesh.camera
+    return PreviewMeshPublic(
+        scene=name,
+        camera=PreviewCamera(
+            position=tuple(camera.to_world[:3, 3].tolist()),
+            orientation=tuple(mesh.camera_orientation().tolist()),
+            fov_x_deg=camera.fov_x_deg,
+            near=camera.near,
+            far=camera.far,
+        ),
+        parts=[
+            PreviewPartPublic(
+                path=part.path,
+                moving=part.moving,
+                points=part.points.round(5).ravel().tolist(),
+                triangles=part.triangles.ravel().tolist(),
+                colors=part.colors.round(4).ravel().tolist(),
+            )
+            for part in mesh.parts
+        ],
+        triangles=mesh.triangles,
+        source_triangles=mesh.source_triangles,
+    )
+
+
+@router.get("/v1/scenes/{name}/preview-mesh", tags=["scenes"])
+def get_preview_mesh(
+    name: str,
+    max_triangles: Annotated[int, Query(ge=100, le=50_000)] = DEFAULT_PREVIEW_TRIANGLES,
+) -> PreviewMeshPublic:
+    """A simplified copy of the scene and its camera, for drawing while a person drags."""
+    return _preview_public(_known_scene(name), max_triangles)
 
 
 def drag_problem(problems: list[tuple[str, str]], prefix: str = "") -> Problem:

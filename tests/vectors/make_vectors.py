@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from service.motion import parse_drag_path, sample_orientations
 from service.rotation import (
     CONSTRAINT_NAMES,
     MODES,
@@ -22,6 +23,7 @@ from service.rotation import (
 )
 
 PATH = Path(__file__).with_name("arcball.json")
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 CONSTRAINTS: list[Any] = [None, *CONSTRAINT_NAMES, [1.0, 2.0, -0.5]]
 
 
@@ -92,6 +94,52 @@ def lifts() -> list[dict[str, Any]]:
     ]
 
 
+def _through_a_camera() -> dict[str, Any]:
+    """Seen through a tilted camera, from a turned start; a press catches a spin."""
+    rng = np.random.default_rng(7)
+
+    def stroke(t0: float, xy: list[list[float]], **extra: Any) -> dict[str, Any]:
+        t = t0 + np.cumsum(np.r_[0.0, rng.uniform(0.006, 0.011, len(xy) - 1)])
+        return {**extra, "samples": [[round(float(a), 4), *b] for a, b in zip(t, xy, strict=True)]}
+
+    return {
+        "viewport": {"width": 640, "height": 480},
+        "mode": "sphere",
+        "initial_orientation": quaternion_from_axis_angle([0.0, 1.0, 0.0], 0.5).tolist(),
+        "view_orientation": quaternion_from_axis_angle([-0.5, 1.0, 0.1], 0.62).tolist(),
+        "strokes": [
+            stroke(0.0, [[300, 240], [320, 236], [350, 230], [390, 226]], spin={}),
+            stroke(
+                0.6, [[250, 300], [250, 300], [262, 280], [270, 262]], constraint="nearest-body"
+            ),
+            stroke(
+                0.9,
+                [[330, 250], [340, 240], [352, 229], [366, 219]],
+                constraint="nearest-view",
+                spin={"deceleration_deg_s2": 1440},
+            ),
+        ],
+    }
+
+
+def drag_paths() -> list[dict[str, Any]]:
+    """Whole drag paths and the world-space motion the service samples from them."""
+    drags = {p.stem: json.loads(p.read_text()) for p in sorted(EXAMPLES.glob("*.json"))}
+    drags["through-a-camera"] = _through_a_camera()
+    out = []
+    for name, drag in drags.items():
+        motion = sample_orientations(parse_drag_path(drag))
+        out.append(
+            {
+                "name": name,
+                "drag": drag,
+                "times": motion.times.tolist(),
+                "orientations": motion.orientations.tolist(),
+            }
+        )
+    return out
+
+
 def document() -> dict[str, Any]:
     return {
         "description": "Arcball drag rotations in view space, [w, x, y, z]; q_now = drag_rotation[i] * q_down.",
@@ -99,6 +147,7 @@ def document() -> dict[str, Any]:
         "tolerance": 1e-12,
         "lifts": lifts(),
         "cases": cases(),
+        "drag_paths": drag_paths(),
     }
 
 

@@ -1,0 +1,139 @@
+// A flat-shaded preview of a scene on a 2D canvas, seen through the scene's own camera.
+// The mesh comes from GET /v1/scenes/{name}/preview-mesh: world-space parts at rest, the model's
+// parts turning about the world origin (as the USD animation's /World/Object does). No WebGL:
+// headless browsers without a GPU draw this the same as any other.
+
+import { cross, dot3, matrixFromQuaternion, norm3, quaternionConjugate, rotateVector } from "./arcball.js";
+
+// Light from above, left and in front of the camera, in view space; a little ambient.
+const LIGHT = (() => {
+  const l = [-0.45, 0.7, 0.55];
+  const n = Math.hypot(...l);
+  return l.map((c) => c / n);
+})();
+const AMBIENT = 0.22;
+const BACKGROUND = "#20232a";
+
+const toSRGB = (c) => {
+  const v = Math.min(Math.max(c, 0), 1);
+  return Math.round(255 * (v <= 0.0031308 ? 12.92 * v : 1.055 * v ** (1 / 2.4) - 0.055));
+};
+
+/** The part of a camera-space polygon in front of the plane z = zNear (Sutherland–Hodgman). */
+function clipToNear(polygon, zNear) {
+  const out = [];
+  polygon.forEach((p, i) => {
+    const q = polygon[(i + 1) % polygon.length];
+    const pIn = p[2] <= zNear;
+    if (pIn) out.push(p);
+    if (pIn !== (q[2] <= zNear)) {
+      const u = (zNear - p[2]) / (q[2] - p[2]);
+      out.push([p[0] + u * (q[0] - p[0]), p[1] + u * (q[1] - p[1]), zNear]);
+    }
+  });
+  return out;
+}
+
+function packPart(part) {
+  const points = Float64Array.from(part.points);
+  const triangles = Uint32Array.from(part.triangles);
+  const count = triangles.length / 3;
+  // Flat shading: each triangle takes the mean colour of its corners.
+  const albedo = new Float64Array(count * 3);
+  for (let t = 0; t < count; t++) {
+    for (let k = 0; k < 3; k++) {
+      const v = triangles[3 * t + k];
+      for (let c = 0; c < 3; c++) albedo[3 * t + c] += part.colors[3 * v + c] / 3;
+    }
+  }
+  return { moving: part.moving, points, triangles, albedo, count };
+}
+
+export class ScenePreview {
+  /** @param {HTMLCanvasElement} canvas */
+  constructor(canvas) {
+    this.canvas = canvas;
+    this.context = canvas.getContext("2d");
+    this.mesh = null;
+  }
+
+  /** Use a preview mesh (the JSON of GET /v1/scenes/{name}/preview-mesh). */
+  setMesh(mesh) {
+    const camera = mesh.camera;
+    this.mesh = {
+      scene: mesh.scene,
+      eye: camera.position,
+      worldToCamera: quaternionConjugate(camera.orientation),
+      tanHalfFov: Math.tan((camera.fov_x_deg * Math.PI) / 360),
+      near: camera.near,
+      // The environment first: it is drawn under the model (a floor, not an occluder).
+      parts: mesh.parts.map(packPart).sort((a, b) => Number(a.moving) - Number(b.moving)),
+    };
+  }
+
+  /** The camera's rotation (camera-to-world), the view orientation a drag is seen through. */
+  get viewOrientation() {
+    return this.mesh ? quaternionConjugate(this.mesh.worldToCamera) : [1, 0, 0, 0];
+  }
+
+  /** Draw the scene with the model at `orientation` (world space, [w, x, y, z]). */
+  draw(orientation, width, height) {
+    const ctx = this.context;
+    ctx.fillStyle = BACKGROUND;
+    ctx.fillRect(0, 0, width, height);
+    if (!this.mesh) return;
+    const { eye, worldToCamera, tanHalfFov, near } = this.mesh;
+    const focal = width / 2 / tanHalfFov;
+    const model = matrixFromQuaternion(orientation);
+    for (const group of [false, true]) {
+      const faces = [];
+      for (const part of this.mesh.parts.filter((p) => p.moving === group)) {
+        this.#collect(part, part.moving ? model : null, { eye, worldToCamera, focal, near, width, height }, faces);
+      }
+      faces.sort((a, b) => a.depth - b.depth);
+      for (const face of faces) {
+        ctx.fillStyle = face.color;
+        ctx.strokeStyle = face.color;
+        ctx.beginPath();
+        ctx.moveTo(face.xy[0], face.xy[1]);
+        for (let i = 2; i < face.xy.length; i += 2) ctx.lineTo(face.xy[i], face.xy[i + 1]);
+        ctx.closePath();
+        ctx.fill();
+        ctx.stroke(); // hides the hairline cracks antialiasing leaves between neighbours
+      }
+    }
+  }
+
+  #collect(part, model, view, faces) {
+    const { eye, worldToCamera, focal, near, width, height } = view;
+    const n = part.points.length / 3;
+    const camera = new Float64Array(n * 3);
+    for (let i = 0; i < n; i++) {
+      let p = [part.points[3 * i], part.points[3 * i + 1], part.points[3 * i + 2]];
+      if (model) {
+        p = [
+          model[0][0] * p[0] + model[0][1] * p[1] + model[0][2] * p[2],
+          model[1][0] * p[0] + model[1][1] * p[1] + model[1][2] * p[2],
+          model[2][0] * p[0] + model[2][1] * p[1] + model[2][2] * p[2],
+        ];
+      }
+      const c = rotateVector(worldToCamera, [p[0] - eye[0], p[1] - eye[1], p[2] - eye[2]]);
+      camera.set(c, 3 * i);
+    }
+    const { triangles, albedo } = part;
+    const corner = (v) => [camera[3 * v], camera[3 * v + 1], camera[3 * v + 2]];
+    for (let t = 0; t < part.count; t++) {
+      const [a, b, c] = [0, 1, 2].map((k) => corner(triangles[3 * t + k]));
+      const normal = cross([b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - a[0], c[1] - a[1], c[2] - a[2]]);
+      if (dot3(normal, a) >= 0) continue; // seen from behind
+      const polygon = clipToNear([a, b, c], -near);
+      if (polygon.length < 3) continue;
+      const lambert = Math.max(0, dot3(normal, LIGHT) / norm3(normal));
+      const shade = AMBIENT + (1 - AMBIENT) * lambert;
+      const xy = polygon.flatMap(([x, y, z]) => [width / 2 - (focal * x) / z, height / 2 + (focal * y) / z]);
+      const rgb = [0, 1, 2].map((k) => toSRGB(albedo[3 * t + k] * shade));
+      const depth = (a[2] + b[2] + c[2]) / 3;
+      faces.push({ depth, xy, color: `rgb(${rgb[0]},${rgb[1]},${rgb[2]})` });
+    }
+  }
+}

@@ -1,0 +1,73 @@
+// The page's only way to the service: its public HTTP API, relative to the page's address.
+// Every failure becomes a ServiceError whose message a person can read: the service's own
+// problem+json detail where there is one, otherwise what went wrong on the way.
+
+export class ServiceError extends Error {
+  constructor(message, { status = null, errors = [] } = {}) {
+    super(message);
+    this.name = "ServiceError";
+    this.status = status;
+    this.errors = errors;
+  }
+}
+
+async function problemMessage(response, what) {
+  let detail = `${response.status} ${response.statusText}`.trim();
+  let errors = [];
+  try {
+    const body = await response.json();
+    if (body && typeof body.detail === "string") detail = body.detail;
+    if (body && Array.isArray(body.errors)) errors = body.errors;
+  } catch {
+    // Not JSON (a proxy's error page, say): the status line is all there is to tell.
+  }
+  return new ServiceError(`${what}: ${detail}`, { status: response.status, errors });
+}
+
+/** JSON from the service, or a ServiceError saying `what` failed and why. */
+export async function requestJSON(path, what, options = {}) {
+  let response;
+  try {
+    response = await fetch(path, {
+      ...options,
+      headers: { Accept: "application/json", ...(options.body ? { "Content-Type": "application/json" } : {}) },
+    });
+  } catch (error) {
+    throw new ServiceError(`${what}: cannot reach the service (${error.message})`);
+  }
+  if (!response.ok) throw await problemMessage(response, what);
+  return response.json();
+}
+
+export const listScenes = () => requestJSON("v1/scenes", "Listing the scenes");
+
+export const previewMesh = (scene) =>
+  requestJSON(`v1/scenes/${encodeURIComponent(scene)}/preview-mesh`, `Loading scene ${scene}`);
+
+export const submitJob = (job) =>
+  requestJSON("v1/jobs", "Submitting the render", { method: "POST", body: JSON.stringify(job) });
+
+export const getJob = (id) => requestJSON(`v1/jobs/${id}`, "Reading the job");
+
+export const cancelJob = (id) =>
+  requestJSON(`v1/jobs/${id}/cancel`, "Cancelling the job", { method: "POST" });
+
+export const jobFrames = (id) => requestJSON(`v1/jobs/${id}/frames`, "Listing the frames");
+
+/**
+ * Follow a job's Server-Sent Events. `handlers` has optional status, activity, progress and
+ * frameError callbacks, each given the event's data, and lost(), called when the stream drops
+ * (the browser reconnects by itself, resuming with Last-Event-ID). Returns a function that
+ * stops following.
+ */
+export function followJob(job, handlers) {
+  const source = new EventSource(job.links.events);
+  const on = (type, handler) =>
+    handler && source.addEventListener(type, (event) => handler(JSON.parse(event.data)));
+  on("status", handlers.status);
+  on("activity", handlers.activity);
+  on("progress", handlers.progress);
+  on("frame-error", handlers.frameError);
+  source.onerror = () => handlers.lost?.(source.readyState === EventSource.CLOSED);
+  return () => source.close();
+}

@@ -1,0 +1,194 @@
+"""A low-poly preview of a scene for interactive viewers: triangles, colours and the camera.
+
+The web page draws this while a person drags, so it must frame the model as the render will:
+the camera is the one the renderer uses (:func:`~service.usd.geometry.scene_camera`), and the
+model turns about the world origin, as the animation's ``/World/Object`` does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fast_simplification
+import numpy as np
+from pxr import Usd, UsdGeom, UsdShade
+from scipy.spatial import cKDTree
+
+from ..rotation import quaternion_from_matrix
+from ..rotation.quaternion import Array
+from .geometry import (
+    CameraSetup,
+    MeshArrays,
+    connected_texture,
+    gprim_arrays,
+    primvar,
+    scene_camera,
+    transform_points,
+    usd_matrix,
+)
+from .scenes import Scene
+
+__all__ = ["DEFAULT_PREVIEW_TRIANGLES", "PreviewMesh", "PreviewPart", "preview_mesh"]
+
+#: Triangles in a preview unless the caller asks for another budget.
+DEFAULT_PREVIEW_TRIANGLES = 4000
+_GREY = np.array([0.18, 0.18, 0.18])
+
+
+@dataclass(frozen=True)
+class PreviewPart:
+    """One prim's triangles in world space at rest.
+
+    Attributes
+    ----------
+    path : str
+        The prim it came from.
+    moving : bool
+        Whether it turns with the model (else it is environment: ground, props).
+    points : ndarray, shape (V, 3)
+    triangles : ndarray, shape (T, 3)
+        Counter-clockwise seen from outside.
+    colors : ndarray, shape (V, 3)
+        Linear Rec.709 diffuse colour at each vertex.
+    """
+
+    path: str
+    moving: bool
+    points: Array
+    triangles: np.ndarray
+    colors: Array
+
+
+@dataclass(frozen=True)
+class PreviewMesh:
+    """What a viewer needs: the parts, the camera and how much was simplified away."""
+
+    parts: list[PreviewPart]
+    camera: CameraSetup
+    source_triangles: int
+
+    @property
+    def triangles(self) -> int:
+        return sum(len(part.triangles) for part in self.parts)
+
+    def camera_orientation(self) -> Array:
+        """The camera's rotation, camera-to-world ``[w, x, y, z]``: a drag path's ``view_orientation``."""
+        rotation = self.camera.to_world[:3, :3]
+        return np.asarray(quaternion_from_matrix(rotation / np.linalg.norm(rotation, axis=0)))
+
+
+def _weld(arrays: MeshArrays, colors: Array) -> tuple[Array, np.ndarray, Array]:
+    """Merge vertices that share a position, so the simplifier sees one connected surface."""
+    _, first, inverse = np.unique(
+        np.round(arrays.points, 7), axis=0, return_index=True, return_inverse=True
+    )
+    faces = inverse.reshape(-1)[arrays.faces]
+    # Welding closes seams but collapses the fans at a UV sphere's poles into slivers, which
+    # would leave the simplifier spikes.
+    whole = (
+        (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
+    )
+    return arrays.points[first], faces[whole], colors[first]
+
+
+def _texture_colors(texture: UsdShade.Shader, st: Array) -> Array | None:
+    import OpenImageIO as oiio
+
+    asset = texture.GetInput("file").Get() if texture.GetInput("file") else None
+    if asset is None or not asset.resolvedPath:
+        return None
+    pixels = oiio.ImageBuf(asset.resolvedPath).get_pixels(oiio.FLOAT)
+    if pixels is None or pixels.ndim != 3:
+        return None
+    height, width = pixels.shape[:2]
+    # st is already flipped to a top-left origin (mesh_arrays does it for Mitsuba).
+    col = np.clip((np.mod(st[:, 0], 1.0) * width).astype(int), 0, width - 1)
+    row = np.clip((np.mod(st[:, 1], 1.0) * height).astype(int), 0, height - 1)
+    rgb = pixels[row, col, :3] if pixels.shape[2] >= 3 else np.repeat(pixels[row, col], 3, 1)
+    colorspace = texture.GetInput("sourceColorSpace")
+    if colorspace and colorspace.Get() == "raw":
+        return np.asarray(rgb, dtype=np.float64)
+    linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    return np.asarray(linear, dtype=np.float64)
+
+
+def _vertex_colors(prim: Usd.Prim, arrays: MeshArrays) -> Array:
+    """The diffuse colour a preview shows at each vertex: texture, material, displayColor."""
+    count = len(arrays.points)
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    source = material.ComputeSurfaceSource() if material else None
+    shader = source[0] if source and source[0] else None
+    if shader is not None and shader.GetIdAttr().Get() == "UsdPreviewSurface":
+        diffuse = shader.GetInput("diffuseColor")
+        texture = connected_texture(diffuse) if diffuse else None
+        if texture is not None and arrays.st is not None:
+            colors = _texture_colors(texture, arrays.st)
+            if colors is not None:
+                return colors
+        value = diffuse.Get() if diffuse else None
+        if value is not None:
+            return np.tile(np.asarray(value, dtype=np.float64), (count, 1))
+    display, _ = primvar(prim, "displayColor", Usd.TimeCode.EarliestTime())
+    color = _GREY if display is None else display[0]
+    return np.tile(np.asarray(color, dtype=np.float64), (count, 1))
+
+
+def _simplify(
+    points: Array, faces: np.ndarray, colors: Array, budget: int
+) -> tuple[Array, np.ndarray, Array]:
+    simple_points, simple_faces = fast_simplification.simplify(
+        points, faces.astype(np.int32), target_count=budget
+    )
+    # Collapsed vertices move; each keeps the colour of the original vertex nearest to it.
+    _, nearest = cKDTree(points).query(simple_points)
+    return simple_points, simple_faces, colors[nearest]
+
+
+def preview_mesh(scene: Scene, max_triangles: int = DEFAULT_PREVIEW_TRIANGLES) -> PreviewMesh:
+    """The scene's geometry, simplified to about ``max_triangles``, and its camera.
+
+    Parameters
+    ----------
+    scene : Scene
+    max_triangles : int
+        The target, shared among the prims in proportion to their triangles. It is not a
+        bound: a prim keeps at least 12 (a box), and the simplifier stops early where any
+        further collapse would fold the surface (the gnomon's arrows stop at 108 of 144).
+
+    Returns
+    -------
+    PreviewMesh
+    """
+    stage = scene.stage
+    code = Usd.TimeCode.EarliestTime()
+    cache = UsdGeom.XformCache(code)
+    model_path = scene.model().GetPath()
+    found: list[tuple[Usd.Prim, MeshArrays]] = []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Gprim):
+            continue
+        if UsdGeom.Imageable(prim).ComputeVisibility(code) == UsdGeom.Tokens.invisible:
+            continue
+        arrays = gprim_arrays(prim, code)
+        if arrays is not None and len(arrays.faces):
+            found.append((prim, arrays))
+    total = sum(len(arrays.faces) for _, arrays in found)
+    parts = []
+    for prim, arrays in found:
+        world = usd_matrix(cache.GetLocalToWorldTransform(prim))
+        placed = MeshArrays(transform_points(world, arrays.points), arrays.faces, st=arrays.st)
+        points, faces, colors = _weld(placed, _vertex_colors(prim, arrays))
+        budget = max(12, int(max_triangles * len(faces) / max(total, 1)))
+        if len(faces) > budget:
+            points, faces, colors = _simplify(points, faces, colors, budget)
+        parts.append(
+            PreviewPart(
+                path=str(prim.GetPath()),
+                moving=prim.GetPath().HasPrefix(model_path),
+                points=points,
+                triangles=np.asarray(faces, dtype=np.int64),
+                colors=colors,
+            )
+        )
+    camera = scene_camera(stage, cache, [part.points for part in parts], [])
+    return PreviewMesh(parts=parts, camera=camera, source_triangles=total)
