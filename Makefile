@@ -43,8 +43,8 @@ run: setup
 	$(BIN)/arcball-render serve --host 127.0.0.1 --port 8000 --data-dir data
 
 lint: setup
-	$(BIN)/ruff check service tests benchmarks examples scenes clients
-	$(BIN)/ruff format --check service tests benchmarks examples scenes clients
+	$(BIN)/ruff check service tests benchmarks examples scenes clients docs
+	$(BIN)/ruff format --check service tests benchmarks examples scenes clients docs
 	$(BIN)/mypy
 
 pytest: test-setup
@@ -56,10 +56,12 @@ jstest: test-setup
 
 test: lint jstest pytest
 
-bench: setup
+bench: test-setup
 	$(BIN)/python -m benchmarks.bench_rotation
 	$(BIN)/python -m benchmarks.bench_usd
 	$(BIN)/python -m benchmarks.bench_render
+	$(BIN)/python -m benchmarks.bench_service
+	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

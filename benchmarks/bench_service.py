@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import tempfile
@@ -22,6 +21,8 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+
+from tests.helpers import Server
 
 ROOT = Path(__file__).parents[1]
 RENDER = {"width": 64, "height": 64, "spp": 4, "max_depth": 3}
@@ -35,12 +36,6 @@ def drag(samples: int) -> dict[str, object]:
     return {"viewport": {"width": 800, "height": 600}, "strokes": [{"samples": points}]}
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -49,33 +44,10 @@ def main() -> None:
     parser.add_argument("--concurrency", type=int, default=16)
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-service-"))
-    port = free_port()
-    url = f"http://127.0.0.1:{port}"
-    server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "service",
-            "serve",
-            "--port",
-            str(port),
-            "--data-dir",
-            str(work / "data"),
-            "--workers",
-            "2",
-        ],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    server = Server(work / "data", "--workers", "2").start()
+    url = server.url
     try:
         with httpx.Client(base_url=url, timeout=60) as client:
-            for _ in range(300):
-                try:
-                    if client.get("/healthz").status_code == 200:
-                        break
-                except httpx.TransportError:
-                    time.sleep(0.2)
             body = json.dumps(drag(2000)).encode()
             headers = {"content-type": "application/json"}
             assert client.post("/v1/keyframes", content=body, headers=headers).status_code == 200
@@ -136,8 +108,7 @@ def main() -> None:
         )
         cli = time.perf_counter() - start
     finally:
-        server.terminate()
-        server.wait(timeout=60)
+        server.stop()
     print(
         f"POST /v1/keyframes, 2000-sample drag: p50 {p50:.1f} ms, p99 {p99:.1f} ms one at a time (target p50 <= 20 ms)"
     )

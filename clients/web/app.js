@@ -61,19 +61,18 @@ function applyAspect() {
 }
 
 function resize() {
-  const rect = canvas.getBoundingClientRect();
-  if (rect.width === 0 || rect.height === 0) return;
+  // The drawing surface: the canvas inside its border, in CSS pixels.
+  const width = canvas.clientWidth;
+  const height = canvas.clientHeight;
+  if (width === 0 || height === 0) return;
   const ratio = window.devicePixelRatio || 1;
-  state.width = rect.width;
-  state.height = rect.height;
-  canvas.width = Math.round(rect.width * ratio);
-  canvas.height = Math.round(rect.height * ratio);
+  state.width = width;
+  state.height = height;
+  canvas.width = Math.round(width * ratio);
+  canvas.height = Math.round(height * ratio);
   preview.context.setTransform(ratio, 0, 0, ratio, 0, 0);
   // The ball is the canvas's, not the window's: it follows any change of the canvas's size.
-  state.ball = {
-    center: [rect.width / 2, rect.height / 2],
-    radius: Math.min(rect.width, rect.height) / 2,
-  };
+  state.ball = { center: [width / 2, height / 2], radius: Math.min(width, height) / 2 };
   requestDraw();
 }
 
@@ -166,7 +165,7 @@ function showOrientation(q) {
 
 function canvasPoint(event) {
   const rect = canvas.getBoundingClientRect();
-  return [event.clientX - rect.left, event.clientY - rect.top];
+  return [event.clientX - rect.left - canvas.clientLeft, event.clientY - rect.top - canvas.clientTop];
 }
 
 // An event's timeStamp is on the performance.now() clock, taken when the event happened.

@@ -12,7 +12,9 @@ import {
   quaternionMultiply,
 } from "./arcball.js";
 
-const round3 = (v) => Math.round(v * 1000) / 1000;
+// Pixels to a thousandth, seconds to a tenth of a millisecond (what browsers' clocks give).
+const round3 = (v) => Math.round(v * 1e3) / 1e3;
+const round4 = (v) => Math.round(v * 1e4) / 1e4;
 
 export class DragRecorder {
   constructor() {
@@ -27,6 +29,7 @@ export class DragRecorder {
     this.orientation = IDENTITY.slice(); // world space, where the last stroke left the object
     this.pressOrientation = IDENTITY.slice();
     this.spin = null;
+    this.strokeOrientations = null; // world-space orientation at each sample of the stroke
     this.points = null; // the current stroke's points on the ball (for the feedback)
     this.axis = null; // its constraint axis in view space, or null
   }
@@ -43,7 +46,7 @@ export class DragRecorder {
   #time(timeMs) {
     const strokes = this.drag.strokes;
     const last = strokes.length ? strokes[strokes.length - 1].samples.at(-1)[0] : 0;
-    return Math.max(round3((timeMs - this.origin) / 1000) , last);
+    return Math.max(round4((timeMs - this.origin) / 1000), last);
   }
 
   /** The canvas point in the recording's pixels: same ball coordinates, even after a resize. */

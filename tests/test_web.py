@@ -1,0 +1,272 @@
+"""The web page in a real headless Chromium against a real server: drags, recording, rendering.
+
+Playwright drives Debian's ``chromium`` (``$CHROMIUM``, default ``/usr/bin/chromium``; ``make
+test`` installs it). Every check reads what a person would see or download, plus the page's
+``data-orientation``, which the service's own math must reproduce from the downloaded drag path.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from playwright.sync_api import Browser, Page, sync_playwright
+
+from service.motion import parse_drag_path, sample_orientations
+from service.rotation import (
+    angle_between,
+    axis_angle_from_quaternion,
+    quaternion_conjugate,
+    quaternion_multiply,
+)
+
+from .helpers import Server
+
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    running = Server(tmp_path_factory.mktemp("web") / "data", "--workers", "1").start()
+    yield running
+    running.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(
+            executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+        )
+        yield launched
+        launched.close()
+
+
+@pytest.fixture
+def page(browser: Browser, server: Server) -> Iterator[Page]:
+    opened = browser.new_page(viewport={"width": 1200, "height": 800}, accept_downloads=True)
+    problems: list[str] = []
+    opened.on("pageerror", lambda error: problems.append(f"page error: {error}"))
+    # Console errors fail the test, except the browser's note of an HTTP error status, which
+    # the page answers itself (and the error test provokes on purpose).
+    opened.on(
+        "console",
+        lambda m: (
+            problems.append(f"console: {m.text}")
+            if m.type == "error" and "Failed to load resource" not in m.text
+            else None
+        ),
+    )
+    opened.goto(server.url + "/")
+    opened.wait_for_selector("#view[data-scene='gnomon']")
+    yield opened
+    opened.close()
+    assert not problems, problems
+
+
+def canvas_size(page: Page) -> tuple[float, float]:
+    """The drawing surface in CSS pixels: the canvas inside its border."""
+    width, height = page.locator("#view").evaluate("v => [v.clientWidth, v.clientHeight]")
+    return float(width), float(height)
+
+
+def drag(
+    page: Page, path: list[tuple[float, float]], pause_ms: float = 0
+) -> list[tuple[float, float]]:
+    """Press at the first point (pixels from the canvas's centre), move through the rest, release.
+
+    Returns the points in the canvas's own pixels (from its top-left), as the page records them.
+    """
+    box = page.locator("#view").bounding_box()
+    assert box is not None
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(cx + path[0][0], cy + path[0][1])
+    page.mouse.down()
+    for dx, dy in path[1:]:
+        if pause_ms:
+            page.wait_for_timeout(pause_ms)
+        page.mouse.move(cx + dx, cy + dy)
+    page.mouse.up()
+    width, height = canvas_size(page)
+    return [(width / 2 + dx, height / 2 + dy) for dx, dy in path]
+
+
+def line(start: tuple[float, float], end: tuple[float, float], steps: int = 12) -> list:
+    return [tuple(np.array(start) + (np.array(end) - start) * i / steps) for i in range(steps + 1)]
+
+
+def orientation(page: Page) -> np.ndarray:
+    return np.array(json.loads(page.locator("#view").get_attribute("data-orientation") or "null"))
+
+
+def downloaded_drag(page: Page) -> dict[str, Any]:
+    with page.expect_download() as info:
+        page.click("#download")
+    return json.loads(Path(info.value.path()).read_text())
+
+
+def canvas_pixels(page: Page, path: Path) -> np.ndarray:
+    page.locator("#view").screenshot(path=str(path))
+    return np.asarray(oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT))
+
+
+def test_page_and_its_files_are_served(server: Server, page: Page) -> None:
+    assert httpx.get(server.url + "/").headers["content-type"].startswith("text/html")
+    script = httpx.get(server.url + "/web/app.js")
+    assert script.status_code == 200 and "javascript" in script.headers["content-type"]
+    assert httpx.get(server.url + "/web/nothing.js").status_code == 404
+    scenes = page.locator("#scene option").all_text_contents()
+    assert sorted(scenes) == ["die", "globe", "gnomon", "knot"]
+    assert np.allclose(orientation(page), [1, 0, 0, 0])
+    assert page.locator("#render").is_disabled()  # nothing recorded yet
+
+
+def test_a_drag_is_recorded_as_moved_and_turns_the_preview_as_the_service_will(
+    server: Server, page: Page, tmp_path: Path
+) -> None:
+    before = canvas_pixels(page, tmp_path / "before.png")
+    moves = drag(page, line((-120, 40), (60, -50)))
+    after = canvas_pixels(page, tmp_path / "after.png")
+    assert np.mean(np.abs(after - before)) > 0.01  # the preview turned
+
+    recorded = downloaded_drag(page)
+    width, height = canvas_size(page)
+    assert recorded["viewport"] == pytest.approx({"width": width, "height": height})
+    assert recorded["ball"]["center"] == pytest.approx([width / 2, height / 2])
+    assert recorded["ball"]["radius"] == pytest.approx(min(width, height) / 2)
+    assert recorded["mode"] == "shoemake" and len(recorded["strokes"]) == 1
+    camera = httpx.get(server.url + "/v1/scenes/gnomon/preview-mesh").json()["camera"]
+    assert recorded["view_orientation"] == pytest.approx(camera["orientation"])
+    samples = np.array(recorded["strokes"][0]["samples"])
+    # The press, every move, and the release where the last move left the pointer.
+    assert samples[:, 1:] == pytest.approx(np.array([*moves, moves[-1]]), abs=0.01)
+    assert samples[0, 0] == 0.0 and np.all(np.diff(samples[:, 0]) >= 0.0)
+
+    # The service's math, fed the downloaded file, ends where the page's preview did.
+    motion = sample_orientations(parse_drag_path(recorded))
+    assert angle_between(motion.orientations[-1], orientation(page)) < 1e-9
+    assert np.degrees(angle_between(motion.orientations[-1], [1, 0, 0, 0])) > 10
+    assert httpx.post(server.url + "/v1/keyframes", json=recorded).status_code == 200
+
+    page.click("#replay")  # replay runs the motion again and ends where the drag ended
+    page.wait_for_function("document.querySelector('#replay').textContent === 'Replay'")
+    assert angle_between(motion.orientations[-1], orientation(page)) < 1e-6
+    page.click("#clear")
+    assert page.locator("#recording-summary").text_content() == "Nothing recorded yet."
+    assert np.allclose(orientation(page), [1, 0, 0, 0])
+
+
+def view_rotation(recorded: dict[str, Any], stroke: int) -> np.ndarray:
+    """The rotation one stroke made, in the camera's view space."""
+    drag_path = parse_drag_path(recorded)
+    motion = sample_orientations(drag_path)
+    times = [s[0] for s in recorded["strokes"][stroke]["samples"]]
+    start, end = (np.argmin(np.abs(motion.times - t)) for t in (times[0], times[-1]))
+    world = quaternion_multiply(
+        motion.orientations[end], quaternion_conjugate(motion.orientations[start])
+    )
+    c = np.array(recorded["view_orientation"])
+    return quaternion_multiply(quaternion_multiply(quaternion_conjugate(c), world), c)
+
+
+def test_shift_constrains_the_drag_to_the_nearest_view_axis(page: Page) -> None:
+    path = line((40, 150), (160, 110))  # below the centre: nearest the vertical arc (view x)
+    drag(page, path)
+    page.keyboard.down("Shift")
+    drag(page, path)
+    page.keyboard.up("Shift")
+    recorded = downloaded_drag(page)
+    assert [s["constraint"] for s in recorded["strokes"]] == [None, "nearest-view"]
+    free_axis, free_angle = axis_angle_from_quaternion(view_rotation(recorded, 0))
+    axis, angle = axis_angle_from_quaternion(view_rotation(recorded, 1))
+    assert np.degrees(angle) > 1 and np.degrees(free_angle) > 5
+    assert abs(axis[0]) == pytest.approx(1.0, abs=1e-9)  # about the view's x axis alone
+    assert abs(free_axis[0]) < 0.99  # the same moves unconstrained turn about another axis
+
+
+def test_the_ball_follows_the_canvas_when_it_resizes(page: Page) -> None:
+    drag(page, line((-50, 0), (50, 20)))
+    first = canvas_size(page)
+    page.set_viewport_size({"width": 900, "height": 700})
+    page.wait_for_function(f"document.querySelector('#view').width !== {round(first[0])}")
+    width, height = canvas_size(page)
+    assert width < first[0]
+    moves = drag(page, line((-60, -30), (80, 10)))
+    recorded = downloaded_drag(page)
+    ball = recorded["ball"]
+    assert ball["radius"] == pytest.approx(min(first) / 2)
+    # Recorded in the first canvas's pixels, at the same place on the ball as on the new one.
+    radius = min(width, height) / 2
+    expected = [((x - width / 2) / radius, (height / 2 - y) / radius) for x, y in moves]
+    samples = np.array(recorded["strokes"][1]["samples"])[:-1, 1:]
+    on_ball = np.column_stack(
+        [
+            (samples[:, 0] - ball["center"][0]) / ball["radius"],
+            (ball["center"][1] - samples[:, 1]) / ball["radius"],
+        ]
+    )
+    assert on_ball == pytest.approx(np.array(expected), abs=1e-4)
+
+
+def test_spin_keeps_turning_after_a_flick(page: Page) -> None:
+    page.check("#spin")
+    drag(page, line((-150, 0), (150, 0), steps=6))
+    first = orientation(page)
+    page.wait_for_timeout(200)
+    assert angle_between(first, orientation(page)) > 1e-3
+    recorded = downloaded_drag(page)
+    assert recorded["strokes"][0]["spin"] == {"deceleration_deg_s2": 720}
+
+
+def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> None:
+    page.select_option("#size", "160x120")
+    page.fill("#spp", "1")
+    page.fill("#fps", "6")
+    page.evaluate(
+        """() => {
+            window.statusLog = [];
+            new MutationObserver(() => window.statusLog.push(
+                document.querySelector('#job-status').textContent)
+            ).observe(document.querySelector('#job-status'), {childList: true, subtree: true});
+        }"""
+    )
+    drag(page, line((-100, 20), (100, -20), steps=30), pause_ms=15)  # half a second: 3+ frames
+    page.click("#render")
+    page.wait_for_selector("#results:not([hidden])", timeout=120_000)
+    log = page.evaluate("window.statusLog")
+    assert any("queued" in text for text in log)
+    assert any("rendered" in text and "frames" in text for text in log), log
+    assert log[-1].endswith("done.")
+    assert page.locator("#progress").evaluate("p => p.value === p.max && p.max > 0")
+    page.wait_for_function("document.querySelector('#flip-image').naturalWidth === 160")
+    frames = int(page.locator("#flip-frame").get_attribute("max") or 0) + 1
+    assert frames == page.locator("#progress").evaluate("p => p.max") >= 2
+    links = page.locator("#links a")
+    assert links.count() == 5
+    for href in links.evaluate_all("links => links.map(a => a.href)"):
+        assert httpx.get(href).status_code == 200, href
+
+
+def test_errors_from_the_service_are_shown_in_words(page: Page) -> None:
+    drag(page, line((-80, 0), (80, 0)))
+    page.fill("#spp", "0")
+    page.click("#render")
+    error = page.locator("#error")
+    error.wait_for(state="visible")
+    assert "Submitting the render" in error.text_content() and "render.spp" in error.text_content()
+    assert page.locator("#render").is_enabled()  # nothing was lost: the recording is still there
