@@ -8,6 +8,7 @@ RUN apt-get update \
     && rm -rf /var/lib/apt/lists/*
 ENV DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 \
     ARCBALL_SCENES_DIR=/app/scenes \
+    ARCBALL_WEB_DIR=/app/clients/web \
     PYTHONUNBUFFERED=1
 
 WORKDIR /app

@@ -1,7 +1,7 @@
 """The web page's preview: how long a frame takes to draw, simplified mesh against full mesh.
 
 Starts the service on a free 127.0.0.1 port and opens the page in Debian's headless Chromium
-(``$CHROMIUM``, default ``/usr/bin/chromium``). For each shipped scene it draws 120 frames of a
+(``$CHROMIUM``, default ``/usr/bin/chromium``). For each shipped scene it draws 120 frames (best of three rounds) of a
 turning model on an 800 × 600 canvas from the preview mesh (``GET
 /v1/scenes/{name}/preview-mesh``, 4 000 triangles by default) and, as the baseline in the same
 run, from the full mesh (``max_triangles=50000``), and times the route itself.
@@ -38,20 +38,26 @@ DRAW_TIMES = """async ([scene, budgets, frames]) => {
     const canvas = document.createElement("canvas");
     canvas.width = 800;
     canvas.height = 600;
-    const out = [];
+    const previews = [];
     for (const budget of budgets) {
         const response = await fetch(`v1/scenes/${scene}/preview-mesh?max_triangles=${budget}`);
         const mesh = await response.json();
         const preview = new ScenePreview(canvas);
         preview.setMesh(mesh);
-        preview.draw([1, 0, 0, 0], 800, 600);  // warm up
-        const start = performance.now();
-        for (let i = 0; i < frames; i++) {
-            preview.draw(quaternionFromAxisAngle([0.3, 1, 0.2], (2 * Math.PI * i) / frames), 800, 600);
-        }
-        out.push({ triangles: mesh.triangles, ms: (performance.now() - start) / frames });
+        previews.push({ preview, triangles: mesh.triangles, ms: Infinity });
     }
-    return out;
+    // Best of three rounds, the meshes taking turns, so neither pays for the JIT's warm-up.
+    for (let round = 0; round < 3; round++) {
+        for (const entry of previews) {
+            const start = performance.now();
+            for (let i = 0; i < frames; i++) {
+                const q = quaternionFromAxisAngle([0.3, 1, 0.2], (2 * Math.PI * i) / frames);
+                entry.preview.draw(q, 800, 600);
+            }
+            entry.ms = Math.min(entry.ms, (performance.now() - start) / frames);
+        }
+    }
+    return previews.map(({ triangles, ms }) => ({ triangles, ms }));
 }"""
 
 
