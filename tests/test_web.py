@@ -270,3 +270,55 @@ def test_errors_from_the_service_are_shown_in_words(page: Page) -> None:
     error.wait_for(state="visible")
     assert "Submitting the render" in error.text_content() and "render.spp" in error.text_content()
     assert page.locator("#render").is_enabled()  # nothing was lost: the recording is still there
+
+
+def test_touch_and_pen_drags_are_recorded_like_the_mouse(browser: Browser, server: Server) -> None:
+    context = browser.new_context(viewport={"width": 1200, "height": 800}, has_touch=True)
+    page = context.new_page()
+    page.goto(server.url + "/")
+    page.wait_for_selector("#view[data-scene='gnomon']")
+    page.evaluate(
+        """() => { window.kinds = [];
+        document.querySelector('#view').addEventListener(
+            'pointerdown', (e) => window.kinds.push(e.pointerType)); }"""
+    )
+    box = page.locator("#view").bounding_box()
+    assert box is not None
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    cdp = context.new_cdp_session(page)
+    finger = [(cx - 40 + 12 * i, cy + 5 * i) for i in range(8)]
+    cdp.send(
+        "Input.dispatchTouchEvent",
+        {"type": "touchStart", "touchPoints": [dict(zip("xy", finger[0], strict=True))]},
+    )
+    for x, y in finger[1:]:
+        cdp.send(
+            "Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": [{"x": x, "y": y}]}
+        )
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    pen = [(cx + 30, cy - 60 + 9 * i) for i in range(8)]
+    for kind, (x, y) in [
+        ("mousePressed", pen[0]),
+        *(("mouseMoved", p) for p in pen[1:]),
+        ("mouseReleased", pen[-1]),
+    ]:
+        cdp.send(
+            "Input.dispatchMouseEvent",
+            {
+                "type": kind,
+                "x": x,
+                "y": y,
+                "button": "left",
+                "buttons": 0 if kind == "mouseReleased" else 1,
+                "clickCount": 1,
+                "pointerType": "pen",
+            },
+        )
+    assert page.evaluate("window.kinds") == ["touch", "pen"]
+    recorded = downloaded_drag(page)
+    left = box["x"] + (box["width"] - canvas_size(page)[0]) / 2
+    top = box["y"] + (box["height"] - canvas_size(page)[1]) / 2
+    for stroke, points in zip(recorded["strokes"], (finger, pen), strict=True):
+        xy = np.array(stroke["samples"])[:, 1:]
+        assert xy[: len(points)] == pytest.approx(np.array(points) - [left, top], abs=0.01)
+    context.close()
