@@ -10,7 +10,6 @@ Run: ``make bench`` or ``python -m benchmarks.bench_web``.
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -19,16 +18,8 @@ import httpx
 import numpy as np
 from playwright.sync_api import sync_playwright
 
-from tests.helpers import Server
+from tests.helpers import Server, launch_chromium
 
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 FRAMES = 120
 
 # Runs in the page: the page's own modules, drawing on a canvas of its own.
@@ -82,11 +73,7 @@ def main() -> None:
         scenes = [s["name"] for s in httpx.get(server.url + "/v1/scenes").json()]
         latency = {scene: route_latency(server.url, scene) for scene in scenes}
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(
-                executable_path=os.environ.get("CHROMIUM", "/usr/bin/chromium"),
-                headless=True,
-                args=CHROMIUM_ARGS,
-            )
+            browser = launch_chromium(playwright)
             page = browser.new_page()
             page.goto(server.url + "/")
             page.wait_for_selector("#view[data-scene]")

@@ -1,35 +1,24 @@
 """Take ``docs/web-page.png``: the web page mid-drag, through Debian's headless Chromium.
 
-Start a service first (``make run``), then: ``.venv/bin/python docs/make_screenshot.py
-[URL]`` (default ``http://127.0.0.1:8000``).
+Start a service first (``make run``), then, from the repository root:
+``.venv/bin/python -m docs.make_screenshot [URL]`` (default ``http://127.0.0.1:8000``).
 """
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
+from tests.helpers import launch_chromium
+
 OUTPUT = Path(__file__).with_name("web-page.png")
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 def main(url: str) -> None:
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(
-            executable_path=os.environ.get("CHROMIUM", "/usr/bin/chromium"),
-            headless=True,
-            args=ARGS,
-        )
+        browser = launch_chromium(playwright)
         page = browser.new_page(viewport={"width": 1200, "height": 720})
         page.goto(url)
         page.wait_for_selector("#view[data-scene]")

@@ -13,6 +13,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 from hypothesis import strategies as st
+from playwright.sync_api import Browser, Playwright
 
 from service.rotation import quaternion_normalize
 
@@ -111,3 +112,20 @@ class Server:
 
     def client(self) -> httpx.Client:
         return httpx.Client(base_url=self.url, timeout=60)
+
+
+#: Debian's Chromium (``make test`` installs it; Playwright cannot download its own here).
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+def launch_chromium(playwright: Playwright) -> Browser:
+    """Headless Chromium from Debian's package, for the page's tests, benchmark and screenshot."""
+    return playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)

@@ -8,7 +8,6 @@ test`` installs it). Every check reads what a person would see or download, plus
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,17 +26,7 @@ from service.rotation import (
     quaternion_multiply,
 )
 
-from .helpers import Server
-
-CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from .helpers import Server, launch_chromium
 
 
 @pytest.fixture(scope="module")
@@ -50,9 +39,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
     with sync_playwright() as playwright:
-        launched = playwright.chromium.launch(
-            executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
-        )
+        launched = launch_chromium(playwright)
         yield launched
         launched.close()
 
@@ -111,6 +98,10 @@ def line(start: tuple[float, float], end: tuple[float, float], steps: int = 12) 
 
 
 def orientation(page: Page) -> np.ndarray:
+    """The orientation the preview shows, once the page has drawn what it was last told."""
+    page.evaluate(
+        "() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))"
+    )
     return np.array(json.loads(page.locator("#view").get_attribute("data-orientation") or "null"))
 
 
