@@ -313,3 +313,15 @@ def test_touch_and_pen_drags_are_recorded_like_the_mouse(browser: Browser, serve
         xy = np.array(stroke["samples"])[:, 1:]
         assert xy[: len(points)] == pytest.approx(np.array(points) - [left, top], abs=0.01)
     context.close()
+
+
+def test_render_still_finishes_when_the_event_stream_is_refused(page: Page) -> None:
+    # A proxy that refuses the stream: the browser gives up on it, and the page polls the job.
+    page.route("**/events", lambda route: route.fulfill(status=502, body="bad gateway"))
+    page.select_option("#size", "160x120")
+    page.fill("#spp", "1")
+    drag(page, line((-100, 20), (100, -20), steps=20), pause_ms=15)
+    page.click("#render")
+    page.wait_for_selector("#results:not([hidden])", timeout=120_000)
+    assert page.locator("#job-status").text_content().endswith("done.")
+    assert page.locator("#error").is_hidden()

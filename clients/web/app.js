@@ -383,25 +383,38 @@ $("render").addEventListener("click", async () => {
   state.job = job;
   updateRecordingControls();
   $("cancel").hidden = false;
-  const progress = $("progress");
-  progress.hidden = false;
-  progress.max = job.frames_total;
-  progress.value = 0;
+  $("progress").hidden = false;
+  showProgress(job, 0, job.frames_total);
   setJobStatus(`Job ${job.id}: queued, ${job.frames_total} frames.`);
   state.stopFollowing = service.followJob(job, {
     activity: (data) => setJobStatus(`Job ${job.id}: ${data.activity}.`),
-    progress: (data) => {
-      progress.max = data.frames_total;
-      progress.value = data.frames_done;
-      setJobStatus(`Job ${job.id}: rendered ${data.frames_done} of ${data.frames_total} frames.`);
-    },
+    progress: (data) => showProgress(job, data.frames_done, data.frames_total),
     frameError: (data) => setJobStatus(`Job ${job.id}: frames ${data.frames.join(", ")} failed (${data.error}); retrying.`),
     status: (data) => jobStatus(job, data),
-    lost: (closed) => {
-      if (closed) showError(new Error(`Lost the progress of job ${job.id}; its page is ${job.links.self}`));
-    },
+    lost: (closed) => closed && pollJob(job),
   });
 });
+
+function showProgress(job, done, total) {
+  $("progress").max = total;
+  $("progress").value = done;
+  if (done) setJobStatus(`Job ${job.id}: rendered ${done} of ${total} frames.`);
+}
+
+/** When the event stream is gone for good (the browser gave up on it), ask once a second. */
+function pollJob(job) {
+  state.stopFollowing?.();
+  const timer = setInterval(async () => {
+    try {
+      const now = await service.getJob(job.id);
+      showProgress(job, now.frames_done, now.frames_total);
+      if (now.status !== "queued" && now.status !== "running") jobStatus(job, now);
+    } catch (error) {
+      showError(error);
+    }
+  }, 1000);
+  state.stopFollowing = () => clearInterval(timer);
+}
 
 async function jobStatus(job, data) {
   if (data.status === "running") setJobStatus(`Job ${job.id}: running.`);

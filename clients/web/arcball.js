@@ -97,12 +97,6 @@ export function quaternionFromVectors(a, b) {
   return [0, ...scale3(perpendicular, 1 / norm3(perpendicular))];
 }
 
-/** The rotation angle between two orientations, 2·atan2(|v(q1⁻¹ q2)|, |w|). */
-export function angleBetween(q1, q2) {
-  const r = quaternionMultiply(quaternionConjugate(q1), q2);
-  return 2 * Math.atan2(norm3([r[1], r[2], r[3]]), Math.abs(r[0]));
-}
-
 /** Great-circle interpolation from q1 (u = 0) to q2 (u = 1), the short way. */
 export function slerp(q1, q2, u) {
   let d = q1[0] * q2[0] + q1[1] * q2[1] + q1[2] * q2[2] + q1[3] * q2[3];

@@ -132,7 +132,9 @@ export class ScenePreview {
       const shade = AMBIENT + (1 - AMBIENT) * lambert;
       const xy = polygon.flatMap(([x, y, z]) => [width / 2 - (focal * x) / z, height / 2 + (focal * y) / z]);
       const rgb = [0, 1, 2].map((k) => toSRGB(albedo[3 * t + k] * shade));
-      const depth = (a[2] + b[2] + c[2]) / 3;
+      // Painted farthest first by each triangle's farthest corner: a decal (a die's pip) on a
+      // large face is never farther than the face's own farthest corner, so it lands on top.
+      const depth = Math.min(a[2], b[2], c[2]);
       faces.push({ depth, xy, color: `rgb(${rgb[0]},${rgb[1]},${rgb[2]})` });
     }
   }
