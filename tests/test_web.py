@@ -8,6 +8,7 @@ test`` installs it). Every check reads what a person would see or download, plus
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -325,3 +326,52 @@ def test_render_still_finishes_when_the_event_stream_is_refused(page: Page) -> N
     page.wait_for_selector("#results:not([hidden])", timeout=120_000)
     assert page.locator("#job-status").text_content().endswith("done.")
     assert page.locator("#error").is_hidden()
+
+
+def saturated(pixels: np.ndarray) -> np.ndarray:
+    """Where an image is coloured: the model, not the grey floor, the sky or the ball's rim."""
+    return np.asarray(pixels.max(axis=2) - pixels.min(axis=2) > 0.1)
+
+
+@pytest.mark.parametrize("scene", ["gnomon", "knot"])
+def test_the_preview_frames_the_model_as_the_render_does(
+    server: Server, page: Page, tmp_path: Path, scene: str
+) -> None:
+    page.select_option("#scene", scene)
+    page.wait_for_selector(f"#view[data-scene='{scene}']")
+    page.select_option("#size", "160x120")
+    drag(page, line((-90, 30), (90, -54)), pause_ms=20)
+    orientation(page)
+    inner = page.locator("#view").evaluate(
+        "v => { const r = v.getBoundingClientRect();"
+        " return {x: r.x + v.clientLeft, y: r.y + v.clientTop,"
+        " width: v.clientWidth, height: v.clientHeight}; }"
+    )
+    page.screenshot(path=str(tmp_path / "preview.png"), clip=inner)
+    preview = oiio.ImageBufAlgo.resize(
+        oiio.ImageBufAlgo.channels(oiio.ImageBuf(str(tmp_path / "preview.png")), (0, 1, 2)),
+        roi=oiio.ROI(0, 160, 0, 120, 0, 1, 0, 3),
+    ).get_pixels(oiio.FLOAT)
+    # The same drag rendered by the service; its albedo layer shows the model free of lighting.
+    recorded = downloaded_drag(page)
+    render = {"width": 160, "height": 120, "spp": 4, "max_depth": 2, "aovs": ["albedo"]}
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        job = client.post("/v1/jobs", json={"drag": recorded, "scene": scene, "render": render})
+        links = job.json()["links"]
+        deadline = time.monotonic() + 120
+        while client.get(links["self"]).json()["status"] != "succeeded":
+            assert time.monotonic() < deadline, "the render did not finish"
+            time.sleep(0.2)
+        last = client.get(links["frames"]).json()[-1]["links"]["exr"]
+        (tmp_path / "last.exr").write_bytes(client.get(last).content)
+    exr = oiio.ImageBuf(str(tmp_path / "last.exr"))
+    channels = [exr.spec().channelnames.index(f"albedo.{c}") for c in "RGB"]
+    albedo = exr.get_pixels(oiio.FLOAT)[:, :, channels]
+    seen, rendered = saturated(preview), saturated(albedo)
+    assert rendered.sum() > 500  # the model covers a good part of the frame
+    # Same place, same size: centroids within a pixel, bounding boxes within two. (The overlap
+    # is the loosest figure: a one-pixel edge is a large share of a thin arrow.)
+    assert (seen & rendered).sum() / (seen | rendered).sum() > 0.75
+    assert np.linalg.norm(np.argwhere(seen).mean(0) - np.argwhere(rendered).mean(0)) < 1.0
+    for corner in (np.min, np.max):
+        assert np.abs(corner(np.argwhere(seen), 0) - corner(np.argwhere(rendered), 0)).max() <= 2

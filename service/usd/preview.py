@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import fast_simplification
 import numpy as np
+import OpenImageIO as oiio
 from pxr import Usd, UsdGeom, UsdShade
 from scipy.spatial import cKDTree
 
@@ -92,8 +93,6 @@ def _weld(arrays: MeshArrays, colors: Array) -> tuple[Array, np.ndarray, Array]:
 
 
 def _texture_colors(texture: UsdShade.Shader, st: Array) -> Array | None:
-    import OpenImageIO as oiio
-
     asset = texture.GetInput("file").Get() if texture.GetInput("file") else None
     if asset is None or not asset.resolvedPath:
         return None
