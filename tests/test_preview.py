@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, UsdLux
 from scipy.spatial import cKDTree
 
 from service.render import RenderOptions, select_variant, translate_stage
 from service.rotation import matrix_from_quaternion
 from service.usd import Scene, shipped_scenes
-from service.usd.preview import preview_mesh
+from service.usd.geometry import usd_matrix
+from service.usd.preview import key_light_direction, preview_mesh
 
 SCENES = sorted(shipped_scenes())
 
@@ -88,3 +89,21 @@ def test_preview_skips_invisible_prims(tmp_path: Path) -> None:
     scene = Scene("die", copy, model_prim="/Scene/Model", environment_prim="/Scene/Environment")
     paths = [p.path for p in preview_mesh(scene).parts]
     assert paths == ["/Scene/Model/Body", "/Scene/Environment/Ground"]
+
+
+def test_key_light_is_the_distant_light_else_the_first_placed_light() -> None:
+    stage = shipped_scenes()["knot"].stage
+    cache = UsdGeom.XformCache()
+    key = key_light_direction(stage, cache)
+    assert key is not None
+    shines = usd_matrix(
+        cache.GetLocalToWorldTransform(stage.GetPrimAtPath("/Scene/Environment/Key"))
+    )
+    assert np.allclose(key, -(shines[:3, :3] @ [0.0, 0.0, -1.0]))  # toward it, against its beam
+    assert preview_mesh(shipped_scenes()["knot"]).light_direction == pytest.approx(key)
+    stage = Usd.Stage.CreateInMemory()
+    assert key_light_direction(stage, UsdGeom.XformCache()) is None
+    UsdLux.DomeLight.Define(stage, "/Sky")
+    assert key_light_direction(stage, UsdGeom.XformCache()) is None  # a dome has no direction
+    UsdLux.SphereLight.Define(stage, "/Bulb").AddTranslateOp().Set((0.0, 3.0, 4.0))
+    assert key_light_direction(stage, UsdGeom.XformCache()) == pytest.approx([0.0, 0.6, 0.8])

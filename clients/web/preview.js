@@ -5,8 +5,9 @@
 
 import { cross, dot3, matrixFromQuaternion, norm3, quaternionConjugate, rotateVector } from "./arcball.js";
 
-// Light from above, left and in front of the camera, in view space; a little ambient.
-const LIGHT = (() => {
+// Without a key light in the scene: light from above, left and in front of the camera (view
+// space). A little ambient either way.
+const DEFAULT_LIGHT = (() => {
   const l = [-0.45, 0.7, 0.55];
   const n = Math.hypot(...l);
   return l.map((c) => c / n);
@@ -60,10 +61,12 @@ export class ScenePreview {
   /** Use a preview mesh (the JSON of GET /v1/scenes/{name}/preview-mesh). */
   setMesh(mesh) {
     const camera = mesh.camera;
+    const worldToCamera = quaternionConjugate(camera.orientation);
     this.mesh = {
-      scene: mesh.scene,
       eye: camera.position,
-      worldToCamera: quaternionConjugate(camera.orientation),
+      worldToCamera,
+      // Shade as the scene's key light does, so light and dark sides match the render's.
+      light: mesh.light_direction ? rotateVector(worldToCamera, mesh.light_direction) : DEFAULT_LIGHT,
       tanHalfFov: Math.tan((camera.fov_x_deg * Math.PI) / 360),
       near: camera.near,
       // The environment first: it is drawn under the model (a floor, not an occluder).
@@ -82,13 +85,13 @@ export class ScenePreview {
     ctx.fillStyle = BACKGROUND;
     ctx.fillRect(0, 0, width, height);
     if (!this.mesh) return;
-    const { eye, worldToCamera, tanHalfFov, near } = this.mesh;
+    const { eye, worldToCamera, tanHalfFov, near, light } = this.mesh;
     const focal = width / 2 / tanHalfFov;
     const model = matrixFromQuaternion(orientation);
     for (const group of [false, true]) {
       const faces = [];
       for (const part of this.mesh.parts.filter((p) => p.moving === group)) {
-        this.#collect(part, part.moving ? model : null, { eye, worldToCamera, focal, near, width, height }, faces);
+        this.#collect(part, part.moving ? model : null, { eye, worldToCamera, focal, near, light, width, height }, faces);
       }
       faces.sort((a, b) => a.depth - b.depth);
       for (const face of faces) {
@@ -105,7 +108,7 @@ export class ScenePreview {
   }
 
   #collect(part, model, view, faces) {
-    const { eye, worldToCamera, focal, near, width, height } = view;
+    const { eye, worldToCamera, focal, near, light, width, height } = view;
     const n = part.points.length / 3;
     const camera = new Float64Array(n * 3);
     for (let i = 0; i < n; i++) {
@@ -128,7 +131,7 @@ export class ScenePreview {
       if (dot3(normal, a) >= 0) continue; // seen from behind
       const polygon = clipToNear([a, b, c], -near);
       if (polygon.length < 3) continue;
-      const lambert = Math.max(0, dot3(normal, LIGHT) / norm3(normal));
+      const lambert = Math.max(0, dot3(normal, light) / norm3(normal));
       const shade = AMBIENT + (1 - AMBIENT) * lambert;
       const xy = polygon.flatMap(([x, y, z]) => [width / 2 - (focal * x) / z, height / 2 + (focal * y) / z]);
       const rgb = [0, 1, 2].map((k) => toSRGB(albedo[3 * t + k] * shade));

@@ -95,6 +95,9 @@ class PreviewMeshPublic(BaseModel):
 
     scene: str
     camera: PreviewCamera
+    light_direction: tuple[float, float, float] | None = Field(
+        description="Unit vector toward the scene's key light, world space; null: none."
+    )
     parts: list[PreviewPartPublic]
     triangles: int
     source_triangles: int
@@ -104,8 +107,10 @@ class PreviewMeshPublic(BaseModel):
 def _preview_public(name: str, max_triangles: int) -> PreviewMeshPublic:
     mesh = preview_mesh(shipped_scenes()[name], max_triangles)
     camera = mesh.camera
+    light = mesh.light_direction
     return PreviewMeshPublic(
         scene=name,
+        light_direction=None if light is None else tuple(light.tolist()),
         camera=PreviewCamera(
             position=tuple(camera.to_world[:3, 3].tolist()),
             orientation=tuple(mesh.camera_orientation().tolist()),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import fast_simplification
 import numpy as np
 import OpenImageIO as oiio
-from pxr import Usd, UsdGeom, UsdShade
+from pxr import Usd, UsdGeom, UsdLux, UsdShade
 from scipy.spatial import cKDTree
 
 from ..rotation import quaternion_from_matrix
@@ -29,7 +29,13 @@ from .geometry import (
 )
 from .scenes import Scene
 
-__all__ = ["DEFAULT_PREVIEW_TRIANGLES", "PreviewMesh", "PreviewPart", "preview_mesh"]
+__all__ = [
+    "DEFAULT_PREVIEW_TRIANGLES",
+    "PreviewMesh",
+    "PreviewPart",
+    "key_light_direction",
+    "preview_mesh",
+]
 
 #: Triangles in a preview unless the caller asks for another budget.
 DEFAULT_PREVIEW_TRIANGLES = 4000
@@ -62,11 +68,12 @@ class PreviewPart:
 
 @dataclass(frozen=True)
 class PreviewMesh:
-    """What a viewer needs: the parts, the camera and how much was simplified away."""
+    """What a viewer needs: the parts, the camera, the key light and how much was simplified away."""
 
     parts: list[PreviewPart]
     camera: CameraSetup
     source_triangles: int
+    light_direction: Array | None = None
 
     @property
     def triangles(self) -> int:
@@ -143,6 +150,27 @@ def _simplify(
     return simple_points, simple_faces, colors[nearest]
 
 
+def key_light_direction(stage: Usd.Stage, cache: UsdGeom.XformCache) -> Array | None:
+    """The unit direction toward the scene's key light, in world space, for one-light shading.
+
+    The first distant light (which shines along its −Z), else the first light with a place
+    (seen from the origin, where the model turns); None when there is neither.
+    """
+    lights = [p for p in stage.Traverse() if p.HasAPI(UsdLux.LightAPI)]
+    for prim in sorted(lights, key=lambda p: not p.IsA(UsdLux.DistantLight)):
+        world = usd_matrix(cache.GetLocalToWorldTransform(prim))
+        if prim.IsA(UsdLux.DistantLight):
+            toward = world[:3, :3] @ np.array([0.0, 0.0, 1.0])
+        elif prim.IsA(UsdLux.DomeLight):
+            continue
+        else:
+            toward = world[:3, 3]
+        norm = float(np.linalg.norm(toward))
+        if norm > 0.0:
+            return np.asarray(toward / norm)
+    return None
+
+
 def preview_mesh(scene: Scene, max_triangles: int = DEFAULT_PREVIEW_TRIANGLES) -> PreviewMesh:
     """The scene's geometry, simplified to about ``max_triangles``, and its camera.
 
@@ -190,4 +218,9 @@ def preview_mesh(scene: Scene, max_triangles: int = DEFAULT_PREVIEW_TRIANGLES) -
             )
         )
     camera = scene_camera(stage, cache, [part.points for part in parts], [])
-    return PreviewMesh(parts=parts, camera=camera, source_triangles=total)
+    return PreviewMesh(
+        parts=parts,
+        camera=camera,
+        source_triangles=total,
+        light_direction=key_light_direction(stage, cache),
+    )
