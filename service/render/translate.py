@@ -21,6 +21,7 @@ from ..usd.geometry import (
     MeshArrays,
     connected_texture,
     gprim_arrays,
+    preview_surface,
     primvar,
     scene_camera,
     transform_normals,
@@ -105,15 +106,11 @@ class _Materials:
         return self.cache[key]
 
     def _describe(self, prim: Usd.Prim, material: UsdShade.Material | None) -> dict[str, Any]:
-        shader = None
-        if material:
-            source = material.ComputeSurfaceSource()
-            shader = source[0] if source and source[0] else None
-            if shader is None or shader.GetIdAttr().Get() != "UsdPreviewSurface":
-                self.report.append(
-                    f"{material.GetPath()}: only UsdPreviewSurface is translated; used displayColor"
-                )
-                shader = None
+        shader = preview_surface(material) if material else None
+        if material and shader is None:
+            self.report.append(
+                f"{material.GetPath()}: only UsdPreviewSurface is translated; used displayColor"
+            )
         if shader is None:
             color, _ = primvar(prim, "displayColor", Usd.TimeCode.EarliestTime())
             rgb = [0.18, 0.18, 0.18] if color is None else [float(c) for c in color[0]]

@@ -1,7 +1,8 @@
-"""USD geometry as triangle arrays, transforms as matrices, and the camera a stage is seen through.
+"""USD geometry as triangle arrays, transforms as matrices, the camera a stage is seen through,
+and the lookups of a surface's shader and texture.
 
-Shared by the renderer and the web page's preview mesh, so both see the same shapes from the
-same camera. Knows nothing of Mitsuba or HTTP.
+Shared by the renderer and the web page's preview mesh, so both see the same shapes, colours
+and camera. Knows nothing of Mitsuba or HTTP.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ __all__ = [
     "connected_texture",
     "gprim_arrays",
     "mesh_arrays",
+    "preview_surface",
     "primvar",
     "scene_camera",
     "transform_normals",
@@ -145,6 +147,15 @@ def sphere_arrays(sphere: UsdGeom.Sphere, rows: int = 24, cols: int = 48) -> Mes
         [np.stack([a, a + cols + 1, a + cols + 2], 1), np.stack([a, a + cols + 2, a + 1], 1)]
     )
     return MeshArrays(r * normals, faces.astype(np.uint32), normals)
+
+
+def preview_surface(material: UsdShade.Material) -> UsdShade.Shader | None:
+    """The material's surface shader when it is a ``UsdPreviewSurface``, else None."""
+    source = material.ComputeSurfaceSource() if material else None
+    shader = source[0] if source and source[0] else None
+    if shader is None or shader.GetIdAttr().Get() != "UsdPreviewSurface":
+        return None
+    return shader
 
 
 def connected_texture(shader_input: UsdShade.Input) -> UsdShade.Shader | None:

@@ -22,6 +22,7 @@ from .geometry import (
     MeshArrays,
     connected_texture,
     gprim_arrays,
+    preview_surface,
     primvar,
     scene_camera,
     transform_points,
@@ -122,9 +123,8 @@ def _vertex_colors(prim: Usd.Prim, arrays: MeshArrays) -> Array:
     """The diffuse colour a preview shows at each vertex: texture, material, displayColor."""
     count = len(arrays.points)
     material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-    source = material.ComputeSurfaceSource() if material else None
-    shader = source[0] if source and source[0] else None
-    if shader is not None and shader.GetIdAttr().Get() == "UsdPreviewSurface":
+    shader = preview_surface(material) if material else None
+    if shader is not None:
         diffuse = shader.GetInput("diffuseColor")
         texture = connected_texture(diffuse) if diffuse else None
         if texture is not None and arrays.st is not None:
