@@ -104,11 +104,10 @@ function feedbackState(orientation, cursor) {
   const ball = state.ball;
   const bodyInView = quaternionMultiply(quaternionConjugate(preview.viewOrientation), orientation);
   if (recorder.isDragging) {
-    const stroke = recorder.stroke;
-    const pressBody = quaternionMultiply(quaternionConjugate(recorder.drag.view_orientation), recorder.pressOrientation);
-    const axes = candidateAxes(stroke.constraint, pressBody);
-    const chosen = recorder.axis ? axes.findIndex((a) => dot3(a, recorder.axis) > 1 - 1e-12) : -1;
-    return { ball, axes, chosen, press: recorder.points[0], current: recorder.points.at(-1), cursor };
+    const { points, axis, bodyInView: pressBody } = recorder.motion;
+    const axes = candidateAxes(recorder.stroke.constraint, pressBody);
+    const chosen = axis ? axes.findIndex((a) => dot3(a, axis) > 1 - 1e-12) : -1;
+    return { ball, axes, chosen, press: points[0], current: points.at(-1), cursor };
   }
   const axes = candidateAxes(pendingConstraint(), bodyInView);
   let chosen = axes.length === 1 ? 0 : -1;

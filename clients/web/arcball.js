@@ -300,22 +300,28 @@ export function resolvedBall(drag) {
   return { center: [width / 2, height / 2], radius: Math.min(width, height) / 2 };
 }
 
-/** One stroke's world-space orientation at each of its samples, from `orientation` at the press. */
-export function strokeOrientations(drag, stroke, orientation) {
+/**
+ * One stroke's motion from `orientation` at the press: { orientations (world space, one per
+ * sample), points (on the ball, constrained), axis (the constraint's, view space, or null),
+ * bodyInView (the object's orientation in view space at the press) }.
+ */
+export function strokeMotion(drag, stroke, orientation) {
   const view = quaternionNormalize(drag.view_orientation ?? IDENTITY);
   const viewInverse = quaternionConjugate(view);
   const { center, radius } = resolvedBall(drag);
-  const xy = stroke.samples.map((s) => [s[1], s[2]]);
-  const dragView = strokeRotation(xy, {
+  const mode = drag.mode ?? "shoemake";
+  const bodyInView = quaternionMultiply(viewInverse, orientation);
+  const { points, axis } = strokePoints(stroke.samples.map((s) => [s[1], s[2]]), {
     center,
     radius,
-    mode: drag.mode ?? "shoemake",
+    mode,
     constraint: stroke.constraint ?? null,
-    bodyOrientation: quaternionMultiply(viewInverse, orientation),
+    bodyOrientation: bodyInView,
   });
   // q_world = c q_view c⁻¹, applied on top of the orientation at the press.
-  return dragView.map((q) =>
+  const orientations = dragRotation(points, mode).map((q) =>
     quaternionMultiply(quaternionMultiply(quaternionMultiply(view, q), viewInverse), orientation));
+  return { orientations, points, axis, bodyInView };
 }
 
 /**
@@ -336,7 +342,7 @@ export function sampleOrientations(drag, tolerance = DEFAULT_TOLERANCE) {
       }
       orientation = spin.at(t[0]);
     }
-    const q = strokeOrientations(drag, stroke, orientation);
+    const q = strokeMotion(drag, stroke, orientation).orientations;
     times.push(...t);
     orientations.push(...q);
     orientation = q[q.length - 1];

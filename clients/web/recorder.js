@@ -2,15 +2,7 @@
 // the orientation the object has now, computed from that same drag path with the functions the
 // service's math mirrors, so the preview turns exactly as the render will.
 
-import {
-  IDENTITY,
-  ballCoordinates,
-  spinAfterRelease,
-  strokeOrientations,
-  strokePoints,
-  quaternionConjugate,
-  quaternionMultiply,
-} from "./arcball.js";
+import { IDENTITY, ballCoordinates, spinAfterRelease, strokeMotion } from "./arcball.js";
 
 // Pixels to a thousandth, seconds to a tenth of a millisecond (what browsers' clocks give).
 const round3 = (v) => Math.round(v * 1e3) / 1e3;
@@ -29,9 +21,7 @@ export class DragRecorder {
     this.orientation = IDENTITY.slice(); // world space, where the last stroke left the object
     this.pressOrientation = IDENTITY.slice();
     this.spin = null;
-    this.strokeOrientations = null; // world-space orientation at each sample of the stroke
-    this.points = null; // the current stroke's points on the ball (for the feedback)
-    this.axis = null; // its constraint axis in view space, or null
+    this.motion = null; // the stroke under way: see strokeMotion (its points feed the feedback)
   }
 
   get isEmpty() {
@@ -101,24 +91,14 @@ export class DragRecorder {
     const samples = this.stroke.samples;
     const times = samples.map((s) => s[0]);
     const xy = samples.map((s) => [s[1], s[2]]);
-    this.spin = spinAfterRelease(times, xy, this.strokeOrientations, this.stroke.spin);
+    this.spin = spinAfterRelease(times, xy, this.motion.orientations, this.stroke.spin);
     this.stroke = null;
-    this.points = null;
-    this.axis = null;
+    this.motion = null;
   }
 
   #update() {
-    const q = strokeOrientations(this.drag, this.stroke, this.pressOrientation);
-    this.strokeOrientations = q;
-    this.orientation = q[q.length - 1];
-    const view = quaternionMultiply(quaternionConjugate(this.drag.view_orientation), this.pressOrientation);
-    const { center, radius } = this.drag.ball;
-    const found = strokePoints(
-      this.stroke.samples.map((s) => [s[1], s[2]]),
-      { center, radius, mode: this.drag.mode, constraint: this.stroke.constraint, bodyOrientation: view },
-    );
-    this.points = found.points;
-    this.axis = found.axis;
+    this.motion = strokeMotion(this.drag, this.stroke, this.pressOrientation);
+    this.orientation = this.motion.orientations.at(-1);
   }
 
   /** The object's world-space orientation at `timeMs` (performance.now() clock). */
