@@ -87,7 +87,11 @@ def test_json_text_and_bytes() -> None:
         ("initial_orientation", [2, 0, 0, 0], "initial_orientation: must be a unit quaternion"),
         ("view_orientation", [1, 0, 0], "view_orientation[3]: missing value"),
         ("extra", 1, "extra: unknown field"),
-        ("ball", {"center": [1, 2], "radius": 0}, "ball.radius: Input should be greater than 0"),
+        (
+            "ball",
+            {"center": [1, 2], "radius": 0},
+            "ball.radius: Input should be greater than or equal to 0.001",
+        ),
         (
             "strokes/0/samples/2",
             [0.001, 410, 296],

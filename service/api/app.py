@@ -10,6 +10,7 @@ from fastapi import FastAPI
 
 from .. import __version__
 from ..jobs.artifacts import ArtifactStore
+from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from . import batches, catalog, files, jobs
@@ -18,7 +19,7 @@ from .settings import Settings
 from .state import AppState
 from .web import mount_web
 
-__all__ = ["create_app"]
+__all__ = ["begin_stop", "create_app"]
 
 DESCRIPTION = """
 Arcball drag paths and turntables rendered into USD animations and EXR frames.
@@ -49,23 +50,32 @@ def create_app(settings: Settings) -> FastAPI:
             client = Client(cluster)
         store = JobStore(settings.data_dir / "jobs.sqlite3")
         artifacts = ArtifactStore(settings.data_dir / "artifacts")
+        jobs_dir = settings.data_dir / "jobs"
+        retention = Retention(
+            store, artifacts, jobs_dir, settings.retention_days, settings.limits.max_store_bytes
+        )
         runner = JobRunner(
             store,
             artifacts,
-            settings.data_dir / "jobs",
+            jobs_dir,
             client,
+            settings.limits,
+            retention,
             settings.chunk_size,
             settings.retries,
         )
-        app.state.arcball = AppState(settings, store, artifacts, runner)
+        app.state.arcball = AppState(settings, store, artifacts, runner, retention)
         runner.start()
         try:
             yield
         finally:
+            # The running job goes back to the queue before the cluster goes away, so its
+            # outstanding chunks end as canceled rather than as failed.
             runner.stop()
             client.close()
             if cluster is not None:
                 cluster.close()
+            store.close()
 
     app = FastAPI(
         title="arcball-render", version=__version__, description=DESCRIPTION, lifespan=lifespan
@@ -76,3 +86,11 @@ def create_app(settings: Settings) -> FastAPI:
         app.include_router(module.router)
     mount_web(app)
     return app
+
+
+def begin_stop(app: FastAPI) -> None:
+    """The first step of a stop (SIGTERM, SIGINT), before the server drains its connections:
+    new jobs are refused, event streams end with a ``shutdown`` event, the runner lets go."""
+    state: AppState | None = getattr(app.state, "arcball", None)
+    if state is not None:
+        state.runner.request_stop()

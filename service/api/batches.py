@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from fastapi import APIRouter, Response
 
-from fastapi import APIRouter, Header, Response
-
+from ..jobs.admission import AdmissionError, admit_job
 from ..jobs.models import BatchCreate, BatchPublic, JobStatus
-from ..jobs.store import JobRow
-from .jobs import check_job, job_public, reused_key
-from .problems import Problem
+from ..jobs.store import JobRow, request_digest
+from .jobs import IdempotencyKey, check_capacity_for, job_public, reused_key
+from .problems import Problem, problems
 from .state import State
 
 __all__ = ["router"]
 
-router = APIRouter(prefix="/v1/batches", tags=["batches"])
+router = APIRouter(prefix="/v1/batches", tags=["batches"], responses=problems(404, 422))
 
 
 def batch_status(jobs: list[JobRow]) -> JobStatus:
@@ -36,32 +35,47 @@ def _public(batch_id: str, jobs: list[JobRow]) -> BatchPublic:
     )
 
 
-@router.post("", status_code=202, response_model=BatchPublic)
+@router.post("", status_code=202, response_model=BatchPublic, responses=problems(413, 503, 507))
 def submit_batch(
     request: BatchCreate,
     state: State,
     response: Response,
-    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+    idempotency_key: IdempotencyKey = None,
 ) -> BatchPublic:
-    """Queue one turntable job per scene and render setting."""
-    jobs = request.jobs()
-    for job in jobs:
-        check_job(job, state)
-    if state.store.count(JobStatus.queued) + len(jobs) > state.settings.limits.max_queued:
-        raise Problem(
-            503,
-            f"the queue cannot take {len(jobs)} more jobs; try again later",
-            headers={"Retry-After": "30"},
-        )
+    """Queue one turntable job per scene and render setting; each is priced as a job is."""
     body = request.model_dump(mode="json")
-    specs = [(job.model_dump(mode="json"), job.scene, job.priority) for job in jobs]
-    batch_id, stored, created = state.store.create_batch(body, specs, idempotency_key)
-    if not created and stored != body:
-        raise reused_key()
+    found = state.store.batch_by_idempotency_key(idempotency_key) if idempotency_key else None
+    if found is None:
+        jobs = request.jobs()
+        for index, job in enumerate(jobs):
+            try:
+                admit_job(job, state.settings.limits)
+            except AdmissionError as exc:
+                raise _in_batch(exc, request, index) from None
+        check_capacity_for(state, len(jobs))
+        specs = [(job.model_dump(mode="json"), job.scene, job.priority) for job in jobs]
+        batch_id, created = state.store.create_batch(body, specs, idempotency_key)
+        if not created:
+            found = state.store.batch_by_idempotency_key(idempotency_key or "")
+    if found is not None:
+        batch_id, digest = found
+        if digest != request_digest(body):
+            raise reused_key()
     response.headers["Location"] = f"/v1/batches/{batch_id}"
     listed = state.store.batch_jobs(batch_id)
     assert listed is not None
     return _public(batch_id, listed)
+
+
+def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> AdmissionError:
+    """A job's problem in the batch's words: ``scene`` → ``scenes[1]``, ``render`` → ``renders[0]``."""
+    scene, render = divmod(index, len(request.renders))
+    renamed = {"scene": f"scenes[{scene}]", "render": f"renders[{render}]"}
+    problems_ = []
+    for path, message in exc.problems:
+        head, dot, rest = path.partition(".")
+        problems_.append((renamed.get(head, head) + dot + rest, message))
+    return AdmissionError(problems_)
 
 
 @router.get("/{batch_id}", response_model=BatchPublic)

@@ -9,13 +9,13 @@ from fastapi import APIRouter, Body, Query
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
+from ..jobs.admission import AdmissionError, Limits, admit_drag
 from ..jobs.models import JobStatus
-from ..motion import DragPathError, animation_document, animation_from_drag, parse_drag_path
+from ..motion import animation_document, animation_from_plan
 from ..rotation import check_sequence
 from ..usd import shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
-from .problems import Problem
-from .settings import Limits
+from .problems import Problem, problems
 from .state import State
 
 __all__ = ["router"]
@@ -62,7 +62,7 @@ def _known_scene(name: str) -> str:
     return name
 
 
-@router.get("/v1/scenes/{name}", tags=["scenes"])
+@router.get("/v1/scenes/{name}", tags=["scenes"], responses=problems(404))
 def get_scene(name: str) -> dict[str, Any]:
     """One shipped scene."""
     return _scene_public(_known_scene(name))
@@ -133,7 +133,7 @@ def _preview_public(name: str, max_triangles: int) -> PreviewMeshPublic:
     )
 
 
-@router.get("/v1/scenes/{name}/preview-mesh", tags=["scenes"])
+@router.get("/v1/scenes/{name}/preview-mesh", tags=["scenes"], responses=problems(404, 422))
 def get_preview_mesh(
     name: str,
     max_triangles: Annotated[int, Query(ge=100, le=50_000)] = DEFAULT_PREVIEW_TRIANGLES,
@@ -142,42 +142,33 @@ def get_preview_mesh(
     return _preview_public(_known_scene(name), max_triangles)
 
 
-def drag_problem(problems: list[tuple[str, str]], prefix: str = "") -> Problem:
-    """422 naming each bad value of a drag path, its paths under ``prefix``."""
-    errors = [
-        {"path": f"{prefix}.{p}" if prefix and p else (p or prefix or "body"), "message": m}
-        for p, m in problems
-    ]
-    return Problem(
-        422, "; ".join(f"{e['path']}: {e['message']}" for e in errors[:3]), errors=errors
-    )
-
-
-@router.post("/v1/keyframes", tags=["keyframes"], response_class=JSONResponse)
+@router.post(
+    "/v1/keyframes",
+    tags=["keyframes"],
+    response_class=JSONResponse,
+    responses=problems(413, 422),
+)
 def keyframes(
     state: State,
-    drag: Annotated[dict[str, Any], Body(description="A drag path (shared/CONVENTIONS.md).")],
+    drag: Annotated[dict[str, Any], Body(description="A drag path (docs/conventions.md).")],
     fps: Annotated[float, Query(gt=0, le=240)] = 24.0,
     tolerance_deg: Annotated[float, Query(gt=0, le=90)] = 0.05,
     interpolation: Literal["slerp", "spline"] = "slerp",
     euler: Annotated[str | None, Query(description="An Euler sequence such as YXZ or xyz.")] = None,
     matrix: bool = False,
 ) -> JSONResponse:
-    """The math only: a drag path in, its keyframes and frames out (as ``arcball-render keyframes``)."""
+    """The math only: a drag path in, its keyframes and frames out (as ``arcball-render keyframes``).
+
+    Priced like a job before any work: its samples, its duration with spins, and its frames
+    at ``fps`` are held to ``/v1/limits``.
+    """
     if euler is not None:
         try:
             check_sequence(euler)
         except ValueError as exc:
-            raise Problem(
-                422, f"euler: {exc}", errors=[{"path": "euler", "message": str(exc)}]
-            ) from None
-    try:
-        path = parse_drag_path(drag, max_samples=state.settings.limits.max_samples)
-    except DragPathError as exc:
-        raise drag_problem(exc.problems) from None
-    animation = animation_from_drag(
-        path, fps=fps, tolerance_deg=tolerance_deg, interpolation=interpolation
-    )
+            raise AdmissionError([("euler", str(exc))]) from None
+    plan, _ = admit_drag(drag, fps=fps, tolerance_deg=tolerance_deg, limits=state.settings.limits)
+    animation = animation_from_plan(plan, fps=fps, interpolation=interpolation)
     # Plain json.dumps: the document is numbers in lists, and FastAPI's generic encoder would
     # walk every one of them (12 ms for 400 frames).
     return JSONResponse(animation_document(animation, euler=euler, matrix=matrix))

@@ -10,16 +10,18 @@ from typing import Annotated
 from fastapi import APIRouter
 from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, StreamingResponse
+from starlette.datastructures import Headers
+from starlette.types import Message, Receive, Scope, Send
 
 from ..jobs.models import FramePublic
 from ..jobs.store import JobRow
-from .jobs import frames_public
-from .problems import Problem
+from .jobs import frame_public, frames_public
+from .problems import Problem, problem_response, problems
 from .state import AppState, Job, State
 
 __all__ = ["router"]
 
-router = APIRouter(prefix="/v1/jobs/{job_id}", tags=["downloads"])
+router = APIRouter(prefix="/v1/jobs/{job_id}", tags=["downloads"], responses=problems(404, 422))
 
 MEDIA_TYPES = {
     ".usda": "model/vnd.usda",
@@ -31,11 +33,45 @@ MEDIA_TYPES = {
 }
 
 
+class _File(FileResponse):
+    """A file download whose Range errors are problem documents like every other error.
+
+    Starlette answers a malformed or unsatisfiable ``Range`` itself, in plain text; this
+    catches that answer on its way out and sends the problem document instead.
+    """
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        refused: Message | None = None
+
+        async def relay(message: Message) -> None:
+            nonlocal refused
+            if message["type"] == "http.response.start" and message["status"] in (400, 416):
+                refused = message
+            elif refused is None:
+                await send(message)
+
+        await super().__call__(scope, receive, relay)
+        if refused is not None:
+            status = int(refused["status"])
+            extra = {k.decode(): v.decode() for k, v in refused.get("headers", [])}
+            detail = (
+                f"Range: {Headers(scope=scope).get('range')!r} is outside the file"
+                + (f" ({extra['content-range']})" if "content-range" in extra else "")
+                if status == 416
+                else f"Range: {Headers(scope=scope).get('range')!r} is not a valid bytes range"
+            )
+            headers = (
+                {"Content-Range": extra["content-range"]} if "content-range" in extra else None
+            )
+            response = problem_response(status, detail, scope.get("path", ""), headers=headers)
+            await response(scope, receive, send)
+
+
 def _file(path: Path, filename: str, etag: str | None = None) -> FileResponse:
     if not path.is_file():
         raise Problem(404, f"{filename} is not there yet")
     headers = {"ETag": f'"{etag}"'} if etag else None
-    return FileResponse(
+    return _File(
         path,
         media_type=MEDIA_TYPES[Path(filename).suffix],
         filename=filename,
@@ -87,10 +123,10 @@ def frames(job: Job, state: State) -> list[dict[str, object]]:
 
 
 def _frame(job: JobRow, state: AppState, index: int) -> FramePublic:
-    listed = frames_public(job, state)
-    if not 0 <= index < len(listed):
-        raise Problem(404, f"job {job.id} has no frame {index} (it has {len(listed)})")
-    frame = listed[index]
+    row = state.store.frame(job.id, index)
+    if row is None:
+        raise Problem(404, f"job {job.id} has no frame {index} (it has {job.frames_total})")
+    frame = frame_public(row)
     if frame.exr is None:
         raise Problem(404, f"frame {index} of job {job.id} is not rendered yet ({frame.status})")
     return frame
@@ -99,7 +135,7 @@ def _frame(job: JobRow, state: AppState, index: int) -> FramePublic:
 FrameIndex = Annotated[int, PathParam(ge=0, le=1_000_000)]
 
 
-@router.get("/frames/{index}.exr", response_class=FileResponse)
+@router.get("/frames/{index}.exr", response_class=FileResponse, responses=problems(400, 416))
 def frame_exr(job: Job, state: State, index: FrameIndex) -> FileResponse:
     """One frame as OpenEXR (``Range`` and ``ETag`` supported)."""
     frame = _frame(job, state, index)
@@ -107,7 +143,7 @@ def frame_exr(job: Job, state: State, index: FrameIndex) -> FileResponse:
     return _file(state.artifacts.path(frame.exr), f"frame.{index:04d}.exr", frame.exr)
 
 
-@router.get("/frames/{index}.png", response_class=FileResponse)
+@router.get("/frames/{index}.png", response_class=FileResponse, responses=problems(400, 416))
 def frame_png(job: Job, state: State, index: FrameIndex) -> FileResponse:
     """One frame as an sRGB PNG preview."""
     frame = _frame(job, state, index)

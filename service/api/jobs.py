@@ -4,25 +4,33 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 from collections.abc import AsyncIterator
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
+from ..jobs.admission import admit_job, check_capacity
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus
-from ..jobs.store import JobRow
-from ..motion import DragPathError, parse_drag_path, sample_orientations
-from ..usd import shipped_scenes
-from .catalog import drag_problem
-from .problems import Problem
+from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
+from .problems import Problem, problems
 from .state import AppState, Job, State
 
-__all__ = ["check_job", "frames_public", "job_public", "reused_key", "router"]
+__all__ = [
+    "IdempotencyKey",
+    "check_capacity_for",
+    "frame_public",
+    "frames_public",
+    "job_public",
+    "reused_key",
+    "router",
+]
 
-router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=problems(404, 422))
+
+#: Larger offsets and event ids than any store will hold; SQLite integers stop at 2⁶³.
+MAX_INDEX = 2**53
 
 
 def job_public(job: JobRow) -> JobPublic:
@@ -38,22 +46,7 @@ def job_public(job: JobRow) -> JobPublic:
         "contact_sheet": f"{base}/contact-sheet.png",
         "preview": f"{base}/preview.gif",
     }
-    return JobPublic(
-        links=links, **{k: getattr(job, k) for k in JobPublic.model_fields if k != "links"}
-    )
-
-
-def _frames_needed(request: JobCreate, max_samples: int) -> int:
-    """Frames the job will render; a drag path is validated (once) on the way."""
-    if request.turntable is not None:
-        return request.turntable.frames
-    assert request.drag is not None
-    try:
-        drag = parse_drag_path(request.drag, max_samples=max_samples)
-    except DragPathError as exc:
-        raise drag_problem(exc.problems, "drag") from None
-    motion = sample_orientations(drag)
-    return math.floor(motion.duration * request.animation.fps + 1e-9) + 1
+    return JobPublic(**job.model_dump(exclude={"prepared"}), links=links)
 
 
 def reused_key() -> Problem:
@@ -65,68 +58,63 @@ def reused_key() -> Problem:
     )
 
 
-def check_job(request: JobCreate, state: AppState) -> None:
-    """Refuse what cannot run or would run too long, naming the field."""
+def check_capacity_for(state: AppState, adding: int) -> None:
+    """Refuse ``adding`` new jobs when the service stops or is full (after making room)."""
     limits = state.settings.limits
-    if request.scene not in shipped_scenes():
-        raise Problem(
-            422,
-            f"scene: unknown scene {request.scene!r}",
-            errors=[{"path": "scene", "message": f"use one of {', '.join(shipped_scenes())}"}],
-        )
-    render = request.render
-    frames = _frames_needed(request, limits.max_samples)
-    checks = [
-        (
-            frames <= limits.max_frames,
-            "frames",
-            f"{frames} frames, more than the limit of {limits.max_frames}",
-        ),
-        (
-            render.width * render.height <= limits.max_pixels,
-            "render",
-            f"{render.width}×{render.height} pixels, more than {limits.max_pixels}",
-        ),
-        (
-            render.spp <= limits.max_spp,
-            "render.spp",
-            f"{render.spp} spp, more than the limit of {limits.max_spp}",
-        ),
-    ]
-    budget = render.width * render.height * render.spp * frames
-    checks.append(
-        (
-            budget <= limits.max_budget,
-            "render",
-            f"pixels × spp × frames = {budget}, more than the budget of {limits.max_budget}",
-        )
+    if limits.max_store_bytes is not None and state.store.stored_bytes() >= limits.max_store_bytes:
+        state.retention.make_room()
+    check_capacity(
+        queued=state.store.count(JobStatus.queued),
+        adding=adding,
+        store_bytes=state.store.stored_bytes(),
+        limits=limits,
+        stopping=state.stopping,
     )
-    for ok, path, message in checks:
-        if not ok:
-            raise Problem(422, f"{path}: {message}", errors=[{"path": path, "message": message}])
-    if state.store.count(JobStatus.queued) >= limits.max_queued:
-        raise Problem(
-            503,
-            f"the queue is full ({limits.max_queued} jobs waiting); try again later",
-            headers={"Retry-After": "30"},
-        )
 
 
-@router.post("", status_code=202, response_model=JobPublic)
+IdempotencyKey = Annotated[
+    str | None,
+    Header(
+        min_length=1,
+        max_length=200,
+        pattern=r"^[\x21-\x7e]+$",
+        description="Send a request again with the same key to get the same job, not a second.",
+    ),
+]
+
+
+@router.post(
+    "",
+    status_code=202,
+    response_model=JobPublic,
+    responses=problems(413, 422, 503, 507),
+)
 def submit_job(
     request: JobCreate,
     state: State,
     response: Response,
-    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+    idempotency_key: IdempotencyKey = None,
 ) -> JobPublic:
-    """Queue a render job: a drag path (``drag``) or a turntable, on a shipped scene."""
-    check_job(request, state)
+    """Queue a render job: a drag path (``drag``) or a turntable, on a shipped scene.
+
+    The job is priced first (frames, pixels × spp × frames, a drag's duration with its
+    spins) and refused with 422 naming the field when over a limit in ``/v1/limits``.
+    """
     body = request.model_dump(mode="json")
-    job, created = state.store.create(
-        body, request.kind, request.scene, request.priority, idempotency_key
-    )
-    if not created and job.request != body:
-        raise reused_key()
+    # A replay is answered with its job, even when the queue has filled up since.
+    found = state.store.by_idempotency_key(idempotency_key) if idempotency_key else None
+    if found is None:
+        admit_job(request, state.settings.limits)
+        check_capacity_for(state, 1)
+        job, created = state.store.create(
+            body, request.kind, request.scene, request.priority, idempotency_key
+        )
+        if not created:  # a twin request won the race for the key
+            found = state.store.by_idempotency_key(idempotency_key or "")
+    if found is not None:
+        job, digest = found
+        if digest != request_digest(body):
+            raise reused_key()
     response.headers["Location"] = f"/v1/jobs/{job.id}"
     return job_public(job)
 
@@ -143,7 +131,7 @@ def list_jobs(
     state: State,
     status: JobStatus | None = None,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_INDEX)] = 0,
 ) -> JobPage:
     """Jobs, newest first, optionally of one status."""
     jobs, total = state.store.list_jobs(status, limit, offset)
@@ -160,7 +148,7 @@ class JobUpdate(BaseModel):
     priority: int = Field(ge=0, le=100)
 
 
-@router.patch("/{job_id}", response_model=JobPublic)
+@router.patch("/{job_id}", response_model=JobPublic, responses=problems(409))
 def update_job(job: Job, update: JobUpdate, state: State) -> JobPublic:
     """Change the priority of a job that is still waiting."""
     changed = state.store.set_priority(job.id, update.priority)
@@ -171,7 +159,7 @@ def update_job(job: Job, update: JobUpdate, state: State) -> JobPublic:
     return job_public(changed)
 
 
-@router.post("/{job_id}/cancel", response_model=JobPublic)
+@router.post("/{job_id}/cancel", response_model=JobPublic, responses=problems(409))
 def cancel_job(job: Job, state: State) -> JobPublic:
     """Cancel a queued job, or stop a running one's outstanding frames."""
     canceled = state.store.request_cancel(job.id)
@@ -180,17 +168,36 @@ def cancel_job(job: Job, state: State) -> JobPublic:
     return job_public(canceled)
 
 
-@router.post("/{job_id}/retry", response_model=JobPublic)
+@router.post("/{job_id}/retry", response_model=JobPublic, responses=problems(409, 503, 507))
 def retry_job(job: Job, state: State) -> JobPublic:
     """Queue a failed or canceled job again; frames already rendered are kept."""
     if job.status not in (JobStatus.failed, JobStatus.canceled):
         raise Problem(
             409, f"job {job.id} is {job.status.value}: only failed or canceled jobs can be retried"
         )
-    state.store.requeue(job.id)
-    retried = state.store.get(job.id)
-    assert retried is not None
-    return job_public(retried)
+    check_capacity_for(state, 1)
+    return job_public(state.store.requeue(job.id))
+
+
+@router.delete("/{job_id}", status_code=204, responses=problems(409))
+def delete_job(job: Job, state: State) -> Response:
+    """Delete a finished job: its files, events, and the frames no other job shares."""
+    if not state.retention.delete(job.id):
+        raise Problem(409, f"job {job.id} is {job.status.value}: cancel it first, then delete it")
+    return Response(status_code=204)
+
+
+def _next_events(state: AppState, job_id: str, seq: int) -> tuple[list[EventRow], bool]:
+    """Events after ``seq``, and whether the stream is over (the job ended, all sent)."""
+    events = state.store.events_after(job_id, seq)
+    if events:
+        return events, False
+    job = state.store.get(job_id)
+    return [], job is None or job.status.finished
+
+
+def _sse(seq: int, kind: str, data: dict[str, Any]) -> str:
+    return f"id: {seq}\nevent: {kind}\ndata: {json.dumps(data)}\n\n"
 
 
 async def _event_stream(
@@ -198,12 +205,20 @@ async def _event_stream(
 ) -> AsyncIterator[str]:
     seq = after
     while True:
-        for event in state.store.events_after(job_id, seq):
+        # The store is SQLite: read it on a worker thread, never on the event loop.
+        events, over = await asyncio.to_thread(_next_events, state, job_id, seq)
+        for event in events:
             seq = event.seq
-            yield f"id: {event.seq}\nevent: {event.type}\ndata: {json.dumps(event.data)}\n\n"
-        job = state.store.get(job_id)
-        if job is None or (job.status.finished and not state.store.events_after(job_id, seq)):
+            yield _sse(event.seq, event.type, event.data)
+        if over:
             return
+        if state.stopping:
+            yield _sse(
+                seq, "shutdown", {"reason": "the service is stopping; reconnect with Last-Event-ID"}
+            )
+            return
+        if events:
+            continue
         if await request.is_disconnected():
             return
         await asyncio.sleep(0.2)
@@ -218,9 +233,13 @@ def job_events(
     job: Job,
     state: State,
     request: Request,
-    last_event_id: Annotated[int | None, Header(ge=0)] = None,
+    last_event_id: Annotated[int | None, Header(ge=0, le=MAX_INDEX)] = None,
 ) -> StreamingResponse:
-    """Server-Sent Events: status, activity and per-frame progress; resume with ``Last-Event-ID``."""
+    """Server-Sent Events: status, activity and per-frame progress; resume with ``Last-Event-ID``.
+
+    The stream ends after the job's last event; when the service stops, it ends with a
+    ``shutdown`` event instead, and a client resumes from its last id once the service is back.
+    """
     stream = _event_stream(request, state, job.id, last_event_id or 0)
     return StreamingResponse(
         stream, media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
@@ -242,10 +261,16 @@ def job_log(job: Job, state: State) -> str:
     return "\n".join(lines) + "\n"
 
 
+def frame_public(frame: FrameRow) -> FramePublic:
+    return FramePublic(
+        index=frame.index,
+        status=frame.status,
+        attempts=frame.attempts,
+        exr=frame.exr,
+        png=frame.png,
+        error=frame.error,
+    )
+
+
 def frames_public(job: JobRow, state: AppState) -> list[FramePublic]:
-    return [
-        FramePublic(
-            index=f.index, status=f.status, attempts=f.attempts, exr=f.exr, png=f.png, error=f.error
-        )
-        for f in state.store.frames(job.id)
-    ]
+    return [frame_public(f) for f in state.store.frames(job.id)]

@@ -3,18 +3,71 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from http import HTTPStatus
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-__all__ = ["PROBLEM_JSON", "BodyLimit", "Problem", "install_problem_handlers", "problem_response"]
+from ..jobs.admission import AdmissionError, CapacityError
+
+__all__ = [
+    "PROBLEM_JSON",
+    "BodyLimit",
+    "Problem",
+    "ProblemDocument",
+    "install_problem_handlers",
+    "problem_response",
+    "problems",
+]
 
 PROBLEM_JSON = "application/problem+json"
+
+
+class FieldProblem(BaseModel):
+    path: str = Field(
+        description="Where, in the words of the request: drag.strokes[0].samples[3][0]."
+    )
+    message: str
+
+
+class ProblemDocument(BaseModel):
+    """RFC 9457 problem details, the body of every error this service answers."""
+
+    type: str = "about:blank"
+    title: str
+    status: int
+    detail: str = Field(description="What is wrong, in a sentence that names the field.")
+    instance: str = Field(description="The path that was asked for.")
+    errors: list[FieldProblem] | None = Field(
+        None, description="Each bad value, when there are several."
+    )
+
+
+_MEANINGS = {
+    400: "The request is malformed (a Range header, for instance).",
+    404: "No such job, batch, scene or frame.",
+    409: "The job is not in a state that allows this.",
+    413: "The request body is larger than max_body_bytes.",
+    416: "The Range is outside the file.",
+    422: "A value is invalid or over a limit; errors name each field.",
+    503: "The queue is full or the service is stopping; see Retry-After.",
+    507: "The frame store is at max_store_bytes; delete finished jobs.",
+}
+
+
+def problems(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` for these error statuses, each ``application/problem+json``."""
+    schema = {"$ref": "#/components/schemas/ProblemDocument"}
+    return {
+        status: {"description": _MEANINGS[status], "content": {PROBLEM_JSON: {"schema": schema}}}
+        for status in statuses
+    }
 
 
 class Problem(Exception):  # noqa: N818 (an answer, not only an error)
@@ -62,12 +115,40 @@ def _field_path(loc: tuple[Any, ...]) -> str:
     return path or "body"
 
 
+def _openapi_with_problems(app: FastAPI) -> Callable[[], dict[str, Any]]:
+    """``app.openapi`` with :class:`ProblemDocument` among the schemas ``problems()`` cites."""
+    plain = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            spec = plain()
+            schema = ProblemDocument.model_json_schema(ref_template="#/components/schemas/{model}")
+            schemas = spec.setdefault("components", {}).setdefault("schemas", {})
+            schemas.update(schema.pop("$defs", {}))
+            schemas["ProblemDocument"] = schema
+            app.openapi_schema = spec
+        return app.openapi_schema
+
+    return openapi
+
+
 def install_problem_handlers(app: FastAPI) -> None:
     """Every error as ``application/problem+json``; validation errors name each field."""
+    app.openapi = _openapi_with_problems(app)  # type: ignore[method-assign]
 
     @app.exception_handler(Problem)
     async def _problem(request: Request, exc: Problem) -> JSONResponse:
         return problem_response(exc.status, exc.detail, request.url.path, exc.errors, exc.headers)
+
+    @app.exception_handler(AdmissionError)
+    async def _refused(request: Request, exc: AdmissionError) -> JSONResponse:
+        errors = [{"path": p or "body", "message": m} for p, m in exc.problems]
+        return problem_response(422, str(exc), request.url.path, errors)
+
+    @app.exception_handler(CapacityError)
+    async def _full(request: Request, exc: CapacityError) -> JSONResponse:
+        headers = {"Retry-After": "30"} if exc.status == 503 else None
+        return problem_response(exc.status, str(exc), request.url.path, headers=headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -1,29 +1,13 @@
-"""Service settings: where state lives, which cluster renders, and the limits of a job."""
+"""Service settings: where state lives, which cluster renders, how long jobs are kept, the limits."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict
-
-from ..motion import DEFAULT_MAX_SAMPLES
+from ..jobs.admission import Limits
 
 __all__ = ["Limits", "Settings"]
-
-
-class Limits(BaseModel):
-    """What one request may ask for; ``GET /v1/limits`` shows them, ``serve --limits`` sets them."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    max_body_bytes: int = 16 * 1024 * 1024
-    max_samples: int = DEFAULT_MAX_SAMPLES
-    max_frames: int = 2_000
-    max_pixels: int = 2048 * 2048
-    max_spp: int = 4096
-    max_budget: int = 256 * 256 * 64 * 2_000  # pixels × spp × frames
-    max_queued: int = 100
 
 
 @dataclass(frozen=True)
@@ -40,6 +24,12 @@ class Settings:
         Worker processes of the local cluster.
     chunk_size : int
         Frames per Dask task.
+    retries : int
+        Times a failed chunk is tried again.
+    retention_days : float or None
+        Finished jobs older than this are deleted (and the oldest go first when the store
+        passes ``limits.max_store_bytes``); None keeps every job until it is deleted.
+    limits : Limits
     """
 
     data_dir: Path = Path("data")
@@ -47,4 +37,5 @@ class Settings:
     workers: int = 2
     chunk_size: int = 4
     retries: int = 2
+    retention_days: float | None = None
     limits: Limits = field(default_factory=Limits)

@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import Depends, Request
 
 from ..jobs.artifacts import ArtifactStore
+from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobRow, JobStore
 from .problems import Problem
@@ -22,6 +23,12 @@ class AppState:
     store: JobStore
     artifacts: ArtifactStore
     runner: JobRunner
+    retention: Retention
+
+    @property
+    def stopping(self) -> bool:
+        """True once the service has been asked to stop: it takes no new jobs."""
+        return self.runner.stopping
 
 
 def _state(request: Request) -> AppState:

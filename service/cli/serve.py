@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import FrameType
 from typing import Annotated
 
 import typer
@@ -31,12 +32,24 @@ def serve(
         Path | None,
         typer.Option(help="A JSON file overriding any of the limits shown at /v1/limits."),
     ] = None,
+    retention_days: Annotated[
+        float | None,
+        typer.Option(
+            min=0.0,
+            help="Delete finished jobs this many days old (and the oldest first while the "
+            "store is over max_store_bytes); default: keep them until deleted.",
+        ),
+    ] = None,
 ) -> None:
-    """Run the HTTP service (FastAPI on uvicorn; OpenAPI docs at /docs)."""
+    """Run the HTTP service (FastAPI on uvicorn; OpenAPI docs at /docs).
+
+    SIGTERM or SIGINT stops it cleanly: no new jobs, the running one back in the queue with
+    its frames kept, open event streams closed with a final event, exit 0.
+    """
     import uvicorn
     from pydantic import ValidationError
 
-    from ..api import Limits, Settings, create_app
+    from ..api import Limits, Settings, begin_stop, create_app
 
     chosen = Limits()
     if limits is not None:
@@ -45,7 +58,21 @@ def serve(
         except ValidationError as exc:
             first = exc.errors()[0]
             fail(f"{limits}: {'.'.join(map(str, first['loc'])) or 'body'}: {first['msg']}")
-    app = create_app(
-        Settings(data_dir=data_dir, scheduler=scheduler, workers=workers, limits=chosen)
+    settings = Settings(
+        data_dir=data_dir,
+        scheduler=scheduler,
+        workers=workers,
+        retention_days=retention_days,
+        limits=chosen,
     )
-    uvicorn.run(app, host=host, port=port, log_level="info")
+    app = create_app(settings)
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+            begin_stop(app)  # before uvicorn waits on the open event streams
+            super().handle_exit(sig, frame)
+
+    config = uvicorn.Config(
+        app, host=host, port=port, log_level="info", timeout_graceful_shutdown=5
+    )
+    Server(config).run()

@@ -35,6 +35,10 @@ class ArtifactStore:
                 removed += 1
         return removed
 
+    def remove(self, digest: str) -> None:
+        """Remove one stored file, if it is there."""
+        self.path(digest).unlink(missing_ok=True)
+
     def put(self, source: Path) -> str:
         """Move a finished file into the store (a rename on the same file system)."""
         sha = hashlib.sha256()

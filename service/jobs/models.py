@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 from datetime import datetime
 from enum import StrEnum
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ..jsontypes import JsonBool, JsonFloat, JsonInt
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG
 from ..render import MAX_SIZE, MAX_SPP, RenderOptions
 
@@ -17,6 +18,8 @@ __all__ = [
     "BatchCreate",
     "BatchPublic",
     "FramePublic",
+    "FrameStatus",
+    "JobBase",
     "JobCreate",
     "JobKind",
     "JobPublic",
@@ -38,9 +41,20 @@ class JobStatus(StrEnum):
         return self in (JobStatus.succeeded, JobStatus.failed, JobStatus.canceled)
 
 
+class FrameStatus(StrEnum):
+    pending = "pending"
+    running = "running"
+    done = "done"
+    failed = "failed"
+
+
 class JobKind(StrEnum):
     drag = "drag"
     turntable = "turntable"
+
+
+#: A shipped scene's name (``GET /v1/scenes`` lists them).
+SceneName = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")]
 
 
 class _Strict(BaseModel):
@@ -50,22 +64,22 @@ class _Strict(BaseModel):
 class AnimationSettings(_Strict):
     """How a drag becomes keyframes and frames."""
 
-    fps: FiniteFloat = Field(DEFAULT_FPS, gt=0, le=240)
-    tolerance_deg: FiniteFloat = Field(DEFAULT_TOLERANCE_DEG, gt=0, le=90)
+    fps: JsonFloat = Field(DEFAULT_FPS, gt=0, le=240)
+    tolerance_deg: JsonFloat = Field(DEFAULT_TOLERANCE_DEG, gt=0, le=90)
     interpolation: Literal["slerp", "spline"] = "slerp"
 
 
 class RenderSettings(_Strict):
     """How frames are rendered."""
 
-    width: int = Field(256, ge=1, le=MAX_SIZE)
-    height: int = Field(256, ge=1, le=MAX_SIZE)
-    spp: int = Field(64, ge=1, le=MAX_SPP)
-    max_depth: int = Field(6, ge=1, le=64)
+    width: JsonInt = Field(256, ge=1, le=MAX_SIZE)
+    height: JsonInt = Field(256, ge=1, le=MAX_SIZE)
+    spp: JsonInt = Field(64, ge=1, le=MAX_SPP)
+    max_depth: JsonInt = Field(6, ge=1, le=64)
     aovs: list[Literal["depth", "normal", "albedo", "position"]] = Field(
         default_factory=list, max_length=4
     )
-    denoise: bool = False
+    denoise: JsonBool = False
 
     def options(self) -> RenderOptions:
         return RenderOptions(
@@ -82,9 +96,9 @@ class RenderSettings(_Strict):
 class TurntableSpec(_Strict):
     """A constant-speed turn about a world axis."""
 
-    frames: int = Field(48, ge=1, le=100_000)
-    axis: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 1.0, 0.0)
-    degrees: FiniteFloat = 360.0
+    frames: JsonInt = Field(48, ge=1, le=100_000)
+    axis: tuple[JsonFloat, JsonFloat, JsonFloat] = (0.0, 1.0, 0.0)
+    degrees: JsonFloat = 360.0
 
     @field_validator("axis")
     @classmethod
@@ -97,12 +111,12 @@ class TurntableSpec(_Strict):
 class JobCreate(_Strict):
     """A render job: a drag path or a turntable, on a shipped scene."""
 
-    drag: dict[str, Any] | None = Field(None, description="A drag path (shared/CONVENTIONS.md).")
+    drag: dict[str, Any] | None = Field(None, description="A drag path (docs/conventions.md).")
     turntable: TurntableSpec | None = None
-    scene: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
+    scene: SceneName
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
     render: RenderSettings = Field(default_factory=RenderSettings)
-    priority: int = Field(50, ge=0, le=100, description="Higher runs first.")
+    priority: JsonInt = Field(50, ge=0, le=100, description="Higher runs first.")
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:
@@ -118,13 +132,13 @@ class JobCreate(_Strict):
 class BatchCreate(_Strict):
     """Many turntables at once: every scene with every render setting."""
 
-    scenes: list[str] = Field(min_length=1, max_length=50)
+    scenes: list[SceneName] = Field(min_length=1, max_length=50)
     turntable: TurntableSpec = Field(default_factory=TurntableSpec)
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
     renders: list[RenderSettings] = Field(
         default_factory=lambda: [RenderSettings()], min_length=1, max_length=20
     )
-    priority: int = Field(50, ge=0, le=100)
+    priority: JsonInt = Field(50, ge=0, le=100)
 
     def jobs(self) -> list[JobCreate]:
         return [
@@ -142,14 +156,18 @@ class BatchCreate(_Strict):
 
 class FramePublic(BaseModel):
     index: int
-    status: str
-    attempts: int
-    exr: str | None = None
-    png: str | None = None
+    status: FrameStatus
+    attempts: int = Field(description="Times a worker started rendering this frame.")
+    exr: str | None = Field(None, description="SHA-256 of the EXR file.")
+    png: str | None = Field(None, description="SHA-256 of the sRGB PNG.")
     error: str | None = None
 
 
-class JobPublic(BaseModel):
+class JobBase(BaseModel):
+    """A job's fields, as the store keeps them and the API shows them."""
+
+    model_config = ConfigDict(frozen=True)
+
     id: str
     kind: JobKind
     status: JobStatus
@@ -162,6 +180,9 @@ class JobPublic(BaseModel):
     error: str | None
     created_at: datetime
     updated_at: datetime
+
+
+class JobPublic(JobBase):
     links: dict[str, str]
 
 

@@ -1,27 +1,36 @@
-"""Durable job state in SQLite (WAL): jobs, their frames, and an event log per job."""
+"""Durable job state in SQLite (WAL): jobs, their frames, the stored artifacts, an event log.
+
+Every change of state is one transaction, so a crash at any point leaves a state the runner
+resumes from: a job is *prepared* (its keyframes and USD on disk) only once its frame rows
+exist, and a frame is done only together with the artifacts it names.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sqlite3
 import threading
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from .models import JobKind, JobStatus
+from .models import FrameStatus, JobBase, JobKind, JobStatus
 
-__all__ = ["EventRow", "FrameRow", "JobRow", "JobStore"]
+__all__ = ["EventRow", "FrameRow", "JobRow", "JobStore", "StoredFrame", "request_digest"]
+
+SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS batches (
     id TEXT PRIMARY KEY,
     idempotency_key TEXT UNIQUE,
     request TEXT NOT NULL,
+    request_sha256 TEXT NOT NULL,
     created_at TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS jobs (
@@ -32,15 +41,21 @@ CREATE TABLE IF NOT EXISTS jobs (
     scene TEXT NOT NULL,
     priority INTEGER NOT NULL,
     request TEXT NOT NULL,
+    request_sha256 TEXT NOT NULL,
     idempotency_key TEXT UNIQUE,
+    prepared INTEGER NOT NULL DEFAULT 0,
     frames_total INTEGER NOT NULL DEFAULT 0,
+    frames_done INTEGER NOT NULL DEFAULT 0,
     activity TEXT NOT NULL DEFAULT '',
     error TEXT,
     created_at TEXT NOT NULL,
     updated_at TEXT NOT NULL,
+    finished_at TEXT,
     batch_id TEXT REFERENCES batches(id)
 );
 CREATE INDEX IF NOT EXISTS jobs_queue ON jobs (status, priority DESC, created_at);
+CREATE INDEX IF NOT EXISTS jobs_finished ON jobs (finished_at);
+CREATE INDEX IF NOT EXISTS jobs_batch ON jobs (batch_id);
 CREATE TABLE IF NOT EXISTS frames (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     idx INTEGER NOT NULL,
@@ -48,8 +63,16 @@ CREATE TABLE IF NOT EXISTS frames (
     attempts INTEGER NOT NULL DEFAULT 0,
     exr TEXT,
     png TEXT,
+    thumb TEXT,
     error TEXT,
     PRIMARY KEY (job_id, idx)
+);
+CREATE INDEX IF NOT EXISTS frames_exr ON frames (exr);
+CREATE INDEX IF NOT EXISTS frames_png ON frames (png);
+CREATE INDEX IF NOT EXISTS frames_thumb ON frames (thumb);
+CREATE TABLE IF NOT EXISTS artifacts (
+    digest TEXT PRIMARY KEY,
+    bytes INTEGER NOT NULL
 );
 CREATE TABLE IF NOT EXISTS events (
     job_id TEXT NOT NULL REFERENCES jobs(id),
@@ -60,36 +83,45 @@ CREATE TABLE IF NOT EXISTS events (
 );
 """
 
+_JOB_COLUMNS = ", ".join(["prepared", *JobBase.model_fields])
+
 
 def _now() -> str:
     return datetime.now(UTC).isoformat()
 
 
-@dataclass(frozen=True)
-class JobRow:
-    id: str
-    kind: JobKind
-    status: JobStatus
-    cancel_requested: bool
-    scene: str
-    priority: int
-    request: dict[str, Any]
-    frames_total: int
-    frames_done: int
-    activity: str
-    error: str | None
-    created_at: datetime
-    updated_at: datetime
+def request_digest(request: dict[str, Any]) -> str:
+    """SHA-256 of a request in canonical JSON: an idempotency key's body compares by it."""
+    canonical = json.dumps(request, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+class JobRow(JobBase):
+    """A job as stored; ``prepared`` once its keyframes, USD and frame rows exist."""
+
+    prepared: bool
 
 
 @dataclass(frozen=True)
 class FrameRow:
     index: int
-    status: str
+    status: FrameStatus
     attempts: int
     exr: str | None
     png: str | None
+    thumb: str | None
     error: str | None
+
+
+@dataclass(frozen=True)
+class StoredFrame:
+    """A rendered frame's artifacts: digest → size in bytes, and which is which."""
+
+    index: int
+    exr: str
+    png: str | None
+    thumb: str | None
+    sizes: dict[str, int]
 
 
 @dataclass(frozen=True)
@@ -108,9 +140,23 @@ class JobStore:
         self._db.row_factory = sqlite3.Row
         self._lock = threading.RLock()
         with self._lock:
+            version = self._db.execute("PRAGMA user_version").fetchone()[0]
+            tables = self._db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]
+            if tables and version != SCHEMA_VERSION:
+                raise RuntimeError(
+                    f"{path} holds job state of schema {version}, this version reads "
+                    f"{SCHEMA_VERSION}: serve from a new --data-dir"
+                )
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA foreign_keys=ON")
             self._db.executescript(_SCHEMA)
+            self._db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+
+    def close(self) -> None:
+        """Checkpoint the write-ahead log and close the file."""
+        with self._lock:
+            self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+            self._db.close()
 
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
@@ -123,25 +169,14 @@ class JobStore:
                 raise
             self._db.execute("COMMIT")
 
-    def _job(self, row: sqlite3.Row) -> JobRow:
-        done = self._db.execute(
-            "SELECT COUNT(*) FROM frames WHERE job_id = ? AND status = 'done'", (row["id"],)
-        ).fetchone()[0]
-        return JobRow(
-            id=row["id"],
-            kind=JobKind(row["kind"]),
-            status=JobStatus(row["status"]),
-            cancel_requested=bool(row["cancel_requested"]),
-            scene=row["scene"],
-            priority=row["priority"],
-            request=json.loads(row["request"]),
-            frames_total=row["frames_total"],
-            frames_done=done,
-            activity=row["activity"],
-            error=row["error"],
-            created_at=datetime.fromisoformat(row["created_at"]),
-            updated_at=datetime.fromisoformat(row["updated_at"]),
-        )
+    def _select(self, where: str, args: Sequence[Any], tail: str = "") -> list[JobRow]:
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT {_JOB_COLUMNS} FROM jobs {where} {tail}", list(args)
+            ).fetchall()
+        return [JobRow.model_validate(dict(row)) for row in rows]
+
+    # Jobs: made, found, listed
 
     def create(
         self,
@@ -155,14 +190,12 @@ class JobStore:
         with self._transaction() as db:
             if idempotency_key is not None:
                 row = db.execute(
-                    "SELECT * FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
+                    "SELECT id FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
                 ).fetchone()
                 if row is not None:
-                    return self._job(row), False
+                    return self._get(row["id"]), False
             job_id = self._insert_job(db, request, kind, scene, priority, idempotency_key, None)
-        job = self.get(job_id)
-        assert job is not None
-        return job, True
+        return self._get(job_id), True
 
     def _insert_job(
         self,
@@ -177,14 +210,16 @@ class JobStore:
         job_id = uuid.uuid4().hex
         now = _now()
         db.execute(
-            "INSERT INTO jobs (id, kind, status, scene, priority, request, idempotency_key, activity,"
-            " created_at, updated_at, batch_id) VALUES (?, ?, 'queued', ?, ?, ?, ?, 'waiting in the queue', ?, ?, ?)",
+            "INSERT INTO jobs (id, kind, status, scene, priority, request, request_sha256,"
+            " idempotency_key, activity, created_at, updated_at, batch_id)"
+            " VALUES (?, ?, 'queued', ?, ?, ?, ?, ?, 'waiting in the queue', ?, ?, ?)",
             (
                 job_id,
                 kind.value,
                 scene,
                 priority,
                 json.dumps(request),
+                request_digest(request),
                 idempotency_key,
                 now,
                 now,
@@ -194,63 +229,89 @@ class JobStore:
         self._event(db, job_id, "status", {"status": "queued"})
         return job_id
 
+    def by_idempotency_key(self, key: str) -> tuple[JobRow, str] | None:
+        """The job made with this key and its request's digest, or None."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT id, request_sha256 FROM jobs WHERE idempotency_key = ?", (key,)
+            ).fetchone()
+        return None if row is None else (self._get(row["id"]), row["request_sha256"])
+
     def create_batch(
         self,
         request: dict[str, Any],
         jobs: list[tuple[dict[str, Any], str, int]],
         idempotency_key: str | None,
-    ) -> tuple[str, dict[str, Any], bool]:
+    ) -> tuple[str, bool]:
         """A batch of turntable jobs ``(request, scene, priority)`` made at once, or the one
-        already made with this key. Returns its id, its request and whether it is new."""
+        already made with this key. Returns its id and whether it is new."""
         with self._transaction() as db:
             if idempotency_key is not None:
                 row = db.execute(
-                    "SELECT * FROM batches WHERE idempotency_key = ?", (idempotency_key,)
+                    "SELECT id FROM batches WHERE idempotency_key = ?", (idempotency_key,)
                 ).fetchone()
                 if row is not None:
-                    return row["id"], json.loads(row["request"]), False
+                    return row["id"], False
             batch_id = uuid.uuid4().hex
             db.execute(
-                "INSERT INTO batches (id, idempotency_key, request, created_at) VALUES (?, ?, ?, ?)",
-                (batch_id, idempotency_key, json.dumps(request), _now()),
+                "INSERT INTO batches (id, idempotency_key, request, request_sha256, created_at)"
+                " VALUES (?, ?, ?, ?, ?)",
+                (batch_id, idempotency_key, json.dumps(request), request_digest(request), _now()),
             )
             for job_request, scene, priority in jobs:
                 self._insert_job(
                     db, job_request, JobKind.turntable, scene, priority, None, batch_id
                 )
-        return batch_id, request, True
+        return batch_id, True
+
+    def batch_by_idempotency_key(self, key: str) -> tuple[str, str] | None:
+        """The batch made with this key and its request's digest, or None."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT id, request_sha256 FROM batches WHERE idempotency_key = ?", (key,)
+            ).fetchone()
+        return None if row is None else (row["id"], row["request_sha256"])
 
     def batch_jobs(self, batch_id: str) -> list[JobRow] | None:
         """The jobs of a batch in the order they were made; None for an unknown batch."""
         with self._lock:
-            if (
-                self._db.execute("SELECT 1 FROM batches WHERE id = ?", (batch_id,)).fetchone()
-                is None
-            ):
-                return None
-            rows = self._db.execute(
-                "SELECT * FROM jobs WHERE batch_id = ? ORDER BY rowid", (batch_id,)
-            ).fetchall()
-            return [self._job(r) for r in rows]
+            known = self._db.execute("SELECT 1 FROM batches WHERE id = ?", (batch_id,)).fetchone()
+            return (
+                None
+                if known is None
+                else self._select("WHERE batch_id = ?", [batch_id], "ORDER BY rowid")
+            )
 
     def get(self, job_id: str) -> JobRow | None:
+        """One job, or None."""
+        rows = self._select("WHERE id = ?", [job_id])
+        return rows[0] if rows else None
+
+    def _get(self, job_id: str) -> JobRow:
+        job = self.get(job_id)
+        assert job is not None
+        return job
+
+    def request(self, job_id: str) -> dict[str, Any]:
+        """The request a job was made from, as submitted (decoded only here, for the runner)."""
         with self._lock:
-            row = self._db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
-            return None if row is None else self._job(row)
+            row = self._db.execute("SELECT request FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        return dict(json.loads(row["request"]))
 
     def list_jobs(
         self, status: JobStatus | None, limit: int, offset: int
     ) -> tuple[list[JobRow], int]:
+        """A page of jobs, newest first, and how many there are in all."""
         where, args = ("WHERE status = ?", [status.value]) if status else ("", [])
         with self._lock:
             total = self._db.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
-            rows = self._db.execute(
-                f"SELECT * FROM jobs {where} ORDER BY created_at DESC LIMIT ? OFFSET ?",
-                [*args, limit, offset],
-            ).fetchall()
-            return [self._job(r) for r in rows], total
+            rows = self._select(
+                where, [*args, limit, offset], "ORDER BY created_at DESC LIMIT ? OFFSET ?"
+            )
+        return rows, int(total)
 
     def count(self, status: JobStatus) -> int:
+        """Jobs of one status."""
         with self._lock:
             return int(
                 self._db.execute(
@@ -258,11 +319,13 @@ class JobStore:
                 ).fetchone()[0]
             )
 
+    # A job's life
+
     def next_queued(self) -> JobRow | None:
         """Take the queued job of highest priority (oldest first) and mark it running."""
         with self._transaction() as db:
             row = db.execute(
-                "SELECT * FROM jobs WHERE status = 'queued' ORDER BY priority DESC, created_at LIMIT 1"
+                "SELECT id FROM jobs WHERE status = 'queued' ORDER BY priority DESC, created_at LIMIT 1"
             ).fetchone()
             if row is None:
                 return None
@@ -271,78 +334,120 @@ class JobStore:
                 (_now(), row["id"]),
             )
             self._event(db, row["id"], "status", {"status": "running"})
-        return self.get(row["id"])
+        return self._get(row["id"])
 
     def requeue_running(self) -> int:
         """After a restart: jobs that were running go back to the queue. Returns how many."""
         with self._transaction() as db:
-            ids = [
-                r["id"]
-                for r in db.execute("SELECT id FROM jobs WHERE status = 'running'").fetchall()
-            ]
+            ids = [r["id"] for r in db.execute("SELECT id FROM jobs WHERE status = 'running'")]
             for job_id in ids:
-                db.execute(
-                    "UPDATE jobs SET status = 'queued', activity = 'requeued after a restart', updated_at = ? WHERE id = ?",
-                    (_now(), job_id),
-                )
-                self._event(db, job_id, "status", {"status": "queued", "reason": "restart"})
+                self._back_to_queue(db, job_id, "requeued after a restart", "restart")
         return len(ids)
 
-    def set_frames(self, job_id: str, count: int) -> None:
+    def interrupt(self, job_id: str) -> None:
+        """The service is stopping: the job goes back to the queue, its rendered frames kept."""
         with self._transaction() as db:
-            db.execute(
-                "UPDATE jobs SET frames_total = ?, updated_at = ? WHERE id = ?",
-                (count, _now(), job_id),
-            )
+            self._back_to_queue(db, job_id, "requeued: the service stopped", "stop")
+
+    def _back_to_queue(
+        self, db: sqlite3.Connection, job_id: str, activity: str, reason: str
+    ) -> None:
+        db.execute(
+            "UPDATE jobs SET status = 'queued', activity = ?, updated_at = ? WHERE id = ?",
+            (activity, _now(), job_id),
+        )
+        self._release(db, job_id)
+        self._event(db, job_id, "status", {"status": "queued", "reason": reason})
+
+    @staticmethod
+    def _release(db: sqlite3.Connection, job_id: str) -> None:
+        db.execute(
+            "UPDATE frames SET status = 'pending' WHERE job_id = ? AND status = 'running'",
+            (job_id,),
+        )
+
+    def prepare(self, job_id: str, count: int) -> None:
+        """Record that a job's keyframes and USD are written and it has ``count`` frames."""
+        with self._transaction() as db:
             db.executemany(
                 "INSERT OR IGNORE INTO frames (job_id, idx, status) VALUES (?, ?, 'pending')",
                 [(job_id, i) for i in range(count)],
             )
+            db.execute(
+                "UPDATE jobs SET prepared = 1, frames_total = ?, updated_at = ? WHERE id = ?",
+                (count, _now(), job_id),
+            )
 
-    def frames(self, job_id: str) -> list[FrameRow]:
+    def frames(self, job_id: str, start: int = 0, stop: int | None = None) -> list[FrameRow]:
+        """Frames ``start ≤ index < stop`` of a job (all by default), in order."""
         with self._lock:
             rows = self._db.execute(
-                "SELECT * FROM frames WHERE job_id = ? ORDER BY idx", (job_id,)
+                "SELECT * FROM frames WHERE job_id = ? AND idx >= ? AND idx < ? ORDER BY idx",
+                (job_id, start, 2**62 if stop is None else stop),
             ).fetchall()
         return [
-            FrameRow(r["idx"], r["status"], r["attempts"], r["exr"], r["png"], r["error"])
+            FrameRow(
+                r["idx"],
+                FrameStatus(r["status"]),
+                r["attempts"],
+                r["exr"],
+                r["png"],
+                r["thumb"],
+                r["error"],
+            )
             for r in rows
         ]
 
-    def referenced_digests(self) -> set[str]:
-        """Every artifact digest a frame of any job points to."""
-        with self._lock:
-            rows = self._db.execute("SELECT exr, png FROM frames WHERE exr IS NOT NULL").fetchall()
-        return {d for row in rows for d in (row["exr"], row["png"]) if d}
+    def frame(self, job_id: str, index: int) -> FrameRow | None:
+        """One frame of a job, or None."""
+        found = self.frames(job_id, index, index + 1)
+        return found[0] if found else None
 
-    def frame_started(self, job_id: str, indices: list[int]) -> None:
+    def frames_started(self, job_id: str, indices: Sequence[int]) -> None:
+        """A worker began rendering these frames: one more attempt each."""
         with self._transaction() as db:
+            running = db.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            # A start reported after its chunk's result, or after a cancel, changes no status.
+            status = "CASE WHEN status = 'pending' THEN 'running' ELSE status END"
+            if running is None or running["status"] != "running":
+                status = "status"
             db.executemany(
-                "UPDATE frames SET status = 'running', attempts = attempts + 1 WHERE job_id = ? AND idx = ?",
+                f"UPDATE frames SET attempts = attempts + 1, status = {status}"
+                " WHERE job_id = ? AND idx = ?",
                 [(job_id, i) for i in indices],
             )
 
-    def frame_done(self, job_id: str, index: int, exr: str, png: str | None) -> None:
+    def frame_done(self, job_id: str, frame: StoredFrame) -> None:
+        """A frame is rendered and its artifacts are in the store."""
         with self._transaction() as db:
-            db.execute(
-                "UPDATE frames SET status = 'done', exr = ?, png = ?, error = NULL WHERE job_id = ? AND idx = ?",
-                (exr, png, job_id, index),
+            db.executemany(
+                "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)",
+                list(frame.sizes.items()),
             )
-            done = db.execute(
-                "SELECT COUNT(*) FROM frames WHERE job_id = ? AND status = 'done'", (job_id,)
-            ).fetchone()[0]
-            total = db.execute("SELECT frames_total FROM jobs WHERE id = ?", (job_id,)).fetchone()[
-                0
-            ]
+            changed = db.execute(
+                "UPDATE frames SET status = 'done', exr = ?, png = ?, thumb = ?, error = NULL"
+                " WHERE job_id = ? AND idx = ? AND status != 'done'",
+                (frame.exr, frame.png, frame.thumb, job_id, frame.index),
+            ).rowcount
+            row = db.execute(
+                "UPDATE jobs SET frames_done = frames_done + ?, updated_at = ? WHERE id = ?"
+                " RETURNING frames_done, frames_total",
+                (changed, _now(), job_id),
+            ).fetchone()
+            done, total = row["frames_done"], row["frames_total"]
             db.execute(
-                "UPDATE jobs SET activity = ?, updated_at = ? WHERE id = ?",
-                (f"rendered {done}/{total} frames", _now(), job_id),
+                "UPDATE jobs SET activity = ? WHERE id = ?",
+                (f"rendered {done}/{total} frames", job_id),
             )
             self._event(
-                db, job_id, "progress", {"frame": index, "frames_done": done, "frames_total": total}
+                db,
+                job_id,
+                "progress",
+                {"frame": frame.index, "frames_done": done, "frames_total": total},
             )
 
     def frame_failed(self, job_id: str, indices: list[int], error: str) -> None:
+        """These frames failed after every retry."""
         with self._transaction() as db:
             db.executemany(
                 "UPDATE frames SET status = 'failed', error = ? WHERE job_id = ? AND idx = ?",
@@ -350,14 +455,8 @@ class JobStore:
             )
             self._event(db, job_id, "frame-error", {"frames": indices, "error": error})
 
-    def reset_failed_frames(self, job_id: str) -> int:
-        with self._transaction() as db:
-            return db.execute(
-                "UPDATE frames SET status = 'pending' WHERE job_id = ? AND status != 'done'",
-                (job_id,),
-            ).rowcount
-
     def set_activity(self, job_id: str, activity: str) -> None:
+        """What a running job is doing now, in words."""
         with self._transaction() as db:
             db.execute(
                 "UPDATE jobs SET activity = ?, updated_at = ? WHERE id = ?",
@@ -366,11 +465,15 @@ class JobStore:
             self._event(db, job_id, "activity", {"activity": activity})
 
     def finish(self, job_id: str, status: JobStatus, error: str | None = None) -> None:
+        """A job has ended; frames no worker will finish go back to pending."""
+        now = _now()
         with self._transaction() as db:
             db.execute(
-                "UPDATE jobs SET status = ?, error = ?, activity = ?, updated_at = ? WHERE id = ?",
-                (status.value, error, status.value, _now(), job_id),
+                "UPDATE jobs SET status = ?, error = ?, activity = ?, updated_at = ?,"
+                " finished_at = ? WHERE id = ?",
+                (status.value, error, status.value, now, now, job_id),
             )
+            self._release(db, job_id)
             self._event(
                 db,
                 job_id,
@@ -380,20 +483,22 @@ class JobStore:
 
     def request_cancel(self, job_id: str) -> JobRow | None:
         """Cancel a queued job at once; ask a running one to stop. None if it has finished."""
+        now = _now()
         with self._transaction() as db:
             row = db.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
             if row is None or JobStatus(row["status"]).finished:
                 return None
             if row["status"] == "queued":
                 db.execute(
-                    "UPDATE jobs SET status = 'canceled', activity = 'canceled', updated_at = ? WHERE id = ?",
-                    (_now(), job_id),
+                    "UPDATE jobs SET status = 'canceled', activity = 'canceled', updated_at = ?,"
+                    " finished_at = ? WHERE id = ?",
+                    (now, now, job_id),
                 )
                 self._event(db, job_id, "status", {"status": "canceled"})
             else:
                 db.execute(
                     "UPDATE jobs SET cancel_requested = 1, activity = 'cancel requested', updated_at = ? WHERE id = ?",
-                    (_now(), job_id),
+                    (now, job_id),
                 )
                 self._event(db, job_id, "activity", {"activity": "cancel requested"})
         return self.get(job_id)
@@ -407,10 +512,12 @@ class JobStore:
             ).rowcount
         return self.get(job_id) if changed else None
 
-    def requeue(self, job_id: str) -> None:
+    def requeue(self, job_id: str) -> JobRow:
+        """Queue a failed or canceled job again; its rendered frames are kept."""
         with self._transaction() as db:
             db.execute(
-                "UPDATE jobs SET status = 'queued', cancel_requested = 0, error = NULL, activity = 'retrying', updated_at = ? WHERE id = ?",
+                "UPDATE jobs SET status = 'queued', cancel_requested = 0, error = NULL,"
+                " activity = 'retrying', updated_at = ?, finished_at = NULL WHERE id = ?",
                 (_now(), job_id),
             )
             db.execute(
@@ -418,12 +525,16 @@ class JobStore:
                 (job_id,),
             )
             self._event(db, job_id, "status", {"status": "queued", "reason": "retry"})
+        return self._get(job_id)
 
-    def events_after(self, job_id: str, seq: int) -> list[EventRow]:
+    # Events
+
+    def events_after(self, job_id: str, seq: int, limit: int = 1000) -> list[EventRow]:
+        """Up to ``limit`` of a job's events after ``seq``, in order."""
         with self._lock:
             rows = self._db.execute(
-                "SELECT seq, type, data FROM events WHERE job_id = ? AND seq > ? ORDER BY seq",
-                (job_id, seq),
+                "SELECT seq, type, data FROM events WHERE job_id = ? AND seq > ? ORDER BY seq LIMIT ?",
+                (job_id, seq, limit),
             ).fetchall()
         return [EventRow(r["seq"], r["type"], json.loads(r["data"])) for r in rows]
 
@@ -436,3 +547,58 @@ class JobStore:
             "INSERT INTO events (job_id, seq, type, data) VALUES (?, ?, ?, ?)",
             (job_id, seq, kind, json.dumps(data)),
         )
+
+    # Artifacts and retention
+
+    def referenced_digests(self) -> set[str]:
+        """Every artifact digest the store records."""
+        with self._lock:
+            return {r["digest"] for r in self._db.execute("SELECT digest FROM artifacts")}
+
+    def stored_bytes(self) -> int:
+        """Bytes of every artifact the store records."""
+        with self._lock:
+            return int(
+                self._db.execute("SELECT COALESCE(SUM(bytes), 0) FROM artifacts").fetchone()[0]
+            )
+
+    def finished_before(self, moment: datetime | None, limit: int = 100) -> list[str]:
+        """Finished jobs, oldest first; only those finished before ``moment`` when given."""
+        where = "finished_at IS NOT NULL" + (" AND finished_at < ?" if moment else "")
+        args: list[Any] = [moment.isoformat()] if moment else []
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT id FROM jobs WHERE {where} ORDER BY finished_at LIMIT ?", [*args, limit]
+            ).fetchall()
+        return [r["id"] for r in rows]
+
+    def delete(self, job_id: str) -> list[str] | None:
+        """Forget a finished job: its events, frames and the artifacts no other job uses.
+
+        Returns the digests whose files may go, or None when the job is not finished.
+        """
+        with self._transaction() as db:
+            row = db.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            if row is None or not JobStatus(row["status"]).finished:
+                return None
+            digests = {
+                d
+                for r in db.execute(
+                    "SELECT exr, png, thumb FROM frames WHERE job_id = ?", (job_id,)
+                )
+                for d in (r["exr"], r["png"], r["thumb"])
+                if d
+            }
+            db.execute("DELETE FROM events WHERE job_id = ?", (job_id,))
+            db.execute("DELETE FROM frames WHERE job_id = ?", (job_id,))
+            db.execute("DELETE FROM jobs WHERE id = ?", (job_id,))
+            orphans = [
+                d
+                for d in sorted(digests)
+                if db.execute(
+                    "SELECT 1 FROM frames WHERE exr = ?1 OR png = ?1 OR thumb = ?1 LIMIT 1", (d,)
+                ).fetchone()
+                is None
+            ]
+            db.executemany("DELETE FROM artifacts WHERE digest = ?", [(d,) for d in orphans])
+        return orphans

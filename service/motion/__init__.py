@@ -9,6 +9,7 @@ from .animation import (
     MAX_KEY_STEP_DEG,
     Animation,
     animation_from_drag,
+    animation_from_plan,
     turntable_animation,
 )
 from .document import animation_document
@@ -22,7 +23,14 @@ from .dragpath import (
     Viewport,
     parse_drag_path,
 )
-from .orientations import RELEASE_WINDOW_S, SampledMotion, sample_orientations
+from .orientations import (
+    RELEASE_WINDOW_S,
+    MotionPlan,
+    SampledMotion,
+    SpinSpan,
+    plan_motion,
+    sample_orientations,
+)
 from .reduction import interpolation_errors, reduce_keyframes
 
 __all__ = [
@@ -35,14 +43,18 @@ __all__ = [
     "Ball",
     "DragPath",
     "DragPathError",
+    "MotionPlan",
     "SampledMotion",
     "Spin",
+    "SpinSpan",
     "Stroke",
     "Viewport",
     "animation_document",
     "animation_from_drag",
+    "animation_from_plan",
     "interpolation_errors",
     "parse_drag_path",
+    "plan_motion",
     "reduce_keyframes",
     "sample_orientations",
     "turntable_animation",

@@ -21,7 +21,7 @@ from ..rotation import (
 )
 from ..rotation.quaternion import Array
 from .dragpath import DragPath
-from .orientations import SampledMotion, sample_orientations
+from .orientations import MotionPlan, SampledMotion, plan_motion
 from .reduction import reduce_keyframes
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "MAX_KEY_STEP_DEG",
     "Animation",
     "animation_from_drag",
+    "animation_from_plan",
     "turntable_animation",
 ]
 
@@ -123,9 +124,31 @@ def animation_from_drag(
     Animation
     """
     _check_settings(fps, tolerance_deg, interpolation)
-    tolerance = math.radians(tolerance_deg)
-    motion = sample_orientations(drag, tolerance=tolerance)
-    keys, max_error = reduce_keyframes(motion.times, motion.orientations, tolerance, interpolation)
+    plan = plan_motion(drag, tolerance=math.radians(tolerance_deg))
+    return animation_from_plan(plan, fps=fps, interpolation=interpolation)
+
+
+def animation_from_plan(
+    plan: MotionPlan, *, fps: float = DEFAULT_FPS, interpolation: Interpolation = "slerp"
+) -> Animation:
+    """Keyframes of a planned motion (one priced already), reduced within its tolerance.
+
+    Parameters
+    ----------
+    plan : MotionPlan
+        From :func:`~service.motion.orientations.plan_motion`.
+    fps : float
+    interpolation : {"slerp", "spline"}
+
+    Returns
+    -------
+    Animation
+    """
+    _check_settings(fps, math.degrees(plan.tolerance), interpolation)
+    motion = plan.sample()
+    keys, max_error = reduce_keyframes(
+        motion.times, motion.orientations, plan.tolerance, interpolation
+    )
     return Animation(
         key_times=motion.times[keys],
         key_orientations=motion.orientations[keys],
@@ -133,8 +156,8 @@ def animation_from_drag(
         interpolation=interpolation,
         duration=motion.duration,
         max_error=max_error,
-        tolerance=tolerance,
-        mode=drag.mode,
+        tolerance=plan.tolerance,
+        mode=plan.mode,
         samples=motion,
     )
 

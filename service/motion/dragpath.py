@@ -1,4 +1,4 @@
-"""The drag-path JSON (``shared/CONVENTIONS.md``): its model, parsing and validation.
+"""The drag-path JSON (``docs/conventions.md``): its model, parsing and validation.
 
 Every problem is reported with the path of the offending value in the document, such as
 ``strokes[0].samples[3][0]: time goes backwards``.
@@ -16,11 +16,11 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
-    FiniteFloat,
     ValidationError,
     field_validator,
 )
 
+from ..jsontypes import JsonFloat
 from ..rotation import CONSTRAINT_NAMES, MODES, Mode
 from ..rotation.quaternion import Array
 
@@ -38,9 +38,19 @@ __all__ = [
 #: Samples a drag path may hold in all its strokes unless the caller sets another limit.
 DEFAULT_MAX_SAMPLES = 200_000
 
-Positive = Annotated[FiniteFloat, Field(gt=0)]
-Sample = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
-Quaternion = tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]
+#: Screen coordinates and extents are held within ±10⁷ pixels, times within ±10¹² s, and the
+#: ball's radius at no less than a thousandth of a pixel: every value the mapping then
+#: computes, such as ``(x - cx) / R`` squared, stays far inside float range.
+MAX_PIXELS = 1e7
+MAX_TIME_S = 1e12
+MIN_RADIUS = 1e-3
+
+Positive = Annotated[JsonFloat, Field(gt=0)]
+Pixels = Annotated[JsonFloat, Field(ge=-MAX_PIXELS, le=MAX_PIXELS)]
+Extent = Annotated[JsonFloat, Field(gt=0, le=MAX_PIXELS)]
+Seconds = Annotated[JsonFloat, Field(ge=-MAX_TIME_S, le=MAX_TIME_S)]
+Sample = tuple[Seconds, Pixels, Pixels]
+Quaternion = tuple[JsonFloat, JsonFloat, JsonFloat, JsonFloat]
 
 
 def _check_constraint(value: Any) -> Any:
@@ -76,15 +86,15 @@ class _Model(BaseModel):
 class Viewport(_Model):
     """The recording surface in pixels."""
 
-    width: Positive
-    height: Positive
+    width: Extent
+    height: Extent
 
 
 class Ball(_Model):
     """The arcball: centre and radius in pixels."""
 
-    center: tuple[FiniteFloat, FiniteFloat]
-    radius: Positive
+    center: tuple[Pixels, Pixels]
+    radius: Annotated[JsonFloat, Field(ge=MIN_RADIUS, le=MAX_PIXELS)]
 
 
 class Spin(_Model):

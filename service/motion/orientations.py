@@ -21,7 +21,10 @@ from .dragpath import DragPath, Stroke
 __all__ = [
     "RELEASE_WINDOW_S",
     "VELOCITY_WINDOW_S",
+    "MotionPlan",
     "SampledMotion",
+    "SpinSpan",
+    "plan_motion",
     "sample_orientations",
     "spin_after_release",
 ]
@@ -73,12 +76,20 @@ class _Spin:
         angle = self.speed * elapsed - 0.5 * self.deceleration * elapsed**2
         return quaternion_multiply(quaternion_from_axis_angle(self.axis, angle), self.start)
 
+    def _step(self, tolerance: float) -> float:
+        # Slerp over a step h of a motion decelerating at a deviates by a·h²/8 at most.
+        return float(np.sqrt(8.0 * 0.1 * tolerance / self.deceleration))
+
+    def sample_count(self, until: float, tolerance: float) -> float:
+        """How many samples :meth:`sample_times` gives, in closed form (a float: it may be
+        far beyond what could be sampled, even ``inf``)."""
+        end = min(until, self.stop_time)
+        return max(float(np.ceil((end - self.start_time) / self._step(tolerance))), 1.0)
+
     def sample_times(self, until: float, tolerance: float) -> Array:
         """Times fine enough that slerp between them stays within ``tolerance`` of the spin."""
         end = min(until, self.stop_time)
-        # Slerp over a step h of a motion decelerating at a deviates by a·h²/8 at most.
-        step = np.sqrt(8.0 * 0.1 * tolerance / self.deceleration)
-        count = max(int(np.ceil((end - self.start_time) / step)), 1)
+        count = int(self.sample_count(until, tolerance))
         return np.asarray(np.linspace(self.start_time, end, count + 1)[1:])
 
 
@@ -125,8 +136,112 @@ def _keep_last_of_equal_times(times: Array, orientations: Array) -> tuple[Array,
     return times[last], orientations[last]
 
 
-def sample_orientations(drag: DragPath, *, tolerance: float = np.radians(0.05)) -> SampledMotion:
-    """World-space orientation at every sample of a validated drag path.
+@dataclass(frozen=True)
+class SpinSpan:
+    """A spin after stroke ``stroke``, sampled until ``until`` (the next press, or its rest).
+
+    Attributes
+    ----------
+    stroke : int
+        Index of the stroke whose release started the spin.
+    spin : _Spin
+    until : float
+        Seconds; ``inf`` for the last stroke's spin, which runs until it stops.
+    """
+
+    stroke: int
+    spin: _Spin
+    until: float
+
+    @property
+    def duration(self) -> float:
+        """Seconds the spin is followed for."""
+        return min(self.until, self.spin.stop_time) - self.spin.start_time
+
+    def spin_samples(self, tolerance: float) -> float:
+        """Samples the spin adds, in closed form."""
+        return self.spin.sample_count(self.until, tolerance)
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A drag path's motion with its strokes mapped and its spins not yet sampled.
+
+    Mapping the strokes costs time in proportion to the samples the request holds; sampling
+    a spin costs in proportion to its duration over its step, which a tiny deceleration
+    makes unbounded. The plan prices the spins in closed form first (:attr:`sample_count`,
+    :attr:`duration`), so a caller can refuse before :meth:`sample` does the work.
+
+    Attributes
+    ----------
+    pieces : list
+        In time order: ``(times, orientations)`` of a stroke, shapes (N,) and (N, 4), or a
+        :class:`SpinSpan`.
+    tolerance : float
+        Radians; spins are sampled finely enough for slerp to follow them within a tenth of it.
+    rest : ndarray, shape (4,)
+        The orientation when there are no strokes.
+    mode : str
+        The drag's arcball mapping.
+    """
+
+    pieces: list[tuple[Array, Array] | SpinSpan]
+    tolerance: float
+    rest: Array
+    mode: str
+
+    @property
+    def spins(self) -> list[SpinSpan]:
+        return [piece for piece in self.pieces if isinstance(piece, SpinSpan)]
+
+    def _count(self, piece: tuple[Array, Array] | SpinSpan) -> float:
+        if isinstance(piece, SpinSpan):
+            return piece.spin_samples(self.tolerance)
+        return len(piece[0])
+
+    @property
+    def sample_count(self) -> float:
+        """Samples :meth:`sample` would give, before equal times are merged (may be huge)."""
+        return float(sum(self._count(piece) for piece in self.pieces))
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first sample to the last, spins included (may be ``inf``)."""
+        if not self.pieces:
+            return 0.0
+        first, last = self.pieces[0], self.pieces[-1]
+        assert not isinstance(first, SpinSpan)
+        end = (
+            min(last.until, last.spin.stop_time)
+            if isinstance(last, SpinSpan)
+            else float(last[0][-1])
+        )
+        return end - float(first[0][0])
+
+    def sample(self) -> SampledMotion:
+        """The orientations at every sample and spin step."""
+        if not self.pieces:
+            return SampledMotion(times=np.zeros(1), orientations=self.rest[None].copy())
+        pieces_t: list[Array] = []
+        pieces_q: list[Array] = []
+        for piece in self.pieces:
+            if isinstance(piece, SpinSpan):
+                t = piece.spin.sample_times(piece.until, self.tolerance)
+                pieces_t.append(t)
+                pieces_q.append(piece.spin.at(t))
+            else:
+                pieces_t.append(piece[0])
+                pieces_q.append(piece[1])
+        times, orientations = _keep_last_of_equal_times(
+            np.concatenate(pieces_t), np.concatenate(pieces_q)
+        )
+        return SampledMotion(
+            times=times - times[0], orientations=make_sign_continuous(orientations)
+        )
+
+
+def plan_motion(drag: DragPath, *, tolerance: float = np.radians(0.05)) -> MotionPlan:
+    """Map every stroke of a validated drag path to world-space orientations; plan the spins.
 
     Each stroke starts from the orientation the object had at its press (where the last
     stroke, or its spin, left it); between strokes the object holds still. A view-space drag
@@ -141,23 +256,20 @@ def sample_orientations(drag: DragPath, *, tolerance: float = np.radians(0.05)) 
 
     Returns
     -------
-    SampledMotion
+    MotionPlan
     """
     view = np.asarray(drag.view_orientation, dtype=np.float64)
     view_inverse = quaternion_conjugate(view)
     through_default = bool(np.array_equal(view, IDENTITY))
     ball = drag.resolved_ball()
     orientation = np.asarray(drag.initial_orientation, dtype=np.float64)
-    pieces_t: list[Array] = []
-    pieces_q: list[Array] = []
+    pieces: list[tuple[Array, Array] | SpinSpan] = []
     spin: _Spin | None = None
-    for stroke in drag.strokes:
+    for index, stroke in enumerate(drag.strokes):
         samples = stroke.samples_array()
         t, xy = samples[:, 0], samples[:, 1:]
         if spin is not None:  # the press catches a spinning object where it is
-            spin_t = spin.sample_times(until=float(t[0]), tolerance=tolerance)
-            pieces_t.append(spin_t)
-            pieces_q.append(spin.at(spin_t))
+            pieces.append(SpinSpan(index - 1, spin, float(t[0])))
             orientation = spin.at(np.array([t[0]]))[0]
         body_in_view = quaternion_multiply(view_inverse, orientation)
         drag_view = stroke_rotation(
@@ -175,17 +287,25 @@ def sample_orientations(drag: DragPath, *, tolerance: float = np.radians(0.05)) 
             else quaternion_multiply(quaternion_multiply(view, drag_view), view_inverse)
         )
         q = quaternion_multiply(drag_world, orientation)
-        pieces_t.append(t)
-        pieces_q.append(q)
+        pieces.append((t, q))
         orientation = q[-1]
         spin = spin_after_release(t, xy, q, stroke)
     if spin is not None:
-        spin_t = spin.sample_times(until=np.inf, tolerance=tolerance)
-        pieces_t.append(spin_t)
-        pieces_q.append(spin.at(spin_t))
-    if not pieces_t:
-        return SampledMotion(times=np.zeros(1), orientations=orientation[None].copy())
-    times, orientations = _keep_last_of_equal_times(
-        np.concatenate(pieces_t), np.concatenate(pieces_q)
-    )
-    return SampledMotion(times=times - times[0], orientations=make_sign_continuous(orientations))
+        pieces.append(SpinSpan(len(drag.strokes) - 1, spin, np.inf))
+    return MotionPlan(pieces=pieces, tolerance=tolerance, rest=orientation, mode=drag.mode)
+
+
+def sample_orientations(drag: DragPath, *, tolerance: float = np.radians(0.05)) -> SampledMotion:
+    """World-space orientation at every sample of a validated drag path (see :func:`plan_motion`).
+
+    Parameters
+    ----------
+    drag : DragPath
+    tolerance : float
+        Radians.
+
+    Returns
+    -------
+    SampledMotion
+    """
+    return plan_motion(drag, tolerance=tolerance).sample()

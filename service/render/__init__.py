@@ -4,6 +4,7 @@ Sits above :mod:`service.usd`; knows nothing of HTTP.
 """
 
 from .frames import (
+    THUMBNAIL_SUFFIX,
     FrameRenderer,
     FrameResult,
     RenderResult,
@@ -12,6 +13,7 @@ from .frames import (
     render_animation,
 )
 from .options import AOVS, MAX_SIZE, MAX_SPP, RenderOptions, parse_frame_range
+from .output import write_previews
 from .translate import Translation, translate_stage
 from .variant import DEFAULT_VARIANT, FALLBACK_VARIANT, select_variant
 
@@ -21,6 +23,7 @@ __all__ = [
     "FALLBACK_VARIANT",
     "MAX_SIZE",
     "MAX_SPP",
+    "THUMBNAIL_SUFFIX",
     "FrameRenderer",
     "FrameResult",
     "RenderOptions",
@@ -32,4 +35,5 @@ __all__ = [
     "render_animation",
     "select_variant",
     "translate_stage",
+    "write_previews",
 ]

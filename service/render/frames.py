@@ -6,6 +6,8 @@ Per frame only the vertex buffers of moving meshes change (``mi.traverse`` +
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -24,11 +26,12 @@ from ..usd import read_animation
 from ..usd.geometry import transform_normals, transform_points
 from .denoise import denoise
 from .options import RENDERED_AOVS, RenderOptions
-from .output import srgb_preview, write_contact_sheet, write_exr, write_gif, write_png
+from .output import srgb_preview, thumbnail, write_exr, write_png, write_previews
 from .translate import Translation, translate_stage
 from .variant import DEFAULT_VARIANT, select_variant
 
 __all__ = [
+    "THUMBNAIL_SUFFIX",
     "FrameRenderer",
     "FrameResult",
     "RenderResult",
@@ -49,6 +52,10 @@ def frame_count(stage: Usd.Stage) -> int:
 def frame_path(folder: Path, index: int, suffix: str = ".exr") -> Path:
     """``folder/frame.0007.exr``: zero-padded so that names sort as frames do."""
     return folder / f"frame.{index:04d}{suffix}"
+
+
+#: The suffix of a frame's thumbnail, the small sRGB image previews are made of.
+THUMBNAIL_SUFFIX = ".thumb.png"
 
 
 @dataclass(frozen=True)
@@ -187,6 +194,7 @@ def render_animation(
     frames: Sequence[int] | None = None,
     *,
     preview: bool = False,
+    thumbnails: bool = False,
     progress: Progress | None = None,
     variant: str = DEFAULT_VARIANT,
     renderer: FrameRenderer | None = None,
@@ -201,7 +209,10 @@ def render_animation(
     frames : sequence of int, optional
         Frame indices from 0 (time code ``start + i``); all frames by default.
     preview : bool
-        Also write ``contact-sheet.png`` and ``preview.gif``.
+        Also write ``contact-sheet.png`` and ``preview.gif`` (from thumbnails on disk, so
+        memory does not grow with the frames).
+    thumbnails : bool
+        Keep each frame's thumbnail as ``frame.0007.thumb.png``.
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame is rendered.
     renderer : FrameRenderer, optional
@@ -225,51 +236,66 @@ def render_animation(
         "DateTime": _authored_at(stage),
     }
     results: list[FrameResult] = []
-    previews: list[Array] = []
     pending: list[Future[None]] = []
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-writer") as writer:
-        for n, index in enumerate(indices):
-            transforms = {path: m[n] for path, m in animation.transforms.items()}
-            began = time.perf_counter()
-            renderer.move(transforms)
-            pixels = renderer.render(index)
-            if options.denoise:
-                albedo, normal = (rendered_aov(pixels, options, a) for a in ("albedo", "normal"))
-                pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
-            seconds = time.perf_counter() - began
-            orientation = _orientation(transforms)
-            metadata = {
-                **static_metadata,
-                "arcball:frame": index,
-                "arcball:time": float(index / renderer.fps),
-                "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
-            }
-            path = frame_path(folder, index)
-            pending.append(
-                writer.submit(
-                    write_exr,
-                    path,
-                    exr_pixels(pixels, options, camera.to_world),
-                    options.channel_names(),
-                    metadata,
-                    float32=options.float32,
-                )
-            )
-            if options.png or preview:
-                image = srgb_preview(pixels[..., :4])
-                previews.append(image)
-                if options.png:
-                    pending.append(
-                        writer.submit(write_png, frame_path(folder, index, ".png"), image)
+    thumbs = folder if thumbnails else Path(tempfile.mkdtemp(prefix=".thumbs-", dir=folder))
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-writer") as writer:
+            for n, index in enumerate(indices):
+                transforms = {path: m[n] for path, m in animation.transforms.items()}
+                began = time.perf_counter()
+                renderer.move(transforms)
+                pixels = renderer.render(index)
+                if options.denoise:
+                    albedo, normal = (
+                        rendered_aov(pixels, options, a) for a in ("albedo", "normal")
                     )
-            results.append(FrameResult(index, index / renderer.fps, path, orientation, seconds))
-            if progress is not None:
-                progress(n + 1, len(indices))
-        for future in pending:
-            future.result()
-    written_previews: list[Path] = []
-    if preview and previews:
-        write_contact_sheet(folder / "contact-sheet.png", previews, [f"{i}" for i in indices])
-        write_gif(folder / "preview.gif", previews, renderer.fps)
-        written_previews = [folder / "contact-sheet.png", folder / "preview.gif"]
+                    pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
+                seconds = time.perf_counter() - began
+                orientation = _orientation(transforms)
+                metadata = {
+                    **static_metadata,
+                    "arcball:frame": index,
+                    "arcball:time": float(index / renderer.fps),
+                    "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
+                }
+                path = frame_path(folder, index)
+                pending.append(
+                    writer.submit(
+                        write_exr,
+                        path,
+                        exr_pixels(pixels, options, camera.to_world),
+                        options.channel_names(),
+                        metadata,
+                        float32=options.float32,
+                    )
+                )
+                if options.png or preview or thumbnails:
+                    image = srgb_preview(pixels[..., :4])
+                    if options.png:
+                        pending.append(
+                            writer.submit(write_png, frame_path(folder, index, ".png"), image)
+                        )
+                    if preview or thumbnails:
+                        small = frame_path(thumbs, index, THUMBNAIL_SUFFIX)
+                        pending.append(writer.submit(write_png, small, thumbnail(image)))
+                results.append(FrameResult(index, index / renderer.fps, path, orientation, seconds))
+                if progress is not None:
+                    progress(n + 1, len(indices))
+                # Wait for the writes of all but the last frame: a slow disk must not let
+                # rendered frames pile up in memory.
+                while len(pending) > 3:
+                    pending.pop(0).result()
+            for future in pending:
+                future.result()
+        written_previews: list[Path] = []
+        if preview and indices:
+            written_previews = write_previews(
+                folder,
+                [frame_path(thumbs, i, THUMBNAIL_SUFFIX) for i in indices],
+                [f"{i}" for i in indices],
+                renderer.fps,
+            )
+    finally:
+        if not thumbnails:
+            shutil.rmtree(thumbs, ignore_errors=True)
     return RenderResult(results, renderer.variant, renderer.translation.report, written_previews)

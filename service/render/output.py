@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import secrets
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,24 @@ import OpenImageIO as oiio
 
 from ..rotation.quaternion import Array
 
-__all__ = ["srgb_preview", "write_contact_sheet", "write_exr", "write_gif", "write_png"]
+__all__ = [
+    "MAX_SHEET_TILES",
+    "THUMBNAIL_SIZE",
+    "read_png",
+    "sheet_indices",
+    "srgb_preview",
+    "thumbnail",
+    "write_contact_sheet",
+    "write_exr",
+    "write_gif",
+    "write_png",
+    "write_previews",
+]
+
+#: Longest side of the thumbnails the previews are made of, in pixels.
+THUMBNAIL_SIZE = 160
+#: Most tiles on a contact sheet; a longer animation's sheet shows evenly spaced frames.
+MAX_SHEET_TILES = 64
 
 _BACKDROP = np.array([0.18, 0.18, 0.2])  # linear grey the previews composite over
 
@@ -111,9 +129,11 @@ def write_contact_sheet(
     write_png(path, pixels)
 
 
-def write_gif(path: Path, images: Sequence[Array], fps: float) -> None:
-    """An animated GIF of sRGB frames, looping."""
-    height, width, _ = images[0].shape
+def write_gif(path: Path, images: Iterable[Array], count: int, fps: float) -> None:
+    """An animated GIF of ``count`` sRGB frames, looping, written as they come (one in memory)."""
+    frames = iter(images)
+    first = next(frames)
+    height, width, _ = first.shape
     spec = oiio.ImageSpec(width, height, 3, oiio.UINT8)
     spec.attribute("FramesPerSecond", oiio.TypeDesc("rational"), (max(round(fps), 1), 1))
     spec.attribute("oiio:LoopCount", 0)
@@ -121,11 +141,10 @@ def write_gif(path: Path, images: Sequence[Array], fps: float) -> None:
     out = oiio.ImageOutput.create(str(temporary))
     if out is None or not out.supports("multiimage"):
         raise OSError(f"{path}: OpenImageIO cannot write animated GIFs here")
-    specs = [spec] * len(images)
     try:
-        if not out.open(str(temporary), specs):
+        if not out.open(str(temporary), [spec] * count):
             raise OSError(f"{path}: {out.geterror()}")
-        for i, image in enumerate(images):
+        for i, image in enumerate(itertools.chain([first], frames)):
             if i and not out.open(str(temporary), spec, "AppendSubimage"):
                 raise OSError(f"{path}: {out.geterror()}")
             if not out.write_image(np.ascontiguousarray(image)):
@@ -133,3 +152,52 @@ def write_gif(path: Path, images: Sequence[Array], fps: float) -> None:
     finally:
         out.close()
     os.replace(temporary, path)
+
+
+def read_png(path: Path) -> Array:
+    """An 8-bit image file as (H, W, 3) uint8."""
+    image = oiio.ImageBuf(str(path))
+    pixels = image.get_pixels(oiio.UINT8)
+    if pixels is None:
+        raise OSError(f"{path}: {image.geterror()}")
+    return np.asarray(pixels)[..., :3]
+
+
+def thumbnail(image: Array, size: int = THUMBNAIL_SIZE) -> Array:
+    """An (H, W, 3) uint8 image scaled down so that its longest side is at most ``size``."""
+    height, width, _ = image.shape
+    scale = size / max(height, width)
+    if scale >= 1.0:
+        return image
+    source = oiio.ImageBuf(oiio.ImageSpec(width, height, 3, oiio.UINT8))
+    source.set_pixels(oiio.ROI(0, width, 0, height), np.ascontiguousarray(image))
+    roi = oiio.ROI(0, max(round(width * scale), 1), 0, max(round(height * scale), 1), 0, 1, 0, 3)
+    small = oiio.ImageBufAlgo.resize(source, roi=roi)
+    return np.asarray(small.get_pixels(oiio.UINT8))
+
+
+def sheet_indices(count: int, max_tiles: int = MAX_SHEET_TILES) -> list[int]:
+    """Which of ``count`` frames a contact sheet shows: all, or ``max_tiles`` evenly spaced."""
+    if count <= max_tiles:
+        return list(range(count))
+    return sorted({round(i * (count - 1) / (max_tiles - 1)) for i in range(max_tiles)})
+
+
+def write_previews(
+    folder: Path, thumbnails: Sequence[Path], labels: Sequence[str], fps: float
+) -> list[Path]:
+    """``contact-sheet.png`` and ``preview.gif`` from thumbnail files, read one at a time.
+
+    Memory stays bounded whatever the length: the sheet holds at most
+    :data:`MAX_SHEET_TILES` thumbnails and the GIF is written a frame at a time.
+    """
+    shown = sheet_indices(len(thumbnails))
+    sheet, gif = folder / "contact-sheet.png", folder / "preview.gif"
+    write_contact_sheet(sheet, [read_png(thumbnails[i]) for i in shown], [labels[i] for i in shown])
+
+    def frames() -> Iterator[Array]:
+        for path in thumbnails:
+            yield read_png(path)
+
+    write_gif(gif, frames(), len(thumbnails), fps)
+    return [sheet, gif]

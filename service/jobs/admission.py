@@ -1,0 +1,276 @@
+"""Admission: what a request will cost, priced from the request alone, before any work.
+
+Every route that does work (``/v1/keyframes``, ``/v1/jobs``, ``/v1/batches``), the runner and
+the command line hold requests to one :class:`Limits` object through these functions, so
+nothing accepted can fail later for a limit. The prices are closed forms: a spin's duration
+is ``ω / a``, its samples that duration over its sampling step, the frames
+``floor(duration · fps) + 1`` and the render budget pixels × spp × frames. Mapping the strokes
+is the only work done before the price is known, and it is bounded by ``max_samples``.
+
+Knows no HTTP: a refusal is an :class:`AdmissionError` naming each field in the words of the
+request (``drag.strokes[2].spin.deceleration_deg_s2``), which the API turns into a 422.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..motion import DEFAULT_MAX_SAMPLES, DragPathError, MotionPlan, parse_drag_path, plan_motion
+from ..usd import shipped_scenes
+from .models import JobCreate
+
+__all__ = [
+    "AdmissionError",
+    "CapacityError",
+    "JobCost",
+    "Limits",
+    "MotionCost",
+    "admit_drag",
+    "admit_job",
+    "check_capacity",
+    "frames_for",
+    "price_motion",
+]
+
+
+class Limits(BaseModel):
+    """What one request may ask for; ``GET /v1/limits`` shows them, ``serve --limits`` sets them."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    max_body_bytes: int = Field(16 * 1024 * 1024, ge=1024)
+    max_samples: int = Field(DEFAULT_MAX_SAMPLES, ge=1, description="Samples a drag path holds.")
+    max_motion_samples: int = Field(
+        1_000_000, ge=1, description="Samples after spins are sampled (what reduction works on)."
+    )
+    max_duration_s: float = Field(3600.0, gt=0, description="Seconds of motion, spins included.")
+    max_fps: float = Field(240.0, gt=0)
+    max_frames: int = Field(2_000, ge=1, description="Frames of one job or keyframes answer.")
+    max_pixels: int = Field(2048 * 2048, ge=1)
+    max_spp: int = Field(4096, ge=1)
+    max_budget: int = Field(256 * 256 * 64 * 2_000, ge=1, description="pixels × spp × frames")
+    max_queued: int = Field(100, ge=1, description="Jobs waiting at once.")
+    max_store_bytes: int | None = Field(
+        None, ge=0, description="Bytes of stored frames past which new jobs are refused (507)."
+    )
+
+
+class AdmissionError(ValueError):
+    """A request refused before any work, with each problem and where it is.
+
+    Attributes
+    ----------
+    problems : list of (str, str)
+        ``(path, message)`` pairs, the path in the request's words.
+    """
+
+    def __init__(self, problems: Sequence[tuple[str, str]]) -> None:
+        self.problems = list(problems)
+        super().__init__("; ".join(f"{p}: {m}" if p else m for p, m in self.problems[:3]))
+
+
+class CapacityError(RuntimeError):
+    """The service cannot take the work now (``status`` 503) or has no room for it (507)."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class MotionCost:
+    """What a drag's motion costs: samples (spins included), seconds and frames at ``fps``."""
+
+    samples: float
+    duration_s: float
+    frames: int
+
+
+@dataclass(frozen=True)
+class JobCost:
+    """What a render job costs."""
+
+    frames: int
+    pixels: int
+    spp: int
+
+    @property
+    def budget(self) -> int:
+        """Pixels × spp × frames."""
+        return self.pixels * self.spp * self.frames
+
+
+def frames_for(duration_s: float, fps: float) -> float:
+    """``floor(duration · fps) + 1`` frames, as a float (it may be far beyond any limit)."""
+    return (
+        math.floor(duration_s * fps + 1e-9) + 1.0 if math.isfinite(duration_s * fps) else math.inf
+    )
+
+
+def _join(prefix: str, path: str) -> str:
+    return f"{prefix}.{path}" if prefix and path else (path or prefix)
+
+
+def price_motion(plan: MotionPlan, fps: float, limits: Limits, prefix: str = "") -> MotionCost:
+    """Price a planned motion and refuse it when over a limit, naming the field at fault.
+
+    A spin that breaks a limit on its own is blamed on its deceleration; otherwise the
+    strokes are. Raises :class:`AdmissionError`.
+    """
+    tolerance_deg = math.degrees(plan.tolerance)
+    for span in plan.spins:
+        field = _join(prefix, f"strokes[{span.stroke}].spin.deceleration_deg_s2")
+        frames = frames_for(span.duration, fps)
+        samples = span.spin_samples(plan.tolerance)
+        if span.duration > limits.max_duration_s or frames > limits.max_frames:
+            raise AdmissionError(
+                [
+                    (
+                        field,
+                        f"a spin of {span.duration:.3g} s at {fps:g} fps would give {frames:.3g} "
+                        f"frames; the limits are {limits.max_frames} frames and "
+                        f"{limits.max_duration_s:g} s",
+                    )
+                ]
+            )
+        if samples > limits.max_motion_samples:
+            raise AdmissionError(
+                [
+                    (
+                        field,
+                        f"a spin of {span.duration:.3g} s followed within {tolerance_deg:g}° "
+                        f"would give {samples:.3g} samples; the limit is {limits.max_motion_samples}",
+                    )
+                ]
+            )
+    duration = plan.duration
+    frames = frames_for(duration, fps)
+    samples = plan.sample_count
+    strokes = _join(prefix, "strokes")
+    if duration > limits.max_duration_s:
+        message = f"the motion lasts {duration:.3g} s; the limit is {limits.max_duration_s:g} s"
+        raise AdmissionError([(strokes, message)])
+    if frames > limits.max_frames:
+        message = (
+            f"{duration:.3g} s at {fps:g} fps would give {frames:.3g} frames; "
+            f"the limit is {limits.max_frames}"
+        )
+        raise AdmissionError([(strokes, message)])
+    if samples > limits.max_motion_samples:
+        message = f"{samples:.3g} samples with the spins; the limit is {limits.max_motion_samples}"
+        raise AdmissionError([(strokes, message)])
+    return MotionCost(samples=samples, duration_s=duration, frames=int(frames))
+
+
+def _check_fps(fps: float, limits: Limits, path: str) -> None:
+    if fps > limits.max_fps:
+        raise AdmissionError([(path, f"{fps:g} fps, more than the limit of {limits.max_fps:g}")])
+
+
+def admit_drag(
+    data: dict[str, Any],
+    *,
+    fps: float,
+    tolerance_deg: float,
+    limits: Limits,
+    prefix: str = "",
+    fps_path: str = "fps",
+) -> tuple[MotionPlan, MotionCost]:
+    """Validate and price a drag path; its plan is kept for the work that follows.
+
+    Raises
+    ------
+    AdmissionError
+        For a bad drag path (every problem, by its path under ``prefix``) or a limit.
+    """
+    _check_fps(fps, limits, fps_path)
+    try:
+        drag = parse_drag_path(data, max_samples=limits.max_samples)
+    except DragPathError as exc:
+        raise AdmissionError([(_join(prefix, p), m) for p, m in exc.problems]) from None
+    plan = plan_motion(drag, tolerance=math.radians(tolerance_deg))
+    return plan, price_motion(plan, fps, limits, prefix)
+
+
+def admit_job(request: JobCreate, limits: Limits) -> JobCost:
+    """Price a render job and refuse it when it cannot run or would run too long.
+
+    Raises
+    ------
+    AdmissionError
+    """
+    scenes = shipped_scenes()
+    if request.scene not in scenes:
+        message = f"unknown scene {request.scene!r}: use one of {', '.join(scenes)}"
+        raise AdmissionError([("scene", message)])
+    settings = request.animation
+    if request.drag is not None:
+        _, motion = admit_drag(
+            request.drag,
+            fps=settings.fps,
+            tolerance_deg=settings.tolerance_deg,
+            limits=limits,
+            prefix="drag",
+            fps_path="animation.fps",
+        )
+        frames = motion.frames
+    else:
+        assert request.turntable is not None
+        _check_fps(settings.fps, limits, "animation.fps")
+        frames = request.turntable.frames
+        if frames > limits.max_frames:
+            message = f"{frames} frames, more than the limit of {limits.max_frames}"
+            raise AdmissionError([("turntable.frames", message)])
+    render = request.render
+    cost = JobCost(frames=frames, pixels=render.width * render.height, spp=render.spp)
+    checks = [
+        (
+            cost.pixels <= limits.max_pixels,
+            "render",
+            f"{render.width}×{render.height} pixels, more than {limits.max_pixels}",
+        ),
+        (
+            cost.spp <= limits.max_spp,
+            "render.spp",
+            f"{render.spp} spp, more than the limit of {limits.max_spp}",
+        ),
+        (
+            cost.budget <= limits.max_budget,
+            "render",
+            f"pixels × spp × frames = {cost.budget}, more than the budget of {limits.max_budget}",
+        ),
+    ]
+    for ok, path, message in checks:
+        if not ok:
+            raise AdmissionError([(path, message)])
+    return cost
+
+
+def check_capacity(
+    *, queued: int, adding: int, store_bytes: int, limits: Limits, stopping: bool = False
+) -> None:
+    """Refuse new jobs while the service stops, its queue is full or its store is.
+
+    Raises
+    ------
+    CapacityError
+    """
+    if stopping:
+        raise CapacityError(503, "the service is stopping; try again once it is back")
+    if queued + adding > limits.max_queued:
+        raise CapacityError(
+            503,
+            f"the queue is full ({queued} of {limits.max_queued} jobs waiting, {adding} more "
+            "asked for); try again later",
+        )
+    if limits.max_store_bytes is not None and store_bytes >= limits.max_store_bytes:
+        raise CapacityError(
+            507,
+            f"the frame store holds {store_bytes} bytes, at its limit of "
+            f"{limits.max_store_bytes}; delete finished jobs (DELETE /v1/jobs/ID) to make room",
+        )

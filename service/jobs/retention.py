@@ -1,0 +1,88 @@
+"""Deleting finished jobs: on request, after a retention period, and to keep the store in bounds."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+from .artifacts import ArtifactStore
+from .store import JobStore
+
+__all__ = ["Retention"]
+
+
+class Retention:
+    """What goes when a finished job is deleted, and which jobs go by themselves.
+
+    Parameters
+    ----------
+    store : JobStore
+    artifacts : ArtifactStore
+    jobs_dir : Path
+        Per-job folders (``jobs_dir / ID``).
+    days : float or None
+        Finished jobs older than this are deleted; None keeps them until deleted by hand.
+    max_store_bytes : int or None
+        With ``days`` set, the oldest finished jobs are deleted while the frame store holds
+        more than this.
+    """
+
+    def __init__(
+        self,
+        store: JobStore,
+        artifacts: ArtifactStore,
+        jobs_dir: Path,
+        days: float | None = None,
+        max_store_bytes: int | None = None,
+    ) -> None:
+        self.store = store
+        self.artifacts = artifacts
+        self.jobs_dir = jobs_dir
+        self.days = days
+        self.max_store_bytes = max_store_bytes
+
+    def delete(self, job_id: str) -> bool:
+        """Delete a finished job: its folder, events, frames and the files no other job uses.
+
+        Returns False, deleting nothing, when the job is unknown or has not finished.
+        """
+        orphans = self.store.delete(job_id)
+        if orphans is None:
+            return False
+        shutil.rmtree(self.jobs_dir / job_id, ignore_errors=True)
+        for digest in orphans:
+            self.artifacts.remove(digest)
+        return True
+
+    def expire(self, now: datetime | None = None) -> int:
+        """Delete the jobs that finished more than ``days`` ago; returns how many."""
+        if self.days is None:
+            return 0
+        cutoff = (now or datetime.now(UTC)) - timedelta(days=self.days)
+        return self._delete_while(lambda: self.store.finished_before(cutoff))
+
+    def make_room(self) -> int:
+        """With retention on, delete the oldest finished jobs until the store is under its limit."""
+        limit = self.max_store_bytes
+        if self.days is None or limit is None:
+            return 0
+        return self._delete_while(
+            lambda: (
+                self.store.finished_before(None, 10) if self.store.stored_bytes() > limit else []
+            )
+        )
+
+    def _delete_while(self, candidates: Callable[[], list[str]]) -> int:
+        deleted = 0
+        while ids := candidates():
+            gone = sum(self.delete(job_id) for job_id in ids)
+            if not gone:  # only jobs that started again meanwhile
+                break
+            deleted += gone
+        return deleted
+
+    def tick(self) -> int:
+        """The periodic pass: expire, then make room. Returns how many jobs went."""
+        return self.expire() + self.make_room()
