@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import signal
 import socket
@@ -9,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 import numpy as np
@@ -71,9 +74,10 @@ def free_port() -> int:
 class Server:
     """``arcball-render serve`` in a subprocess, on a free loopback port."""
 
-    def __init__(self, data_dir: Path, *args: str) -> None:
+    def __init__(self, data_dir: Path, *args: str, env: dict[str, str] | None = None) -> None:
         self.data_dir = data_dir
         self.args = args
+        self.env = {**os.environ, **(env or {})}
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.process: subprocess.Popen[bytes] | None = None
@@ -92,7 +96,7 @@ class Server:
         ]
         log = (self.data_dir.parent / f"server-{self.port}.log").open("ab")
         self.process = subprocess.Popen(
-            command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True
+            command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True, env=self.env
         )
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
@@ -109,9 +113,76 @@ class Server:
         if self.process is not None and self.process.poll() is None:
             os.killpg(self.process.pid, sig)
             self.process.wait(timeout=60)
+        self.reap()
+
+    def reap(self) -> None:
+        """Kill what the server left running in its process group (workers of a crashed one)."""
+        if self.process is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.process.pid, signal.SIGKILL)
+
+    def restarted(self, env: dict[str, str] | None = None) -> Server:
+        """A new server on the same data and port, started."""
+        again = Server(self.data_dir, *self.args, env=env)
+        again.port, again.url = self.port, self.url
+        return again.start()
+
+    def rss_bytes(self) -> int:
+        """The server process's resident memory (not its workers')."""
+        assert self.process is not None
+        for line in Path(f"/proc/{self.process.pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+        raise RuntimeError("no VmRSS")
 
     def client(self) -> httpx.Client:
         return httpx.Client(base_url=self.url, timeout=60)
+
+
+def wait_for(
+    client: httpx.Client, job_id: str, statuses: tuple[str, ...], timeout: float = 240
+) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] in statuses:
+            return job
+        time.sleep(0.25)
+    raise TimeoutError(f"job {job_id} stayed {job['status']}")
+
+
+def submit_and_wait_for_frames(
+    client: httpx.Client, body: dict[str, Any], frames: int, timeout: float = 180
+) -> dict[str, Any]:
+    """Submit a job and return once it has rendered ``frames`` frames."""
+    job: dict[str, Any] = client.post("/v1/jobs", json=body).json()
+    deadline = time.monotonic() + timeout
+    while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < frames:
+        assert time.monotonic() < deadline, f"job {job['id']} rendered fewer than {frames} frames"
+        time.sleep(0.1)
+    return job
+
+
+def sse_events(
+    client: httpx.Client, job_id: str, last_event_id: int | None = None
+) -> list[tuple[int, str, dict[str, Any]]]:
+    headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
+    events, current = [], {}
+    with client.stream(
+        "GET", f"/v1/jobs/{job_id}/events", headers=headers, timeout=240
+    ) as response:
+        assert response.headers["content-type"].startswith("text/event-stream")
+        for line in response.iter_lines():
+            if not line:
+                if current:
+                    events.append(
+                        (int(current["id"]), current["event"], json.loads(current["data"]))
+                    )
+                current = {}
+                continue
+            key, _, value = line.partition(": ")
+            current[key] = value
+    return events
 
 
 #: Debian's Chromium (``make test`` installs it; Playwright cannot download its own here).

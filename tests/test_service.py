@@ -14,7 +14,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
 import numpy as np
 import OpenImageIO as oiio
 import pytest
@@ -22,7 +21,15 @@ from pxr import Usd
 
 from service.usd import validation_errors
 
-from .helpers import ROOT, Server, cli, free_port
+from .helpers import (
+    ROOT,
+    Server,
+    cli,
+    free_port,
+    sse_events,
+    submit_and_wait_for_frames,
+    wait_for,
+)
 
 DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
 TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
@@ -34,52 +41,6 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     running = Server(tmp_path_factory.mktemp("service") / "data", "--workers", "2").start()
     yield running
     running.stop()
-
-
-def wait_for(
-    client: httpx.Client, job_id: str, statuses: tuple[str, ...], timeout: float = 240
-) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/v1/jobs/{job_id}").json()
-        if job["status"] in statuses:
-            return job
-        time.sleep(0.25)
-    raise TimeoutError(f"job {job_id} stayed {job['status']}")
-
-
-def submit_and_wait_for_frames(
-    client: httpx.Client, body: dict[str, Any], frames: int, timeout: float = 180
-) -> dict[str, Any]:
-    """Submit a job and return once it has rendered ``frames`` frames."""
-    job: dict[str, Any] = client.post("/v1/jobs", json=body).json()
-    deadline = time.monotonic() + timeout
-    while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < frames:
-        assert time.monotonic() < deadline, f"job {job['id']} rendered fewer than {frames} frames"
-        time.sleep(0.1)
-    return job
-
-
-def sse_events(
-    client: httpx.Client, job_id: str, last_event_id: int | None = None
-) -> list[tuple[int, str, dict[str, Any]]]:
-    headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
-    events, current = [], {}
-    with client.stream(
-        "GET", f"/v1/jobs/{job_id}/events", headers=headers, timeout=240
-    ) as response:
-        assert response.headers["content-type"].startswith("text/event-stream")
-        for line in response.iter_lines():
-            if not line:
-                if current:
-                    events.append(
-                        (int(current["id"]), current["event"], json.loads(current["data"]))
-                    )
-                current = {}
-                continue
-            key, _, value = line.partition(": ")
-            current[key] = value
-    return events
 
 
 def test_drag_job_end_to_end(server: Server, tmp_path: Path) -> None:
@@ -431,9 +392,7 @@ def test_server_killed_mid_job_finishes_after_restart(tmp_path: Path) -> None:
             job = submit_and_wait_for_frames(client, body, 2)
     finally:
         first.stop(signal.SIGKILL)
-    second = Server(tmp_path / "data", "--workers", "1")
-    second.port, second.url = first.port, first.url
-    second.start()
+    second = first.restarted()
     try:
         with second.client() as client:
             done = wait_for(client, job["id"], ("succeeded", "failed"))

@@ -35,7 +35,8 @@ class ServiceError(RuntimeError):
 
 @dataclass(frozen=True)
 class Event:
-    """One Server-Sent Event of a job: ``status``, ``activity``, ``progress`` or ``frame-error``."""
+    """One Server-Sent Event of a job: ``status``, ``activity``, ``progress``, ``frame-error``,
+    or ``shutdown`` when the service stops before the job ends."""
 
     id: int
     type: str
@@ -134,8 +135,16 @@ class ArcballClient:
         result: dict[str, Any] = self._call("POST", f"/v1/jobs/{job_id}/retry").json()
         return result
 
+    def delete(self, job_id: str) -> None:
+        """Delete a finished job and the files only it used."""
+        self._call("DELETE", f"/v1/jobs/{job_id}")
+
     def events(self, job_id: str, last_event_id: int | None = None) -> Iterator[Event]:
-        """The job's events until it finishes; resumes after ``last_event_id``."""
+        """The job's events until it finishes; resumes after ``last_event_id``.
+
+        When the service stops, the stream ends early with a ``shutdown`` event: follow on
+        from that event's id once the service is back.
+        """
         headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
         with self._http.stream(
             "GET", f"/v1/jobs/{job_id}/events", headers=headers, timeout=None

@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
 from .common import fail, read_text
 
-__all__ = ["cancel", "download", "job", "jobs", "retry", "submit"]
+__all__ = ["cancel", "delete", "download", "job", "jobs", "retry", "submit"]
 
 Server = Annotated[str, typer.Option("--server", help="The service's base URL.")]
 DEFAULT_SERVER = "http://127.0.0.1:8000"
@@ -127,6 +127,12 @@ def cancel(job_id: str, server: Server = DEFAULT_SERVER) -> None:
 def retry(job_id: str, server: Server = DEFAULT_SERVER) -> None:
     """Retry a failed or canceled job's missing frames."""
     _print(_call(server, "retry", job_id))
+
+
+def delete(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+    """Delete a finished job: its files, events and the frames no other job shares."""
+    _call(server, "delete", job_id)
+    typer.echo(f"deleted job {job_id}")
 
 
 def download(job_id: str, folder: Path, server: Server = DEFAULT_SERVER) -> None:

@@ -9,14 +9,19 @@ from pathlib import Path
 from typing import Annotated, NoReturn
 
 import typer
+from pydantic import ValidationError
+
+from ..jobs.admission import Limits
 
 __all__ = [
     "USAGE_ERROR",
     "Fps",
     "InterpolationChoice",
     "InterpolationOption",
+    "LimitsOption",
     "ToleranceDeg",
     "fail",
+    "read_limits",
     "read_text",
     "write_json",
 ]
@@ -35,6 +40,10 @@ ToleranceDeg = Annotated[
 ]
 InterpolationOption = Annotated[
     InterpolationChoice, typer.Option(help="slerp (as USD plays quatf samples) or a C² spline.")
+]
+LimitsOption = Annotated[
+    Path | None,
+    typer.Option(help="A JSON file overriding any of the limits (see GET /v1/limits)."),
 ]
 
 
@@ -76,3 +85,14 @@ def write_json(document: object, output: Path | None) -> None:
         partial.replace(output)
     except OSError as exc:
         fail(f"{output}: cannot write it ({exc.strerror or exc})")
+
+
+def read_limits(path: Path | None) -> Limits:
+    """The limits in a JSON file (any of the fields of :class:`Limits`), or the defaults."""
+    if path is None:
+        return Limits()
+    try:
+        return Limits.model_validate_json(read_text(path))
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        fail(f"{path}: {'.'.join(map(str, first['loc'])) or 'body'}: {first['msg']}")

@@ -10,22 +10,23 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from ..jobs.admission import AdmissionError, Limits, admit_drag
 from ..motion import (
     DEFAULT_FPS,
     DEFAULT_TOLERANCE_DEG,
     Animation,
-    DragPathError,
     animation_document,
-    animation_from_drag,
-    parse_drag_path,
+    animation_from_plan,
 )
 from ..rotation import axis_angle_from_quaternion, check_sequence
 from .common import (
     Fps,
     InterpolationChoice,
     InterpolationOption,
+    LimitsOption,
     ToleranceDeg,
     fail,
+    read_limits,
     read_text,
     write_json,
 )
@@ -34,16 +35,19 @@ __all__ = ["animation_from_file", "keyframes"]
 
 
 def animation_from_file(
-    drag_path: Path, fps: float, tolerance_deg: float, interpolation: InterpolationChoice
+    drag_path: Path,
+    fps: float,
+    tolerance_deg: float,
+    interpolation: InterpolationChoice,
+    limits: Limits,
 ) -> tuple[Animation, str]:
-    """Read, validate and animate a drag-path file; exit 2 on bad input. Returns the text too."""
+    """Read, validate, price and animate a drag-path file; exit 2 on bad input or a limit.
+    Returns the text too."""
     text = read_text(drag_path)
     try:
-        drag = parse_drag_path(text)
-        animation = animation_from_drag(
-            drag, fps=fps, tolerance_deg=tolerance_deg, interpolation=interpolation.value
-        )
-    except DragPathError as exc:
+        plan, _ = admit_drag(text, fps=fps, tolerance_deg=tolerance_deg, limits=limits)
+        animation = animation_from_plan(plan, fps=fps, interpolation=interpolation.value)
+    except AdmissionError as exc:
         fail(f"{drag_path}: {exc}")
     except ValueError as exc:
         fail(str(exc))
@@ -91,6 +95,7 @@ def keyframes(
     output: Annotated[
         Path | None, typer.Option("--output", "-o", help="Write the JSON here.")
     ] = None,
+    limits: LimitsOption = None,
 ) -> None:
     """Turn a recorded drag path into orientation keyframes and frames (JSON)."""
     if euler is not None:
@@ -98,7 +103,9 @@ def keyframes(
             check_sequence(euler)
         except ValueError as exc:
             fail(str(exc))
-    animation, _ = animation_from_file(drag_path, fps, tolerance_deg, interpolation)
+    animation, _ = animation_from_file(
+        drag_path, fps, tolerance_deg, interpolation, read_limits(limits)
+    )
     if summary:
         _print_summary(animation, str(drag_path))
         return

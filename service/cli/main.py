@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from .. import __version__
-from .client import cancel, download, job, jobs, retry, submit
+from .client import cancel, delete, download, job, jobs, retry, submit
 from .keyframes import keyframes
 from .render import make, render, turntable
 from .serve import serve
@@ -36,6 +36,7 @@ for command in (
     job,
     cancel,
     retry,
+    delete,
     download,
 ):
     app.command()(command)

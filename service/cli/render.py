@@ -14,7 +14,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, turntable_animation
 from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
-from .common import Fps, InterpolationChoice, InterpolationOption, ToleranceDeg, fail
+from .common import (
+    Fps,
+    InterpolationChoice,
+    InterpolationOption,
+    LimitsOption,
+    ToleranceDeg,
+    fail,
+    read_limits,
+)
 from .keyframes import animation_from_file
 from .usd import FormatOption, SceneOption, scene_or_exit, stage_or_exit, with_format, write_usd
 
@@ -186,11 +194,14 @@ def make(
     denoise: Denoise = False,
     float32: Float32 = False,
     png: Png = True,
+    limits: LimitsOption = None,
 ) -> None:
     """The whole main job: drag → keyframes → USD → EXR frames → previews (OUT/)."""
     options = _options(width, height, spp, max_depth, aov, denoise, float32, png)
     target = scene_or_exit(scene)
-    animation, text = animation_from_file(drag_path, fps, tolerance_deg, interpolation)
+    animation, text = animation_from_file(
+        drag_path, fps, tolerance_deg, interpolation, read_limits(limits)
+    )
     provenance = {"drag_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest()}
     usd = write_usd(animation, target, output / "animation.usda", "orient", provenance)
     _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview=True)

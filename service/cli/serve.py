@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
+from collections.abc import Iterator
 from pathlib import Path
 from types import FrameType
 from typing import Annotated
 
 import typer
 
-from .common import fail, read_text
+from .common import LimitsOption, read_limits
 
 __all__ = ["serve"]
 
@@ -28,10 +31,7 @@ def serve(
     workers: Annotated[
         int, typer.Option(min=1, max=64, help="Worker processes of the local cluster.")
     ] = 2,
-    limits: Annotated[
-        Path | None,
-        typer.Option(help="A JSON file overriding any of the limits shown at /v1/limits."),
-    ] = None,
+    limits: LimitsOption = None,
     retention_days: Annotated[
         float | None,
         typer.Option(
@@ -47,17 +47,10 @@ def serve(
     its frames kept, open event streams closed with a final event, exit 0.
     """
     import uvicorn
-    from pydantic import ValidationError
 
-    from ..api import Limits, Settings, begin_stop, create_app
+    from ..api import Settings, begin_stop, create_app
 
-    chosen = Limits()
-    if limits is not None:
-        try:
-            chosen = Limits.model_validate_json(read_text(limits))
-        except ValidationError as exc:
-            first = exc.errors()[0]
-            fail(f"{limits}: {'.'.join(map(str, first['loc'])) or 'body'}: {first['msg']}")
+    chosen = read_limits(limits)
     settings = Settings(
         data_dir=data_dir,
         scheduler=scheduler,
@@ -71,6 +64,18 @@ def serve(
         def handle_exit(self, sig: int, frame: FrameType | None) -> None:
             begin_stop(app)  # before uvicorn waits on the open event streams
             super().handle_exit(sig, frame)
+
+        @contextlib.contextmanager
+        def capture_signals(self) -> Iterator[None]:
+            # uvicorn's own re-raises the signal once it has stopped, so a clean stop would
+            # end by the signal's default action; a stopped service exits 0 instead.
+            handled = (signal.SIGINT, signal.SIGTERM)
+            previous = {sig: signal.signal(sig, self.handle_exit) for sig in handled}
+            try:
+                yield
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
 
     config = uvicorn.Config(
         app, host=host, port=port, log_level="info", timeout_graceful_shutdown=5

@@ -24,7 +24,15 @@ from ..usd import (
     validation_errors,
     write_animation,
 )
-from .common import Fps, InterpolationChoice, InterpolationOption, ToleranceDeg, fail
+from .common import (
+    Fps,
+    InterpolationChoice,
+    InterpolationOption,
+    LimitsOption,
+    ToleranceDeg,
+    fail,
+    read_limits,
+)
 from .keyframes import animation_from_file
 
 __all__ = [
@@ -113,10 +121,13 @@ def animate(
     rotation_op: Annotated[
         RotationOpChoice, typer.Option(help="Quaternion keys (orient) or per-frame Euler curves.")
     ] = RotationOpChoice.orient,  # type: ignore[attr-defined]
+    limits: LimitsOption = None,
 ) -> None:
     """Write a drag path's motion as a USD animation of a scene."""
     target = scene_or_exit(scene)
-    animation, text = animation_from_file(drag_path, fps, tolerance_deg, interpolation)
+    animation, text = animation_from_file(
+        drag_path, fps, tolerance_deg, interpolation, read_limits(limits)
+    )
     provenance = {"drag_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest()}
     write_usd(animation, target, with_format(output, file_format), rotation_op.value, provenance)
 

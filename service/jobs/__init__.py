@@ -1,27 +1,6 @@
-"""Render jobs: their models, durable state (SQLite), artifacts, and the runner on Dask."""
+"""Render jobs: admission (the cost model), their models, durable state (SQLite), artifacts,
+retention, and the runner on Dask.
 
-from .artifacts import ArtifactStore
-from .models import (
-    AnimationSettings,
-    JobCreate,
-    JobKind,
-    JobPublic,
-    JobStatus,
-    RenderSettings,
-    TurntableSpec,
-)
-from .runner import JobRunner
-from .store import JobStore
-
-__all__ = [
-    "AnimationSettings",
-    "ArtifactStore",
-    "JobCreate",
-    "JobKind",
-    "JobPublic",
-    "JobRunner",
-    "JobStatus",
-    "JobStore",
-    "RenderSettings",
-    "TurntableSpec",
-]
+Import the modules themselves (``service.jobs.admission``, ``service.jobs.runner``): the
+package does not import them, so that pricing a drag on the command line does not load Dask.
+"""

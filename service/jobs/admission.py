@@ -46,7 +46,9 @@ class Limits(BaseModel):
     max_body_bytes: int = Field(16 * 1024 * 1024, ge=1024)
     max_samples: int = Field(DEFAULT_MAX_SAMPLES, ge=1, description="Samples a drag path holds.")
     max_motion_samples: int = Field(
-        1_000_000, ge=1, description="Samples after spins are sampled (what reduction works on)."
+        2 * DEFAULT_MAX_SAMPLES,
+        ge=1,
+        description="Samples after spins are sampled (what reduction works on).",
     )
     max_duration_s: float = Field(3600.0, gt=0, description="Seconds of motion, spins included.")
     max_fps: float = Field(240.0, gt=0)
@@ -173,7 +175,7 @@ def _check_fps(fps: float, limits: Limits, path: str) -> None:
 
 
 def admit_drag(
-    data: dict[str, Any],
+    data: str | bytes | dict[str, Any],
     *,
     fps: float,
     tolerance_deg: float,
@@ -181,7 +183,8 @@ def admit_drag(
     prefix: str = "",
     fps_path: str = "fps",
 ) -> tuple[MotionPlan, MotionCost]:
-    """Validate and price a drag path; its plan is kept for the work that follows.
+    """Validate and price a drag path (JSON text or decoded); its plan is kept for the work
+    that follows.
 
     Raises
     ------

@@ -1,0 +1,138 @@
+"""A job survives the service: SIGKILLed at each step of a job's life, SIGTERMed mid-job, and
+with bounded memory over 2 000 frames. Every job ends succeeded with each frame stored once."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sqlite3
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from service.jobs.failpoints import ENV, FAILPOINTS
+
+from .helpers import ROOT, Server, sse_events, submit_and_wait_for_frames, wait_for
+
+DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
+TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
+
+
+def stored_files(data: Path) -> list[Path]:
+    return [
+        p for p in (data / "artifacts").rglob("*") if p.is_file() and not p.name.startswith(".")
+    ]
+
+
+def assert_complete(client: httpx.Client, data: Path, job_id: str, frames: int) -> None:
+    """Succeeded, every frame done, each stored once, previews made."""
+    job = wait_for(client, job_id, ("succeeded", "failed", "canceled"))
+    assert job["status"] == "succeeded", client.get(f"/v1/jobs/{job_id}/log").text
+    assert job["frames_done"] == job["frames_total"] == frames
+    listed = client.get(f"/v1/jobs/{job_id}/frames").json()
+    assert [f["status"] for f in listed] == ["done"] * frames
+    assert all(f["attempts"] >= 1 for f in listed)
+    database = sqlite3.connect(data / "jobs.sqlite3")
+    digests = {d for row in database.execute("SELECT exr, png, thumb FROM frames") for d in row}
+    database.close()
+    assert sorted(p.name for p in stored_files(data)) == sorted(digests - {None})
+    for name in ("contact-sheet.png", "preview.gif", "animation.usda", "keyframes.json"):
+        assert client.get(f"/v1/jobs/{job_id}/{name}").status_code == 200, name
+
+
+@pytest.mark.parametrize("point", FAILPOINTS)
+def test_a_job_killed_at_any_step_resumes_and_succeeds(point: str, tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    doomed = Server(data, "--workers", "1", env={ENV: point}).start()
+    try:
+        with doomed.client() as client:
+            body = {"drag": DRAG, "scene": "die", "render": TINY}
+            job = client.post("/v1/jobs", json=body).json()
+        assert doomed.process is not None
+        assert doomed.process.wait(timeout=120) == -signal.SIGKILL  # it died at the point
+    finally:
+        doomed.stop(signal.SIGKILL)
+    back = doomed.restarted()
+    try:
+        with back.client() as client:
+            assert_complete(client, data, job["id"], 22)
+    finally:
+        back.stop()
+
+
+def test_sigterm_requeues_the_running_job_and_ends_event_streams(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    server = Server(data, "--workers", "1").start()
+    body = {"turntable": {"frames": 60}, "scene": "globe", "render": {**TINY, "width": 48}}
+    events: list[tuple[int, str, dict[str, Any]]] = []
+    try:
+        with server.client() as client:
+            job = submit_and_wait_for_frames(client, body, 1)
+            follower = threading.Thread(target=lambda: events.extend(sse_events(client, job["id"])))
+            follower.start()
+            submit_and_wait_for_frames(client, body, 0)  # a second job waits in the queue
+            time.sleep(0.5)
+            assert server.process is not None
+            began = time.monotonic()
+            server.process.send_signal(signal.SIGTERM)  # the main process only, as docker stop
+            assert server.process.wait(timeout=30) == 0
+            stopped_in = time.monotonic() - began
+            follower.join(timeout=10)
+    finally:
+        server.stop(signal.SIGKILL)
+    assert stopped_in < 15, f"the service took {stopped_in:.1f} s to stop"
+    assert events and events[-1][1] == "shutdown", events[-3:]
+    database = sqlite3.connect(data / "jobs.sqlite3")
+    status, done = database.execute(
+        "SELECT status, frames_done FROM jobs WHERE id = ?", (job["id"],)
+    ).fetchone()
+    running = database.execute("SELECT COUNT(*) FROM frames WHERE status = 'running'").fetchone()
+    database.close()
+    assert status == "queued" and done >= 1 and running == (0,)
+    back = server.restarted()
+    try:
+        with back.client() as client:
+            resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
+            assert resumed[-1][2]["status"] == "succeeded"
+            assert_complete(client, data, job["id"], 60)
+    finally:
+        back.stop()
+
+
+#: The server's RSS bound over 2 000-frame jobs (measured: ~250 MiB idle, ~480 MiB after the
+#: first such job, +3 MiB over the second: Dask's and the allocator's pools fill once).
+RSS_BOUND = 640 * 2**20
+#: What a second 2 000-frame job may add: nothing grows with the frames.
+SECOND_JOB_GROWTH = 32 * 2**20
+
+
+def test_memory_stays_bounded_over_2000_frame_jobs(tmp_path: Path) -> None:
+    """The server's own RSS (workers apart) over two 2 000-frame jobs, previews included."""
+    server = Server(tmp_path / "data", "--workers", "2").start()
+    body = {"turntable": {"frames": 2000}, "scene": "gnomon", "render": {**TINY, "width": 8}}
+    peaks = []
+    try:
+        with server.client() as client:
+            for _ in range(2):
+                job = client.post("/v1/jobs", json=body).json()
+                peak, deadline = server.rss_bytes(), time.monotonic() + 600
+                while (current := client.get(f"/v1/jobs/{job['id']}").json())[
+                    "status"
+                ] != "succeeded":
+                    assert (
+                        current["status"] in ("queued", "running") and time.monotonic() < deadline
+                    )
+                    peak = max(peak, server.rss_bytes())
+                    time.sleep(0.2)
+                assert current["frames_done"] == 2000
+                assert client.get(f"/v1/jobs/{job['id']}/contact-sheet.png").status_code == 200
+                peaks.append(max(peak, server.rss_bytes()))
+    finally:
+        server.stop()
+    print(f"server RSS peaks: {[round(p / 2**20) for p in peaks]} MiB")
+    assert max(peaks) < RSS_BOUND
+    assert peaks[1] - peaks[0] < SECOND_JOB_GROWTH
