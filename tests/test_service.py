@@ -125,6 +125,10 @@ def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
         assert canceled.status_code == 200
         final = wait_for(client, job["id"], ("canceled",))
         assert 4 <= final["frames_done"] < 240
+        left = client.get(f"/v1/jobs/{job['id']}/frames").json()
+        assert {f["status"] for f in left} == {"done", "pending"}  # none left running
+        never_started = [f for f in left if f["status"] == "pending" and f["attempts"] == 0]
+        assert len(never_started) > 100  # attempts count starts on a worker, not submissions
         assert client.post(f"/v1/jobs/{job['id']}/cancel").status_code == 409
         assert client.patch(f"/v1/jobs/{job['id']}", json={"priority": 10}).status_code == 409
         retried = client.post(f"/v1/jobs/{job['id']}/retry")

@@ -85,6 +85,7 @@ class JobRunner:
     def start(self) -> None:
         self.store.requeue_running()
         self._sweep_scratch()
+        self.retention.tick()
         self.client.subscribe_topic(CHUNK_STARTED, self._chunk_started)
         self._thread.start()
 
@@ -121,7 +122,7 @@ class JobRunner:
         return self.jobs_dir / job_id
 
     def _loop(self) -> None:
-        next_retention = 0.0
+        next_retention = time.monotonic() + RETENTION_EVERY_S
         while not self._stop.is_set():
             if time.monotonic() >= next_retention:
                 self.retention.tick()
