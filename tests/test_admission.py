@@ -83,7 +83,7 @@ def test_a_drag_of_ten_million_seconds_is_refused_by_its_frames() -> None:
 
 def test_a_fine_tolerance_is_priced_by_its_samples() -> None:
     with pytest.raises(AdmissionError) as info:
-        admit_drag(flick(720), fps=24, tolerance_deg=1e-10, limits=Limits())
+        admit_drag(flick(0.3), fps=0.5, tolerance_deg=1e-6, limits=Limits())
     assert "samples; the limit is 400000" in info.value.problems[0][1]
 
 

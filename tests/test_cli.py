@@ -77,18 +77,18 @@ def test_summary_is_for_people() -> None:
         (
             ["keyframes", "-"],
             '{"viewport": {"width": 0, "height": 5}}',
-            "-: viewport.width: Input should be greater than 0",
+            "-: viewport.width: Input should be greater than or equal to 1",
         ),
         (
             ["keyframes", "-"],
             '{"viewport": {"width": 8, "height": 5}, "strokes": [{"samples": [[1, 0, 0], [0.5, 1, 1]]}]}',
             "-: strokes[0].samples[1][0]: time goes backwards",
         ),
-        (["keyframes", str(EXAMPLE), "--fps", "-1"], None, "fps must be a positive number"),
+        (["keyframes", str(EXAMPLE), "--fps", "-1"], None, "fps: -1 fps: use 0.001 to 240"),
         (
             ["keyframes", str(EXAMPLE), "--tolerance-deg", "0"],
             None,
-            "tolerance_deg must be a positive number",
+            "tolerance_deg: 0°: use 1e-06° to 90°",
         ),
         (["keyframes", str(EXAMPLE), "--euler", "XXZ"], None, "unknown Euler sequence 'XXZ'"),
         (["keyframes", str(EXAMPLE), "-o", "/proc/forbidden/out.json"], None, "cannot write it"),

@@ -61,8 +61,8 @@ def test_json_text_and_bytes() -> None:
     ("path", "value", "message"),
     [
         ("strokes/0/samples/1", [0.01, 404, 298], None),
-        ("viewport/width", 0, "viewport.width: Input should be greater than 0"),
-        ("viewport/height", -5, "viewport.height: Input should be greater than 0"),
+        ("viewport/width", 0, "viewport.width: Input should be greater than or equal to 1"),
+        ("viewport/height", -5, "viewport.height: Input should be greater than or equal to 1"),
         ("viewport/width", "wide", "viewport.width: Input should be a valid number"),
         ("mode", "trackball", "mode: unknown mode 'trackball'"),
         ("strokes/0/constraint", "view-w", "strokes[0].constraint: unknown constraint 'view-w'"),

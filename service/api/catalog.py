@@ -11,7 +11,17 @@ from pydantic import BaseModel, Field
 
 from ..jobs.admission import AdmissionError, Limits, admit_drag
 from ..jobs.models import JobStatus
-from ..motion import animation_document, animation_from_plan
+from ..motion import (
+    DEFAULT_FPS,
+    DEFAULT_TOLERANCE_DEG,
+    MAX_FPS,
+    MAX_TOLERANCE_DEG,
+    MIN_FPS,
+    MIN_TOLERANCE_DEG,
+    DragPath,
+    animation_document,
+    animation_from_plan,
+)
 from ..rotation import check_sequence
 from ..usd import shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
@@ -150,9 +160,11 @@ def get_preview_mesh(
 )
 def keyframes(
     state: State,
-    drag: Annotated[dict[str, Any], Body(description="A drag path (docs/conventions.md).")],
-    fps: Annotated[float, Query(gt=0, le=240)] = 24.0,
-    tolerance_deg: Annotated[float, Query(gt=0, le=90)] = 0.05,
+    drag: Annotated[DragPath, Body(description="A drag path (docs/conventions.md).")],
+    fps: Annotated[float, Query(ge=MIN_FPS, le=MAX_FPS)] = DEFAULT_FPS,
+    tolerance_deg: Annotated[
+        float, Query(ge=MIN_TOLERANCE_DEG, le=MAX_TOLERANCE_DEG)
+    ] = DEFAULT_TOLERANCE_DEG,
     interpolation: Literal["slerp", "spline"] = "slerp",
     euler: Annotated[str | None, Query(description="An Euler sequence such as YXZ or xyz.")] = None,
     matrix: bool = False,

@@ -20,7 +20,18 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..motion import DEFAULT_MAX_SAMPLES, DragPathError, MotionPlan, parse_drag_path, plan_motion
+from ..motion import (
+    DEFAULT_MAX_SAMPLES,
+    MAX_FPS,
+    MAX_TOLERANCE_DEG,
+    MIN_FPS,
+    MIN_TOLERANCE_DEG,
+    DragPath,
+    DragPathError,
+    MotionPlan,
+    parse_drag_path,
+    plan_motion,
+)
 from ..usd import shipped_scenes
 from .models import JobCreate
 
@@ -170,18 +181,21 @@ def price_motion(plan: MotionPlan, fps: float, limits: Limits, prefix: str = "")
 
 
 def _check_fps(fps: float, limits: Limits, path: str) -> None:
+    if not MIN_FPS <= fps <= MAX_FPS:
+        raise AdmissionError([(path, f"{fps:g} fps: use {MIN_FPS:g} to {MAX_FPS:g}")])
     if fps > limits.max_fps:
         raise AdmissionError([(path, f"{fps:g} fps, more than the limit of {limits.max_fps:g}")])
 
 
 def admit_drag(
-    data: str | bytes | dict[str, Any],
+    data: str | bytes | dict[str, Any] | DragPath,
     *,
     fps: float,
     tolerance_deg: float,
     limits: Limits,
     prefix: str = "",
     fps_path: str = "fps",
+    tolerance_path: str = "tolerance_deg",
 ) -> tuple[MotionPlan, MotionCost]:
     """Validate and price a drag path (JSON text or decoded); its plan is kept for the work
     that follows.
@@ -192,6 +206,9 @@ def admit_drag(
         For a bad drag path (every problem, by its path under ``prefix``) or a limit.
     """
     _check_fps(fps, limits, fps_path)
+    if not MIN_TOLERANCE_DEG <= tolerance_deg <= MAX_TOLERANCE_DEG:
+        message = f"{tolerance_deg:g}°: use {MIN_TOLERANCE_DEG:g}° to {MAX_TOLERANCE_DEG:g}°"
+        raise AdmissionError([(tolerance_path, message)])
     try:
         drag = parse_drag_path(data, max_samples=limits.max_samples)
     except DragPathError as exc:
@@ -220,6 +237,7 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
             limits=limits,
             prefix="drag",
             fps_path="animation.fps",
+            tolerance_path="animation.tolerance_deg",
         )
         frames = motion.frames
     else:

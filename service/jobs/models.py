@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
-import math
 from datetime import datetime
 from enum import StrEnum
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..jsontypes import JsonBool, JsonFloat, JsonInt
-from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG
+from ..motion import (
+    DEFAULT_FPS,
+    DEFAULT_TOLERANCE_DEG,
+    MAX_FPS,
+    MAX_TOLERANCE_DEG,
+    MIN_FPS,
+    MIN_TOLERANCE_DEG,
+    DragPath,
+)
 from ..render import MAX_SIZE, MAX_SPP, RenderOptions
+from ..rotation import unit_vector
 
 __all__ = [
     "AnimationSettings",
@@ -53,6 +61,10 @@ class JobKind(StrEnum):
     turntable = "turntable"
 
 
+#: A turntable turns at most a hundred times: its keys are at most 120° apart, so this
+#: bounds them at 300.
+MAX_TURNTABLE_DEGREES = 36_000.0
+
 #: A shipped scene's name (``GET /v1/scenes`` lists them).
 SceneName = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")]
 
@@ -64,8 +76,10 @@ class _Strict(BaseModel):
 class AnimationSettings(_Strict):
     """How a drag becomes keyframes and frames."""
 
-    fps: JsonFloat = Field(DEFAULT_FPS, gt=0, le=240)
-    tolerance_deg: JsonFloat = Field(DEFAULT_TOLERANCE_DEG, gt=0, le=90)
+    fps: JsonFloat = Field(DEFAULT_FPS, ge=MIN_FPS, le=MAX_FPS)
+    tolerance_deg: JsonFloat = Field(
+        DEFAULT_TOLERANCE_DEG, ge=MIN_TOLERANCE_DEG, le=MAX_TOLERANCE_DEG
+    )
     interpolation: Literal["slerp", "spline"] = "slerp"
 
 
@@ -98,20 +112,23 @@ class TurntableSpec(_Strict):
 
     frames: JsonInt = Field(48, ge=1, le=100_000)
     axis: tuple[JsonFloat, JsonFloat, JsonFloat] = (0.0, 1.0, 0.0)
-    degrees: JsonFloat = 360.0
+    degrees: JsonFloat = Field(
+        360.0, ge=-MAX_TURNTABLE_DEGREES, le=MAX_TURNTABLE_DEGREES, description="The whole turn."
+    )
 
     @field_validator("axis")
     @classmethod
     def _axis_not_zero(cls, axis: tuple[float, float, float]) -> tuple[float, float, float]:
-        if math.hypot(*axis) == 0.0:
+        if not any(axis):
             raise ValueError("the axis must not be the zero vector")
-        return axis
+        x, y, z = unit_vector(axis).tolist()
+        return x, y, z
 
 
 class JobCreate(_Strict):
     """A render job: a drag path or a turntable, on a shipped scene."""
 
-    drag: dict[str, Any] | None = Field(None, description="A drag path (docs/conventions.md).")
+    drag: DragPath | None = Field(None, description="A drag path (docs/conventions.md).")
     turntable: TurntableSpec | None = None
     scene: SceneName
     animation: AnimationSettings = Field(default_factory=AnimationSettings)

@@ -27,7 +27,11 @@ from .reduction import reduce_keyframes
 __all__ = [
     "DEFAULT_FPS",
     "DEFAULT_TOLERANCE_DEG",
+    "MAX_FPS",
     "MAX_KEY_STEP_DEG",
+    "MAX_TOLERANCE_DEG",
+    "MIN_FPS",
+    "MIN_TOLERANCE_DEG",
     "Animation",
     "animation_from_drag",
     "animation_from_plan",
@@ -36,6 +40,10 @@ __all__ = [
 
 DEFAULT_FPS = 24.0
 DEFAULT_TOLERANCE_DEG = 0.05
+#: The range of frame rates: one frame in a thousand seconds to 240 a second.
+MIN_FPS, MAX_FPS = 1e-3, 240.0
+#: The range of tolerances: a microdegree (finer is below float precision for slerp) to 90°.
+MIN_TOLERANCE_DEG, MAX_TOLERANCE_DEG = 1e-6, 90.0
 #: Consecutive keys of a turntable are at most this far apart, well short of the 180° at
 #: which slerp (ours and USD's) would take the other way round.
 MAX_KEY_STEP_DEG = 120.0
@@ -91,10 +99,13 @@ class Animation:
 
 
 def _check_settings(fps: float, tolerance_deg: float, interpolation: str) -> None:
-    if not (math.isfinite(fps) and fps > 0.0):
-        raise ValueError(f"fps must be a positive number, got {fps}")
-    if not (math.isfinite(tolerance_deg) and tolerance_deg > 0.0):
-        raise ValueError(f"tolerance_deg must be a positive number, got {tolerance_deg}")
+    if not MIN_FPS <= fps <= MAX_FPS:
+        raise ValueError(f"fps must be between {MIN_FPS:g} and {MAX_FPS:g}, got {fps}")
+    if not MIN_TOLERANCE_DEG <= tolerance_deg <= MAX_TOLERANCE_DEG:
+        raise ValueError(
+            f"tolerance_deg must be between {MIN_TOLERANCE_DEG:g} and {MAX_TOLERANCE_DEG:g}, "
+            f"got {tolerance_deg}"
+        )
     if interpolation not in INTERPOLATIONS:
         raise ValueError(
             f"unknown interpolation {interpolation!r}: use one of {', '.join(INTERPOLATIONS)}"

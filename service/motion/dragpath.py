@@ -7,6 +7,8 @@ Every problem is reported with the path of the offending value in the document, 
 from __future__ import annotations
 
 import json
+import math
+import sys
 from collections.abc import Sequence
 from typing import Annotated, Any
 
@@ -21,7 +23,7 @@ from pydantic import (
 )
 
 from ..jsontypes import JsonFloat
-from ..rotation import CONSTRAINT_NAMES, MODES, Mode
+from ..rotation import CONSTRAINT_NAMES, MODES, Mode, unit_vector
 from ..rotation.quaternion import Array
 
 __all__ = [
@@ -47,7 +49,8 @@ MIN_RADIUS = 1e-3
 
 Positive = Annotated[JsonFloat, Field(gt=0)]
 Pixels = Annotated[JsonFloat, Field(ge=-MAX_PIXELS, le=MAX_PIXELS)]
-Extent = Annotated[JsonFloat, Field(gt=0, le=MAX_PIXELS)]
+#: A viewport is at least a pixel across: its default ball is then at least half a pixel.
+Extent = Annotated[JsonFloat, Field(ge=1, le=MAX_PIXELS)]
 Seconds = Annotated[JsonFloat, Field(ge=-MAX_TIME_S, le=MAX_TIME_S)]
 Sample = tuple[Seconds, Pixels, Pixels]
 Quaternion = tuple[JsonFloat, JsonFloat, JsonFloat, JsonFloat]
@@ -65,12 +68,13 @@ def _check_constraint(value: Any) -> Any:
     if isinstance(value, list | tuple) and len(value) == 3:
         if not all(isinstance(c, int | float) and not isinstance(c, bool) for c in value):
             raise ValueError("a constraint axis must hold three numbers")
-        axis = np.asarray(value, dtype=np.float64)
-        if not np.all(np.isfinite(axis)):
+        # An integer past float range (a JSON literal of 400 digits) is not finite either.
+        if not all(abs(c) <= sys.float_info.max and math.isfinite(c) for c in value):
             raise ValueError("a constraint axis must be finite")
-        if not np.any(axis):
+        if not any(value):
             raise ValueError("a constraint axis must not be the zero vector")
-        return tuple(float(c) for c in value)
+        x, y, z = unit_vector(value).tolist()
+        return x, y, z
     raise ValueError(f"must be null, an axis [ax, ay, az] or one of {', '.join(CONSTRAINT_NAMES)}")
 
 
@@ -213,13 +217,14 @@ def _time_problems(drag: DragPath) -> list[tuple[str, str]]:
 
 
 def parse_drag_path(
-    data: str | bytes | dict[str, Any], *, max_samples: int = DEFAULT_MAX_SAMPLES
+    data: str | bytes | dict[str, Any] | DragPath, *, max_samples: int = DEFAULT_MAX_SAMPLES
 ) -> DragPath:
-    """Validate a drag path given as JSON text or as already-decoded JSON.
+    """Validate a drag path given as JSON text, as already-decoded JSON, or as a model whose
+    fields are checked already (its sample count and times are then checked).
 
     Parameters
     ----------
-    data : str, bytes or dict
+    data : str, bytes, dict or DragPath
     max_samples : int
         Most samples allowed in all strokes together.
 
@@ -238,12 +243,15 @@ def parse_drag_path(
             data = json.loads(data, parse_constant=_reject_constant)
         except (ValueError, UnicodeDecodeError) as exc:
             raise DragPathError([("", f"not valid JSON: {exc}")]) from None
-    if not isinstance(data, dict):
+    if isinstance(data, DragPath):
+        drag = data
+    elif not isinstance(data, dict):
         raise DragPathError([("", "a drag path must be a JSON object")])
-    try:
-        drag = DragPath.model_validate(data)
-    except ValidationError as exc:
-        raise DragPathError(_problems_from_pydantic(exc)) from None
+    else:
+        try:
+            drag = DragPath.model_validate(data)
+        except ValidationError as exc:
+            raise DragPathError(_problems_from_pydantic(exc)) from None
     count = drag.sample_count()
     if count > max_samples:
         raise DragPathError(

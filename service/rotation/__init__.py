@@ -49,6 +49,7 @@ from .quaternion import (
     rotate_vectors,
     rotation_from_quaternion,
     transform_from_quaternion,
+    unit_vector,
 )
 from .rotator import TransvectionRotator, half_turn
 
@@ -100,4 +101,5 @@ __all__ = [
     "sphere_points",
     "stroke_rotation",
     "transform_from_quaternion",
+    "unit_vector",
 ]

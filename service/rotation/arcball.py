@@ -35,6 +35,7 @@ from .quaternion import (
     quaternion_from_vectors,
     quaternion_multiply,
     quaternion_normalize,
+    unit_vector,
 )
 
 __all__ = [
@@ -237,13 +238,7 @@ def constraint_axis(
         raise ValueError(
             f"unknown constraint {constraint!r}: use one of {', '.join(CONSTRAINT_NAMES)}"
         )
-    axis = np.asarray(constraint, dtype=np.float64)
-    norm = np.linalg.norm(axis)
-    if axis.shape != (3,) or not np.isfinite(norm) or norm == 0.0:
-        raise ValueError(
-            f"a constraint axis must be a non-zero finite 3-vector, got {constraint!r}"
-        )
-    return np.asarray(axis / norm)
+    return unit_vector(constraint)
 
 
 def cumulative_product(q: ArrayLike) -> Array:

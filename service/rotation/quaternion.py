@@ -34,6 +34,7 @@ __all__ = [
     "rotate_vectors",
     "rotation_from_quaternion",
     "transform_from_quaternion",
+    "unit_vector",
 ]
 
 Array = NDArray[np.float64]
@@ -57,6 +58,33 @@ def as_quaternions(q: ArrayLike) -> Array:
 
 def _vector_norm(v: Array) -> Array:
     return np.asarray(np.linalg.norm(v, axis=-1))
+
+
+def unit_vector(v: ArrayLike) -> Array:
+    """A direction of any finite size as a unit vector, without overflow or underflow.
+
+    Scaling by the largest component first keeps ``(1e308, 1e308, 0)`` and ``(5e-324, 0, 0)``
+    as good directions as ``(1, 1, 0)`` and ``(1, 0, 0)``.
+
+    Parameters
+    ----------
+    v : array_like, shape (3,)
+
+    Returns
+    -------
+    ndarray, shape (3,)
+
+    Raises
+    ------
+    ValueError
+        For a zero or non-finite vector.
+    """
+    vector = np.asarray(v, dtype=np.float64)
+    largest = float(np.max(np.abs(vector))) if vector.size else 0.0
+    if vector.shape != (3,) or not np.isfinite(largest) or largest == 0.0:
+        raise ValueError(f"a direction must be a non-zero finite 3-vector, got {v!r}")
+    scaled = vector / largest
+    return np.asarray(scaled / np.linalg.norm(scaled))
 
 
 def quaternion_multiply(q1: ArrayLike, q2: ArrayLike) -> Array:
