@@ -35,7 +35,9 @@ def _public(batch_id: str, jobs: list[JobRow]) -> BatchPublic:
     )
 
 
-@router.post("", status_code=202, response_model=BatchPublic, responses=problems(413, 503, 507))
+@router.post(
+    "", status_code=202, response_model=BatchPublic, responses=problems(400, 413, 503, 507)
+)
 def submit_batch(
     request: BatchCreate,
     state: State,

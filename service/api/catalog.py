@@ -156,7 +156,7 @@ def get_preview_mesh(
     "/v1/keyframes",
     tags=["keyframes"],
     response_class=JSONResponse,
-    responses=problems(413, 422),
+    responses=problems(400, 413, 422),
 )
 def keyframes(
     state: State,

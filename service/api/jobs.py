@@ -9,11 +9,12 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import PlainTextResponse, StreamingResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from ..jobs.admission import admit_job, check_capacity
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus
 from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
+from ..jsontypes import JsonInt
 from .problems import Problem, problems
 from .state import AppState, Job, State
 
@@ -87,7 +88,7 @@ IdempotencyKey = Annotated[
     "",
     status_code=202,
     response_model=JobPublic,
-    responses=problems(413, 422, 503, 507),
+    responses=problems(400, 413, 422, 503, 507),
 )
 def submit_job(
     request: JobCreate,
@@ -145,10 +146,12 @@ def get_job(job: Job) -> JobPublic:
 
 
 class JobUpdate(BaseModel):
-    priority: int = Field(ge=0, le=100)
+    model_config = ConfigDict(extra="forbid")
+
+    priority: JsonInt = Field(ge=0, le=100)
 
 
-@router.patch("/{job_id}", response_model=JobPublic, responses=problems(409))
+@router.patch("/{job_id}", response_model=JobPublic, responses=problems(400, 409, 413))
 def update_job(job: Job, update: JobUpdate, state: State) -> JobPublic:
     """Change the priority of a job that is still waiting."""
     changed = state.store.set_priority(job.id, update.priority)

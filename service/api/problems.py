@@ -132,6 +132,18 @@ def _openapi_with_problems(app: FastAPI) -> Callable[[], dict[str, Any]]:
     return openapi
 
 
+def _unreadable_body(request: Request, cause: BaseException) -> JSONResponse:
+    if isinstance(cause, RecursionError):
+        message = "JSON nested too deeply to read"
+    elif isinstance(cause, UnicodeDecodeError):
+        message = f"not UTF-8 (byte {cause.start}: {cause.reason})"
+    else:
+        message = f"cannot be read as JSON ({cause.__class__.__name__})"
+    return problem_response(
+        400, f"body: {message}", request.url.path, [{"path": "body", "message": message}]
+    )
+
+
 def install_problem_handlers(app: FastAPI) -> None:
     """Every error as ``application/problem+json``; validation errors name each field."""
     app.openapi = _openapi_with_problems(app)  # type: ignore[method-assign]
@@ -168,6 +180,8 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if exc.status_code == 400 and exc.__cause__ is not None:  # FastAPI could not read the body
+            return _unreadable_body(request, exc.__cause__)
         detail = exc.detail if isinstance(exc.detail, str) else json.dumps(exc.detail)
         return problem_response(
             exc.status_code, detail, request.url.path, headers=getattr(exc, "headers", None)
