@@ -7,6 +7,7 @@ within its time bound; afterwards the server still answers and has not grown pas
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -106,3 +107,40 @@ def test_every_hostile_request_is_refused_as_it_should_be(target: tuple[Server, 
     with server.client() as client:
         assert client.get("/healthz").json()["status"] == "ok"
         assert client.get(f"/v1/jobs/{job_id}/frames/1.exr").status_code == 200  # nothing lost
+
+
+def test_a_body_at_the_size_limit_is_priced_without_stalling_others(
+    target: tuple[Server, str],
+) -> None:
+    """A drag of ~15 MiB (900 000 samples) is refused in well under a second, and requests
+    made meanwhile are answered: its body is parsed off the event loop."""
+    server, _ = target
+    body = generated({"samples": 900_000})
+    assert 14 * 2**20 < len(body) < 16 * 2**20
+    waits: list[float] = []
+    done = threading.Event()
+
+    def ping() -> None:
+        with server.client() as client:
+            while not done.is_set():
+                began = time.monotonic()
+                client.get("/v1/limits")
+                waits.append(time.monotonic() - began)
+                time.sleep(0.01)
+
+    pinger = threading.Thread(target=ping)
+    pinger.start()
+    try:
+        with server.client() as client:
+            time.sleep(0.2)
+            began = time.monotonic()
+            refused = client.post(
+                "/v1/keyframes", content=body, headers={"content-type": "application/json"}
+            )
+            elapsed = time.monotonic() - began
+    finally:
+        done.set()
+        pinger.join()
+    assert refused.status_code == 422 and "more than the limit of 200000" in refused.text
+    assert elapsed < 1.5, f"refused in {elapsed:.2f} s"
+    assert max(waits) < 1.0, f"another request waited {max(waits):.2f} s"

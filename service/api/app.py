@@ -15,6 +15,7 @@ from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from . import batches, catalog, files, jobs
 from .problems import BodyLimit, install_problem_handlers
+from .schema import install_openapi
 from .settings import Settings
 from .state import AppState
 from .web import mount_web
@@ -81,6 +82,7 @@ def create_app(settings: Settings) -> FastAPI:
         title="arcball-render", version=__version__, description=DESCRIPTION, lifespan=lifespan
     )
     install_problem_handlers(app)
+    install_openapi(app)
     app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
     for module in (catalog, jobs, batches, files):
         app.include_router(module.router)

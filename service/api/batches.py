@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from fastapi import APIRouter, Response
 
 from ..jobs.admission import AdmissionError, admit_job
@@ -9,6 +11,7 @@ from ..jobs.models import BatchCreate, BatchPublic, JobStatus
 from ..jobs.store import JobRow, request_digest
 from .jobs import IdempotencyKey, check_capacity_for, job_public, reused_key
 from .problems import Problem, problems
+from .schema import json_body, request_body
 from .state import State
 
 __all__ = ["router"]
@@ -36,10 +39,14 @@ def _public(batch_id: str, jobs: list[JobRow]) -> BatchPublic:
 
 
 @router.post(
-    "", status_code=202, response_model=BatchPublic, responses=problems(400, 413, 503, 507)
+    "",
+    status_code=202,
+    response_model=BatchPublic,
+    responses=problems(413, 503, 507),
+    openapi_extra=request_body(BatchCreate),
 )
 def submit_batch(
-    request: BatchCreate,
+    request: Annotated[BatchCreate, json_body(BatchCreate)],
     state: State,
     response: Response,
     idempotency_key: IdempotencyKey = None,

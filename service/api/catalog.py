@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Query
+from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
@@ -26,6 +26,7 @@ from ..rotation import check_sequence
 from ..usd import shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
 from .problems import Problem, problems
+from .schema import json_body, request_body
 from .state import State
 
 __all__ = ["router"]
@@ -156,11 +157,12 @@ def get_preview_mesh(
     "/v1/keyframes",
     tags=["keyframes"],
     response_class=JSONResponse,
-    responses=problems(400, 413, 422),
+    responses=problems(413, 422),
+    openapi_extra=request_body(DragPath),
 )
 def keyframes(
     state: State,
-    drag: Annotated[DragPath, Body(description="A drag path (docs/conventions.md).")],
+    drag: Annotated[DragPath, json_body(DragPath)],
     fps: Annotated[float, Query(ge=MIN_FPS, le=MAX_FPS)] = DEFAULT_FPS,
     tolerance_deg: Annotated[
         float, Query(ge=MIN_TOLERANCE_DEG, le=MAX_TOLERANCE_DEG)

@@ -16,6 +16,7 @@ from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus
 from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
 from ..jsontypes import JsonInt
 from .problems import Problem, problems
+from .schema import json_body, request_body
 from .state import AppState, Job, State
 
 __all__ = [
@@ -88,10 +89,11 @@ IdempotencyKey = Annotated[
     "",
     status_code=202,
     response_model=JobPublic,
-    responses=problems(400, 413, 422, 503, 507),
+    responses=problems(413, 422, 503, 507),
+    openapi_extra=request_body(JobCreate),
 )
 def submit_job(
-    request: JobCreate,
+    request: Annotated[JobCreate, json_body(JobCreate)],
     state: State,
     response: Response,
     idempotency_key: IdempotencyKey = None,
@@ -101,20 +103,23 @@ def submit_job(
     The job is priced first (frames, pixels × spp × frames, a drag's duration with its
     spins) and refused with 422 naming the field when over a limit in ``/v1/limits``.
     """
-    body = request.model_dump(mode="json")
     # A replay is answered with its job, even when the queue has filled up since.
     found = state.store.by_idempotency_key(idempotency_key) if idempotency_key else None
     if found is None:
         admit_job(request, state.settings.limits)
         check_capacity_for(state, 1)
         job, created = state.store.create(
-            body, request.kind, request.scene, request.priority, idempotency_key
+            request.model_dump(mode="json"),
+            request.kind,
+            request.scene,
+            request.priority,
+            idempotency_key,
         )
         if not created:  # a twin request won the race for the key
             found = state.store.by_idempotency_key(idempotency_key or "")
     if found is not None:
         job, digest = found
-        if digest != request_digest(body):
+        if digest != request_digest(request.model_dump(mode="json")):
             raise reused_key()
     response.headers["Location"] = f"/v1/jobs/{job.id}"
     return job_public(job)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from http import HTTPStatus
 from typing import Any
 
@@ -115,23 +114,6 @@ def _field_path(loc: tuple[Any, ...]) -> str:
     return path or "body"
 
 
-def _openapi_with_problems(app: FastAPI) -> Callable[[], dict[str, Any]]:
-    """``app.openapi`` with :class:`ProblemDocument` among the schemas ``problems()`` cites."""
-    plain = app.openapi
-
-    def openapi() -> dict[str, Any]:
-        if app.openapi_schema is None:
-            spec = plain()
-            schema = ProblemDocument.model_json_schema(ref_template="#/components/schemas/{model}")
-            schemas = spec.setdefault("components", {}).setdefault("schemas", {})
-            schemas.update(schema.pop("$defs", {}))
-            schemas["ProblemDocument"] = schema
-            app.openapi_schema = spec
-        return app.openapi_schema
-
-    return openapi
-
-
 def _unreadable_body(request: Request, cause: BaseException) -> JSONResponse:
     if isinstance(cause, RecursionError):
         message = "JSON nested too deeply to read"
@@ -146,7 +128,6 @@ def _unreadable_body(request: Request, cause: BaseException) -> JSONResponse:
 
 def install_problem_handlers(app: FastAPI) -> None:
     """Every error as ``application/problem+json``; validation errors name each field."""
-    app.openapi = _openapi_with_problems(app)  # type: ignore[method-assign]
 
     @app.exception_handler(Problem)
     async def _problem(request: Request, exc: Problem) -> JSONResponse:
@@ -169,11 +150,11 @@ def install_problem_handlers(app: FastAPI) -> None:
             message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
             path = _field_path(tuple(error.get("loc", ())))
             if error.get("type") == "json_invalid":
-                position = error.get("loc", ("body", "?"))[-1]
-                path, message = (
-                    "body",
-                    f"malformed JSON at character {position}: {error.get('ctx', {}).get('error', message)}",
-                )
+                # FastAPI's decoder gives the character; pydantic's, line and column.
+                loc = tuple(error.get("loc", ()))
+                where = f" at character {loc[1]}" if len(loc) > 1 else ""
+                reason = error.get("ctx", {}).get("error", message)
+                path, message = "body", f"malformed JSON{where}: {reason}"
             errors.append({"path": path, "message": message})
         detail = "; ".join(f"{e['path']}: {e['message']}" for e in errors[:3])
         return problem_response(422, detail, request.url.path, errors)
