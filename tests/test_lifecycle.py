@@ -13,6 +13,7 @@ from typing import Any
 
 import httpx
 import pytest
+from arcball_client import ArcballClient
 
 from service.jobs.failpoints import ENV, FAILPOINTS
 
@@ -74,6 +75,11 @@ def test_sigterm_requeues_the_running_job_and_ends_event_streams(tmp_path: Path)
             job = submit_and_wait_for_frames(client, body, 1)
             follower = threading.Thread(target=lambda: events.extend(sse_events(client, job["id"])))
             follower.start()
+            waited: list[dict[str, Any]] = []  # the Python client rides out the restart
+            waiter = threading.Thread(
+                target=lambda: waited.append(ArcballClient(server.url).wait(job["id"]))
+            )
+            waiter.start()
             submit_and_wait_for_frames(client, body, 0)  # a second job waits in the queue
             time.sleep(0.5)
             assert server.process is not None
@@ -99,6 +105,8 @@ def test_sigterm_requeues_the_running_job_and_ends_event_streams(tmp_path: Path)
             resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
             assert resumed[-1][2]["status"] == "succeeded"
             assert_complete(client, data, job["id"], 60)
+            waiter.join(timeout=60)
+            assert waited and waited[0]["status"] == "succeeded"
     finally:
         back.stop()
 

@@ -576,8 +576,12 @@ def test_full_queue_answers_503_and_limits_are_configurable(tmp_path: Path) -> N
                 "scene": "knot",
                 "render": {**TINY, "width": 48, "height": 48, "spp": 4},
             }
-            answers = [client.post("/v1/jobs", json=body) for _ in range(3)]
+            keyed = {"headers": {"Idempotency-Key": "before-it-filled"}}
+            answers = [client.post("/v1/jobs", json=body, **keyed)]  # type: ignore[arg-type]
+            answers += [client.post("/v1/jobs", json=body) for _ in range(3)]
             full = [a for a in answers if a.status_code == 503]
+            replay = client.post("/v1/jobs", json=body, **keyed)  # type: ignore[arg-type]
+            assert replay.status_code == 202 and replay.json()["id"] == answers[0].json()["id"]
             assert full and full[0].headers["content-type"].startswith("application/problem+json")
             assert (
                 "queue is full" in full[0].json()["detail"]

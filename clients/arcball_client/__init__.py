@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -166,9 +167,30 @@ class ArcballClient:
                     )
                 fields = {}
 
+    def follow(self, job_id: str, *, patience: float = 120.0) -> Iterator[Event]:
+        """The job's events until it finishes, riding out a restart of the service.
+
+        After a ``shutdown`` event or a lost connection, it reconnects from the last event
+        it saw, for up to ``patience`` seconds without one.
+        """
+        last: int | None = None
+        deadline = time.monotonic() + patience
+        while True:
+            try:
+                for event in self.events(job_id, last):
+                    last, deadline = event.id, time.monotonic() + patience
+                    if event.type != "shutdown":
+                        yield event
+                if self.job(job_id)["status"] in FINISHED:
+                    return
+            except httpx.TransportError:
+                if time.monotonic() > deadline:
+                    raise
+            time.sleep(1.0)
+
     def wait(self, job_id: str) -> dict[str, Any]:
-        """Follow the job's events until it finishes; return the job."""
-        for _ in self.events(job_id):
+        """Follow the job until it finishes (through restarts of the service); return it."""
+        for _ in self.follow(job_id):
             pass
         return self.job(job_id)
 

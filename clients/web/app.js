@@ -390,6 +390,7 @@ $("render").addEventListener("click", async () => {
     progress: (data) => showProgress(job, data.frames_done, data.frames_total),
     frameError: (data) => setJobStatus(`Job ${job.id}: frames ${data.frames.join(", ")} failed (${data.error}); retrying.`),
     status: (data) => jobStatus(job, data),
+    shutdown: () => setJobStatus(`Job ${job.id}: the service is restarting; the job goes on when it is back.`),
     lost: (closed) => closed && pollJob(job),
   });
 });

@@ -55,10 +55,10 @@ export const cancelJob = (id) =>
 export const jobFrames = (id) => requestJSON(`v1/jobs/${id}/frames`, "Listing the frames");
 
 /**
- * Follow a job's Server-Sent Events. `handlers` has optional status, activity, progress and
- * frameError callbacks, each given the event's data, and lost(), called when the stream drops
- * (the browser reconnects by itself, resuming with Last-Event-ID). Returns a function that
- * stops following.
+ * Follow a job's Server-Sent Events. `handlers` has optional status, activity, progress,
+ * frameError and shutdown (the service is stopping) callbacks, each given the event's data,
+ * and lost(), called when the stream drops (the browser reconnects by itself, resuming with
+ * Last-Event-ID). Returns a function that stops following.
  */
 export function followJob(job, handlers) {
   const source = new EventSource(job.links.events);
@@ -68,6 +68,7 @@ export function followJob(job, handlers) {
   on("activity", handlers.activity);
   on("progress", handlers.progress);
   on("frame-error", handlers.frameError);
+  on("shutdown", handlers.shutdown);
   source.onerror = () => handlers.lost?.(source.readyState === EventSource.CLOSED);
   return () => source.close();
 }

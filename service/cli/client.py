@@ -27,7 +27,7 @@ def _follow(client: ArcballClient, job_id: str) -> dict[str, Any]:
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
     ) as bar:
         task = bar.add_task("queued", total=None)
-        for event in client.events(job_id):
+        for event in client.follow(job_id):
             if event.type == "progress":
                 bar.update(
                     task,
