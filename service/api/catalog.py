@@ -36,11 +36,12 @@ router = APIRouter()
 
 @router.get("/healthz", tags=["service"])
 def healthz(state: State) -> dict[str, Any]:
-    """Whether the service is up, and its queue."""
+    """Whether the service is up (``ok``) or stopping, its queue, workers and stored bytes."""
     return {
-        "status": "ok",
+        "status": "stopping" if state.stopping else "ok",
         "queued": state.store.count(JobStatus.queued),
         "workers": state.runner.worker_count(),
+        "store_bytes": state.store.stored_bytes(),
     }
 
 

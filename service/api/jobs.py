@@ -62,14 +62,12 @@ def reused_key() -> Problem:
 
 def check_capacity_for(state: AppState, adding: int) -> None:
     """Refuse ``adding`` new jobs when the service stops or is full (after making room)."""
-    limits = state.settings.limits
-    if limits.max_store_bytes is not None and state.store.stored_bytes() >= limits.max_store_bytes:
-        state.retention.make_room()
+    state.retention.make_room()  # deletes nothing unless retention is on and the store full
     check_capacity(
         queued=state.store.count(JobStatus.queued),
         adding=adding,
         store_bytes=state.store.stored_bytes(),
-        limits=limits,
+        limits=state.settings.limits,
         stopping=state.stopping,
     )
 

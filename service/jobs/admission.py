@@ -43,6 +43,7 @@ __all__ = [
     "MotionCost",
     "admit_drag",
     "admit_job",
+    "admit_job_drag",
     "check_capacity",
     "frames_for",
     "price_motion",
@@ -217,6 +218,21 @@ def admit_drag(
     return plan, price_motion(plan, fps, limits, prefix)
 
 
+def admit_job_drag(request: JobCreate, limits: Limits) -> tuple[MotionPlan, MotionCost]:
+    """A drag job's motion, validated and priced, its fields named as the job names them."""
+    assert request.drag is not None
+    settings = request.animation
+    return admit_drag(
+        request.drag,
+        fps=settings.fps,
+        tolerance_deg=settings.tolerance_deg,
+        limits=limits,
+        prefix="drag",
+        fps_path="animation.fps",
+        tolerance_path="animation.tolerance_deg",
+    )
+
+
 def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     """Price a render job and refuse it when it cannot run or would run too long.
 
@@ -228,21 +244,11 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     if request.scene not in scenes:
         message = f"unknown scene {request.scene!r}: use one of {', '.join(scenes)}"
         raise AdmissionError([("scene", message)])
-    settings = request.animation
     if request.drag is not None:
-        _, motion = admit_drag(
-            request.drag,
-            fps=settings.fps,
-            tolerance_deg=settings.tolerance_deg,
-            limits=limits,
-            prefix="drag",
-            fps_path="animation.fps",
-            tolerance_path="animation.tolerance_deg",
-        )
-        frames = motion.frames
+        frames = admit_job_drag(request, limits)[1].frames
     else:
         assert request.turntable is not None
-        _check_fps(settings.fps, limits, "animation.fps")
+        _check_fps(request.animation.fps, limits, "animation.fps")
         frames = request.turntable.frames
         if frames > limits.max_frames:
             message = f"{frames} frames, more than the limit of {limits.max_frames}"

@@ -26,7 +26,7 @@ class Retention:
         Finished jobs older than this are deleted; None keeps them until deleted by hand.
     max_store_bytes : int or None
         With ``days`` set, the oldest finished jobs are deleted while the frame store holds
-        more than this.
+        this much or more.
     """
 
     def __init__(

@@ -23,7 +23,7 @@ from distributed import Client, Future, wait
 from ..motion import Animation, animation_document, animation_from_plan, turntable_animation
 from ..render import write_previews
 from ..usd import resolve_scene, write_animation
-from .admission import Limits, admit_drag
+from .admission import Limits, admit_job_drag
 from .artifacts import ArtifactStore
 from .failpoints import failpoint
 from .models import FrameStatus, JobCreate, JobStatus
@@ -150,13 +150,7 @@ class JobRunner:
     def _animation(self, request: JobCreate) -> Animation:
         settings = request.animation
         if request.drag is not None:
-            plan, _ = admit_drag(
-                request.drag,
-                fps=settings.fps,
-                tolerance_deg=settings.tolerance_deg,
-                limits=self.limits,
-                prefix="drag",
-            )
+            plan, _ = admit_job_drag(request, self.limits)
             return animation_from_plan(plan, fps=settings.fps, interpolation=settings.interpolation)
         assert request.turntable is not None
         spec = request.turntable
