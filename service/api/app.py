@@ -47,6 +47,7 @@ def create_app(settings: Settings) -> FastAPI:
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                preload=["service.jobs.worker_setup"],
             )
             client = Client(cluster)
         store = JobStore(settings.data_dir / "jobs.sqlite3")
