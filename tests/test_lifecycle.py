@@ -4,10 +4,12 @@ with bounded memory over 2 000 frames. Every job ends succeeded with each frame 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sqlite3
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -65,7 +67,16 @@ def test_a_job_killed_at_any_step_resumes_and_succeeds(point: str, tmp_path: Pat
         back.stop()
 
 
-def test_sigterm_requeues_the_running_job_and_ends_event_streams(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "stop",
+    [
+        pytest.param(lambda pid: os.kill(pid, signal.SIGTERM), id="SIGTERM to the server"),
+        pytest.param(lambda pid: os.killpg(pid, signal.SIGINT), id="Ctrl-C to its group"),
+    ],
+)
+def test_a_stop_requeues_the_running_job_and_ends_event_streams(
+    stop: Callable[[int], None], tmp_path: Path
+) -> None:
     data = tmp_path / "data"
     server = Server(data, "--workers", "1").start()
     body = {"turntable": {"frames": 60}, "scene": "globe", "render": {**TINY, "width": 48}}
@@ -84,7 +95,7 @@ def test_sigterm_requeues_the_running_job_and_ends_event_streams(tmp_path: Path)
             time.sleep(0.5)
             assert server.process is not None
             began = time.monotonic()
-            server.process.send_signal(signal.SIGTERM)  # the main process only, as docker stop
+            stop(server.process.pid)
             assert server.process.wait(timeout=30) == 0
             stopped_in = time.monotonic() - began
             follower.join(timeout=10)
