@@ -6,7 +6,7 @@ Per frame only the vertex buffers of moving meshes change (``mi.traverse`` +
 
 from __future__ import annotations
 
-import shutil
+import contextlib
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -187,6 +187,39 @@ def _orientation(transforms: dict[str, Array]) -> tuple[float, float, float, flo
     return w, x, y, z
 
 
+class _Writer:
+    """Writes a frame's files on a background thread while the next frame renders.
+
+    :meth:`caught_up` waits for all but the last frame's writes, so a slow disk cannot let
+    rendered frames pile up in memory.
+    """
+
+    def __init__(self) -> None:
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-writer")
+        self._frame: list[Future[None]] = []
+        self._earlier: list[Future[None]] = []
+
+    def __enter__(self) -> _Writer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._pool.shutdown(wait=True)
+
+    def submit(self, write: Callable[..., None], *args: Any, **kwargs: Any) -> None:
+        self._frame.append(self._pool.submit(write, *args, **kwargs))
+
+    def caught_up(self) -> None:
+        for future in self._earlier:
+            future.result()
+        self._earlier, self._frame = self._frame, []
+
+    def close(self) -> None:
+        """Wait for every write; raise the first error."""
+        for future in self._earlier + self._frame:
+            future.result()
+        self._earlier, self._frame = [], []
+
+
 def render_animation(
     stage: Usd.Stage,
     folder: Path,
@@ -236,57 +269,49 @@ def render_animation(
         "DateTime": _authored_at(stage),
     }
     results: list[FrameResult] = []
-    pending: list[Future[None]] = []
-    thumbs = folder if thumbnails else Path(tempfile.mkdtemp(prefix=".thumbs-", dir=folder))
-    try:
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-writer") as writer:
-            for n, index in enumerate(indices):
-                transforms = {path: m[n] for path, m in animation.transforms.items()}
-                began = time.perf_counter()
-                renderer.move(transforms)
-                pixels = renderer.render(index)
-                if options.denoise:
-                    albedo, normal = (
-                        rendered_aov(pixels, options, a) for a in ("albedo", "normal")
-                    )
-                    pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
-                seconds = time.perf_counter() - began
-                orientation = _orientation(transforms)
-                metadata = {
-                    **static_metadata,
-                    "arcball:frame": index,
-                    "arcball:time": float(index / renderer.fps),
-                    "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
-                }
-                path = frame_path(folder, index)
-                pending.append(
-                    writer.submit(
-                        write_exr,
-                        path,
-                        exr_pixels(pixels, options, camera.to_world),
-                        options.channel_names(),
-                        metadata,
-                        float32=options.float32,
-                    )
-                )
-                if options.png or preview or thumbnails:
-                    image = srgb_preview(pixels[..., :4])
-                    if options.png:
-                        pending.append(
-                            writer.submit(write_png, frame_path(folder, index, ".png"), image)
-                        )
-                    if preview or thumbnails:
-                        small = frame_path(thumbs, index, THUMBNAIL_SUFFIX)
-                        pending.append(writer.submit(write_png, small, thumbnail(image)))
-                results.append(FrameResult(index, index / renderer.fps, path, orientation, seconds))
-                if progress is not None:
-                    progress(n + 1, len(indices))
-                # Wait for the writes of all but the last frame: a slow disk must not let
-                # rendered frames pile up in memory.
-                while len(pending) > 3:
-                    pending.pop(0).result()
-            for future in pending:
-                future.result()
+    with contextlib.ExitStack() as stack:
+        # Thumbnails the previews are made of: kept beside the frames, or only until then.
+        thumbs = (
+            folder
+            if thumbnails or not preview
+            else Path(
+                stack.enter_context(tempfile.TemporaryDirectory(prefix=".thumbs-", dir=folder))
+            )
+        )
+        writer = stack.enter_context(_Writer())
+        for n, index in enumerate(indices):
+            transforms = {path: m[n] for path, m in animation.transforms.items()}
+            began = time.perf_counter()
+            renderer.move(transforms)
+            pixels = renderer.render(index)
+            if options.denoise:
+                albedo, normal = (rendered_aov(pixels, options, a) for a in ("albedo", "normal"))
+                pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
+            seconds = time.perf_counter() - began
+            orientation = _orientation(transforms)
+            metadata = {
+                **static_metadata,
+                "arcball:frame": index,
+                "arcball:time": float(index / renderer.fps),
+                "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
+            }
+            path = frame_path(folder, index)
+            exr = exr_pixels(pixels, options, camera.to_world)
+            writer.submit(
+                write_exr, path, exr, options.channel_names(), metadata, float32=options.float32
+            )
+            if options.png or preview or thumbnails:
+                image = srgb_preview(pixels[..., :4])
+                if options.png:
+                    writer.submit(write_png, frame_path(folder, index, ".png"), image)
+                if preview or thumbnails:
+                    small = thumbnail(image)
+                    writer.submit(write_png, frame_path(thumbs, index, THUMBNAIL_SUFFIX), small)
+            writer.caught_up()
+            results.append(FrameResult(index, index / renderer.fps, path, orientation, seconds))
+            if progress is not None:
+                progress(n + 1, len(indices))
+        writer.close()
         written_previews: list[Path] = []
         if preview and indices:
             written_previews = write_previews(
@@ -295,7 +320,4 @@ def render_animation(
                 [f"{i}" for i in indices],
                 renderer.fps,
             )
-    finally:
-        if not thumbnails:
-            shutil.rmtree(thumbs, ignore_errors=True)
     return RenderResult(results, renderer.variant, renderer.translation.report, written_previews)
