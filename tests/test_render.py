@@ -418,3 +418,34 @@ def test_stage_without_camera_or_geometry_exits_2(tmp_path: Path) -> None:
     result = cli("render", str(tmp_path / "empty.usda"), "-o", str(tmp_path / "f"))
     assert result.returncode == 2 and "no camera and no geometry" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_previews_come_from_thumbnails_read_one_at_a_time(tmp_path: Path) -> None:
+    from service.render.output import (
+        MAX_SHEET_TILES,
+        sheet_indices,
+        thumbnail,
+        write_png,
+        write_previews,
+    )
+
+    shown = sheet_indices(2000)
+    assert len(shown) == MAX_SHEET_TILES and shown[0] == 0 and shown[-1] == 1999
+    assert sheet_indices(5) == [0, 1, 2, 3, 4]
+    frame = np.zeros((300, 480, 3), dtype=np.uint8)
+    frame[:, :240] = 255  # left half white
+    small = thumbnail(frame)
+    assert small.shape == (100, 160, 3) and small[50, 40, 0] == 255 and small[50, 120, 0] == 0
+    paths = []
+    for i in range(100):
+        paths.append(tmp_path / f"t{i}.png")
+        write_png(paths[-1], np.full((20, 30, 3), i, dtype=np.uint8))
+    sheet, gif = write_previews(tmp_path, paths, [str(i) for i in range(100)], fps=24)
+    spec = oiio.ImageInput.open(str(sheet)).spec()
+    assert spec.width == 8 * 30  # 64 tiles in 8 columns, not 100
+    animated = oiio.ImageInput.open(str(gif))
+    frames = 0
+    while animated.seek_subimage(frames, 0):
+        frames += 1
+    animated.close()
+    assert frames == 100
