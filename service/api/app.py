@@ -50,8 +50,8 @@ def create_app(settings: Settings) -> FastAPI:
                 preload=["service.jobs.worker_setup"],
             )
             client = Client(cluster)
-        store = JobStore(settings.data_dir / "jobs.sqlite3")
         artifacts = ArtifactStore(settings.data_dir / "artifacts")
+        store = JobStore(settings.data_dir / "jobs.sqlite3", size_of=artifacts.size)
         jobs_dir = settings.data_dir / "jobs"
         retention = Retention(
             store, artifacts, jobs_dir, settings.retention_days, settings.limits.max_store_bytes

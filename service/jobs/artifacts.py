@@ -35,6 +35,13 @@ class ArtifactStore:
                 removed += 1
         return removed
 
+    def size(self, digest: str) -> int:
+        """Bytes of one stored file; 0 if it is not there."""
+        try:
+            return self.path(digest).stat().st_size
+        except FileNotFoundError:
+            return 0
+
     def remove(self, digest: str) -> None:
         """Remove one stored file, if it is there."""
         self.path(digest).unlink(missing_ok=True)

@@ -12,13 +12,14 @@ import json
 import sqlite3
 import threading
 import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from .migrations import migrate
 from .models import FrameStatus, JobBase, JobKind, JobStatus
 
 __all__ = ["EventRow", "FrameRow", "JobRow", "JobStore", "StoredFrame", "request_digest"]
@@ -134,18 +135,27 @@ class EventRow:
 class JobStore:
     """All job state, in one SQLite file; safe to share between threads."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, size_of: Callable[[str], int] = lambda digest: 0) -> None:
+        """Open (or make) the job state at ``path``, upgrading one an earlier version wrote.
+
+        ``size_of`` gives a stored artifact's size, for an upgrade from a version that did not
+        record it.
+        """
         path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
         self._db.row_factory = sqlite3.Row
         self._lock = threading.RLock()
         with self._lock:
             version = self._db.execute("PRAGMA user_version").fetchone()[0]
-            tables = self._db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]
-            if tables and version != SCHEMA_VERSION:
+            made = self._db.execute(
+                "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'jobs'"
+            ).fetchone()
+            if made:
+                version = migrate(self._db, version, request_digest, size_of)
+            if made and version != SCHEMA_VERSION:
                 raise RuntimeError(
-                    f"{path} holds job state of schema {version}, this version reads "
-                    f"{SCHEMA_VERSION}: serve from a new --data-dir"
+                    f"{path} holds job state of schema {version}, newer than this version's "
+                    f"{SCHEMA_VERSION}: upgrade arcball-render, or serve from a new --data-dir"
                 )
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA foreign_keys=ON")
@@ -551,9 +561,10 @@ class JobStore:
     # Artifacts and retention
 
     def referenced_digests(self) -> set[str]:
-        """Every artifact digest the store records."""
+        """Every artifact digest a frame of any job names."""
         with self._lock:
-            return {r["digest"] for r in self._db.execute("SELECT digest FROM artifacts")}
+            rows = self._db.execute("SELECT exr, png, thumb FROM frames").fetchall()
+        return {d for row in rows for d in row if d}
 
     def stored_bytes(self) -> int:
         """Bytes of every artifact the store records."""
