@@ -1,4 +1,4 @@
-// Recording: pointer samples become a drag path (shared/CONVENTIONS.md), stroke by stroke, and
+// Recording: pointer samples become a drag path (docs/conventions.md), stroke by stroke, and
 // the orientation the object has now, computed from that same drag path with the functions the
 // service's math mirrors, so the preview turns exactly as the render will.
 

@@ -1,6 +1,6 @@
 """USD animations: an arcball motion on ``/World/Object`` with the scene's model beneath it.
 
-A stage per animation (``shared/CONVENTIONS.md``, USD section)::
+A stage per animation (``docs/conventions.md``, USD section)::
 
     /World                      Xform, default prim
         Object                  Xform, xformOp:orient (quatf) sampled per keyframe

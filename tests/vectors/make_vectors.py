@@ -143,7 +143,7 @@ def drag_paths() -> list[dict[str, Any]]:
 def document() -> dict[str, Any]:
     return {
         "description": "Arcball drag rotations in view space, [w, x, y, z]; q_now = drag_rotation[i] * q_down.",
-        "conventions": "shared/CONVENTIONS.md",
+        "conventions": "docs/conventions.md",
         "tolerance": 1e-12,
         "lifts": lifts(),
         "cases": cases(),
