@@ -6,8 +6,8 @@ import json
 import sqlite3
 from pathlib import Path
 
-from service.jobs.models import FrameStatus, JobStatus
-from service.jobs.store import SCHEMA_VERSION, JobStore, request_digest
+from service.jobs.models import FrameStatus, JobKind, JobStatus
+from service.jobs.store import SCHEMA_VERSION, JobStore, StoredFrame, request_digest
 
 #: The schema of arcball-render's first HTTP service (schema 0), as it wrote it.
 SCHEMA_0 = (Path(__file__).parent / "data" / "jobs-schema-0.sql").read_text()
@@ -56,7 +56,9 @@ def test_state_of_schema_0_is_upgraded_in_place(tmp_path: Path) -> None:
     assert digest == request_digest(request)
     database.close()
     store.close()
-    assert JobStore(path).get("done") is not None  # opened again: nothing left to upgrade
+    again = JobStore(path)  # opened again: nothing left to upgrade
+    assert again.get("done") is not None and again.stored_bytes() == 60
+    assert again.delete("done") == ["a" * 64, "b" * 64, "c" * 64] and again.stored_bytes() == 0
 
 
 def test_a_new_store_starts_at_the_current_schema(tmp_path: Path) -> None:
@@ -64,3 +66,19 @@ def test_a_new_store_starts_at_the_current_schema(tmp_path: Path) -> None:
     store.close()
     database = sqlite3.connect(tmp_path / "jobs.sqlite3")
     assert database.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+
+
+def test_the_stored_size_counts_each_artifact_once(tmp_path: Path) -> None:
+    store = JobStore(tmp_path / "jobs.sqlite3")
+    job, _ = store.create({"turntable": {}}, JobKind.turntable, "die", 50, None)
+    store.prepare(job.id, 2)
+    store.frame_done(
+        job.id, StoredFrame(0, "e" * 64, "p" * 64, "p" * 64, {"e" * 64: 7, "p" * 64: 5})
+    )
+    store.frame_done(
+        job.id, StoredFrame(1, "f" * 64, "p" * 64, "p" * 64, {"f" * 64: 3, "p" * 64: 5})
+    )
+    assert store.stored_bytes() == 15 and store.get(job.id).frames_done == 2  # type: ignore[union-attr]
+    store.finish(job.id, JobStatus.succeeded)
+    assert sorted(store.delete(job.id) or []) == ["e" * 64, "f" * 64, "p" * 64]
+    assert store.stored_bytes() == 0

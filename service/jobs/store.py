@@ -75,6 +75,16 @@ CREATE TABLE IF NOT EXISTS artifacts (
     digest TEXT PRIMARY KEY,
     bytes INTEGER NOT NULL
 );
+-- The store's size as a running total: a submission reads it, and a SUM would grow with it.
+CREATE TABLE IF NOT EXISTS totals (
+    id INTEGER PRIMARY KEY CHECK (id = 0),
+    stored_bytes INTEGER NOT NULL
+);
+INSERT OR IGNORE INTO totals SELECT 0, COALESCE(SUM(bytes), 0) FROM artifacts;
+CREATE TRIGGER IF NOT EXISTS artifact_stored AFTER INSERT ON artifacts
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
+CREATE TRIGGER IF NOT EXISTS artifact_removed AFTER DELETE ON artifacts
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
 CREATE TABLE IF NOT EXISTS events (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     seq INTEGER NOT NULL,
@@ -569,9 +579,7 @@ class JobStore:
     def stored_bytes(self) -> int:
         """Bytes of every artifact the store records."""
         with self._lock:
-            return int(
-                self._db.execute("SELECT COALESCE(SUM(bytes), 0) FROM artifacts").fetchone()[0]
-            )
+            return int(self._db.execute("SELECT stored_bytes FROM totals").fetchone()[0])
 
     def finished_before(self, moment: datetime | None, limit: int = 100) -> list[str]:
         """Finished jobs, oldest first; only those finished before ``moment`` when given."""
