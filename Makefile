@@ -60,6 +60,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_rotation
 	$(BIN)/python -m benchmarks.bench_usd
 	$(BIN)/python -m benchmarks.bench_render
+	$(BIN)/python -m benchmarks.bench_fireflies
 	$(BIN)/python -m benchmarks.bench_service
 	$(BIN)/python -m benchmarks.bench_load
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web

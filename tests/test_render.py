@@ -449,3 +449,40 @@ def test_previews_come_from_thumbnails_read_one_at_a_time(tmp_path: Path) -> Non
         frames += 1
     animated.close()
     assert frames == 100
+
+
+@pytest.fixture(scope="module")
+def knot_stage(tmp_path_factory: pytest.TempPathFactory) -> Usd.Stage:
+    folder = tmp_path_factory.mktemp("knot")
+    written = write_animation(
+        turntable_animation(frames=2), resolve_scene("knot"), folder / "a.usda"
+    )
+    return Usd.Stage.Open(str(written.path))
+
+
+def knot_frame(stage: Usd.Stage, spp: int, seed: int, **settings: object) -> np.ndarray:
+    options = RenderOptions(width=64, height=64, spp=spp, pixel_filter="box", **settings)  # type: ignore[arg-type]
+    return FrameRenderer(stage, options).render(seed)[..., :3]
+
+
+def test_clamped_path_without_clamping_renders_what_mitsubas_path_does(
+    knot_stage: Usd.Stage,
+) -> None:
+    ours = knot_frame(knot_stage, 16, 3, integrator="clamped_path", clamp_indirect=0.0)
+    mitsubas = knot_frame(knot_stage, 16, 3, integrator="path")
+    assert np.allclose(ours, mitsubas, atol=1e-4)
+
+
+def test_clamping_indirect_light_removes_fireflies(knot_stage: Usd.Stage) -> None:
+    reference = knot_frame(knot_stage, 512, 99, integrator="path")
+    errors = {}
+    for name, settings in (
+        ("path", {"integrator": "path"}),
+        ("clamped", {}),
+        ("no caustics", {"caustics": False}),
+    ):
+        frame = knot_frame(knot_stage, 16, 1, **settings)
+        errors[name] = np.percentile(np.abs(frame - reference).max(axis=-1), 99.9)
+        assert abs(frame.mean() / reference.mean() - 1.0) < 0.03  # a little bias, no more
+    assert errors["clamped"] < 0.8 * errors["path"]
+    assert errors["no caustics"] < 0.8 * errors["path"]

@@ -43,6 +43,22 @@ Png = Annotated[bool, typer.Option("--png", help="Also write an sRGB PNG per fra
 Preview = Annotated[
     bool, typer.Option("--preview", help="Also write a contact sheet and an animated GIF.")
 ]
+Integrator = Annotated[
+    str,
+    typer.Option(
+        help="clamped_path (firefly control) or path (Mitsuba's, unbiased, for references)."
+    ),
+]
+ClampIndirect = Annotated[
+    float, typer.Option(help="clamped_path: most light an indirect path may carry (0: off).")
+]
+Caustics = Annotated[
+    bool,
+    typer.Option(
+        "--caustics/--no-caustics",
+        help="clamped_path: follow glossy reflections after a diffuse bounce.",
+    ),
+]
 
 
 def _options(
@@ -54,10 +70,25 @@ def _options(
     denoise: bool,
     float32: bool,
     png: bool,
+    integrator: str,
+    clamp_indirect: float,
+    caustics: bool,
 ) -> RenderOptions:
     aovs = tuple(a.strip() for a in aov.split(",") if a.strip()) if aov else ()
     try:
-        return RenderOptions(width, height, spp, max_depth, aovs, denoise, float32, png)
+        return RenderOptions(
+            width,
+            height,
+            spp,
+            max_depth,
+            aovs,
+            denoise,
+            float32,
+            png,
+            integrator=integrator,
+            clamp_indirect=clamp_indirect,
+            caustics=caustics,
+        )
     except ValueError as exc:
         fail(str(exc))
 
@@ -114,9 +145,24 @@ def render(
     float32: Float32 = False,
     png: Png = False,
     preview: Preview = False,
+    integrator: Integrator = "clamped_path",
+    clamp_indirect: ClampIndirect = 10.0,
+    caustics: Caustics = True,
 ) -> None:
     """Render a USD animation to EXR frames with Mitsuba 3 on the CPU."""
-    options = _options(width, height, spp, max_depth, aov, denoise, float32, png)
+    options = _options(
+        width,
+        height,
+        spp,
+        max_depth,
+        aov,
+        denoise,
+        float32,
+        png,
+        integrator,
+        clamp_indirect,
+        caustics,
+    )
     _render(stage_or_exit(animation), output, options, frames, preview)
 
 
@@ -157,10 +203,27 @@ def turntable(
     float32: Float32 = False,
     png: Png = False,
     preview: Preview = False,
+    integrator: Integrator = "clamped_path",
+    clamp_indirect: ClampIndirect = 10.0,
+    caustics: Caustics = True,
 ) -> None:
     """Write a turntable of a scene as a USD animation and render it (OUT/animation.usda, OUT/frames/)."""
     options = (
-        None if usd_only else _options(width, height, spp, max_depth, aov, denoise, float32, png)
+        None
+        if usd_only
+        else _options(
+            width,
+            height,
+            spp,
+            max_depth,
+            aov,
+            denoise,
+            float32,
+            png,
+            integrator,
+            clamp_indirect,
+            caustics,
+        )
     )
     target = scene_or_exit(scene)
     try:
@@ -195,9 +258,24 @@ def make(
     float32: Float32 = False,
     png: Png = True,
     limits: LimitsOption = None,
+    integrator: Integrator = "clamped_path",
+    clamp_indirect: ClampIndirect = 10.0,
+    caustics: Caustics = True,
 ) -> None:
     """The whole main job: drag → keyframes → USD → EXR frames → previews (OUT/)."""
-    options = _options(width, height, spp, max_depth, aov, denoise, float32, png)
+    options = _options(
+        width,
+        height,
+        spp,
+        max_depth,
+        aov,
+        denoise,
+        float32,
+        png,
+        integrator,
+        clamp_indirect,
+        caustics,
+    )
     target = scene_or_exit(scene)
     animation, text = animation_from_file(
         drag_path, fps, tolerance_deg, interpolation, read_limits(limits)

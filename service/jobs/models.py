@@ -94,6 +94,16 @@ class RenderSettings(_Strict):
         default_factory=list, max_length=4
     )
     denoise: JsonBool = False
+    integrator: Literal["clamped_path", "path"] = Field(
+        "clamped_path",
+        description="clamped_path: firefly control; path: Mitsuba's, unbiased (for references).",
+    )
+    clamp_indirect: JsonFloat = Field(
+        10.0, ge=0, le=1e6, description="Most light an indirect path may carry; 0: no clamping."
+    )
+    caustics: JsonBool = Field(
+        True, description="Follow glossy reflections after a diffuse bounce (clamped_path)."
+    )
 
     def options(self) -> RenderOptions:
         return RenderOptions(
@@ -104,6 +114,9 @@ class RenderSettings(_Strict):
             aovs=tuple(dict.fromkeys(self.aovs)),
             denoise=self.denoise,
             png=True,
+            integrator=self.integrator,
+            clamp_indirect=self.clamp_indirect,
+            caustics=self.caustics,
         )
 
 

@@ -261,6 +261,7 @@ def render_animation(
         "arcball:spp": options.spp,
         "arcball:renderer": f"Mitsuba {renderer.mi.__version__}",
         "arcball:variant": renderer.variant,
+        "arcball:integrator": options.integrator,
         "arcball:fov_x_deg": camera.fov_x_deg,
         # OpenEXR's standard attribute, in Imath's row-vector convention.
         "worldToCamera": np.linalg.inv(camera.to_world).T,

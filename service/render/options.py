@@ -4,10 +4,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["AOVS", "MAX_SIZE", "MAX_SPP", "RENDERED_AOVS", "RenderOptions", "parse_frame_range"]
+__all__ = [
+    "AOVS",
+    "INTEGRATORS",
+    "MAX_SIZE",
+    "MAX_SPP",
+    "RENDERED_AOVS",
+    "RenderOptions",
+    "parse_frame_range",
+]
 
 MAX_SIZE = 4096
 MAX_SPP = 65536
+#: ``clamped_path`` (the default: firefly control, see :mod:`service.render.integrators`) or
+#: Mitsuba's unbiased ``path``, for reference renders.
+INTEGRATORS = ("clamped_path", "path")
 #: AOV name → the channel names compositors expect.
 AOVS: dict[str, tuple[str, ...]] = {
     "depth": ("Z",),
@@ -44,6 +55,9 @@ class RenderOptions:
     png: bool = False
     pixel_filter: str = "gaussian"
     max_size: int = MAX_SIZE
+    integrator: str = "clamped_path"
+    clamp_indirect: float = 10.0
+    caustics: bool = True
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -54,6 +68,14 @@ class RenderOptions:
             raise ValueError(f"spp must be between 1 and {MAX_SPP}, got {self.spp}")
         if not 1 <= self.max_depth <= 1024:
             raise ValueError(f"max_depth must be between 1 and 1024, got {self.max_depth}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"unknown integrator {self.integrator!r}: use one of {', '.join(INTEGRATORS)}"
+            )
+        if not 0.0 <= self.clamp_indirect < float("inf"):
+            raise ValueError(
+                f"clamp_indirect must be 0 (off) or positive, got {self.clamp_indirect}"
+            )
         if self.pixel_filter not in ("gaussian", "box"):
             raise ValueError(f"pixel_filter must be gaussian or box, got {self.pixel_filter!r}")
         unknown = [a for a in self.aovs if a not in AOVS]

@@ -28,6 +28,7 @@ from ..usd.geometry import (
     transform_points,
     usd_matrix,
 )
+from .integrators import CLAMPED_PATH, register_integrators
 from .options import RENDERED_AOVS, RenderOptions
 
 __all__ = ["MovingMesh", "Translation", "translate_stage"]
@@ -204,8 +205,21 @@ def _light(mi: Any, prim: Usd.Prim, world: Array, report: list[str]) -> dict[str
     return None
 
 
-def _integrator(options: RenderOptions) -> dict[str, Any]:
-    return {"type": "path", "max_depth": options.max_depth, "hide_emitters": True}
+def _integrator(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
+    common = {"max_depth": options.max_depth, "hide_emitters": True}
+    if options.integrator == "path":
+        return {"type": "path", **common}
+    if str(mi.variant()).startswith("scalar"):
+        # Its masked updates need vectorised types; the scalar fallback renders unclamped.
+        report.append("clamped_path needs an LLVM variant: rendered with path (no clamping)")
+        return {"type": "path", **common}
+    register_integrators()
+    return {
+        "type": CLAMPED_PATH,
+        **common,
+        "clamp_indirect": options.clamp_indirect,
+        "caustics": options.caustics,
+    }
 
 
 def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
@@ -331,7 +345,7 @@ def translate_stage(
     scene = mi.load_dict(
         {
             "type": "scene",
-            "integrator": _integrator(options),
+            "integrator": _integrator(mi, options, report),
             "sensor": _sensor(mi, camera, options),
             **shapes,
             **lights,
