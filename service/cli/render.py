@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -61,33 +61,17 @@ Caustics = Annotated[
 ]
 
 
-def _options(
-    width: int,
-    height: int,
-    spp: int,
-    max_depth: int,
-    aov: str | None,
-    denoise: bool,
-    float32: bool,
-    png: bool,
-    integrator: str,
-    clamp_indirect: float,
-    caustics: bool,
-) -> RenderOptions:
+def _options(parameters: dict[str, Any]) -> RenderOptions:
+    """The render options of a command, from its parameters (``locals()``: the names match)."""
+    aov = parameters["aov"]
     aovs = tuple(a.strip() for a in aov.split(",") if a.strip()) if aov else ()
+    names = ("width", "height", "spp", "max_depth", "denoise", "float32", "png", "integrator")
     try:
         return RenderOptions(
-            width,
-            height,
-            spp,
-            max_depth,
-            aovs,
-            denoise,
-            float32,
-            png,
-            integrator=integrator,
-            clamp_indirect=clamp_indirect,
-            caustics=caustics,
+            aovs=aovs,
+            clamp_indirect=parameters["clamp_indirect"],
+            caustics=parameters["caustics"],
+            **{name: parameters[name] for name in names},
         )
     except ValueError as exc:
         fail(str(exc))
@@ -150,19 +134,7 @@ def render(
     caustics: Caustics = True,
 ) -> None:
     """Render a USD animation to EXR frames with Mitsuba 3 on the CPU."""
-    options = _options(
-        width,
-        height,
-        spp,
-        max_depth,
-        aov,
-        denoise,
-        float32,
-        png,
-        integrator,
-        clamp_indirect,
-        caustics,
-    )
+    options = _options(locals())
     _render(stage_or_exit(animation), output, options, frames, preview)
 
 
@@ -208,23 +180,7 @@ def turntable(
     caustics: Caustics = True,
 ) -> None:
     """Write a turntable of a scene as a USD animation and render it (OUT/animation.usda, OUT/frames/)."""
-    options = (
-        None
-        if usd_only
-        else _options(
-            width,
-            height,
-            spp,
-            max_depth,
-            aov,
-            denoise,
-            float32,
-            png,
-            integrator,
-            clamp_indirect,
-            caustics,
-        )
-    )
+    options = None if usd_only else _options(locals())
     target = scene_or_exit(scene)
     try:
         animation = turntable_animation(frames=frames, axis=_axis(axis), degrees=degrees, fps=fps)
@@ -263,19 +219,7 @@ def make(
     caustics: Caustics = True,
 ) -> None:
     """The whole main job: drag → keyframes → USD → EXR frames → previews (OUT/)."""
-    options = _options(
-        width,
-        height,
-        spp,
-        max_depth,
-        aov,
-        denoise,
-        float32,
-        png,
-        integrator,
-        clamp_indirect,
-        caustics,
-    )
+    options = _options(locals())
     target = scene_or_exit(scene)
     animation, text = animation_from_file(
         drag_path, fps, tolerance_deg, interpolation, read_limits(limits)
