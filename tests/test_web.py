@@ -74,9 +74,10 @@ def canvas_size(page: Page) -> tuple[float, float]:
 
 
 def drag(
-    page: Page, path: list[tuple[float, float]], pause_ms: float = 0
+    page: Page, path: list[tuple[float, float]], pause_ms: float = 0, hold_ms: float = 0
 ) -> list[tuple[float, float]]:
-    """Press at the first point (pixels from the canvas's centre), move through the rest, release.
+    """Press at the first point (pixels from the canvas's centre), move through the rest, hold
+    still for ``hold_ms``, release.
 
     Returns the points in the canvas's own pixels (from its top-left), as the page records them.
     """
@@ -89,6 +90,8 @@ def drag(
         if pause_ms:
             page.wait_for_timeout(pause_ms)
         page.mouse.move(cx + dx, cy + dy)
+    if hold_ms:
+        page.wait_for_timeout(hold_ms)
     page.mouse.up()
     width, height = canvas_size(page)
     return [(width / 2 + dx, height / 2 + dy) for dx, dy in path]
@@ -340,7 +343,9 @@ def test_the_preview_frames_the_model_as_the_render_does(
     page.select_option("#scene", scene)
     page.wait_for_selector(f"#view[data-scene='{scene}']")
     page.select_option("#size", "160x120")
-    drag(page, line((-90, 30), (90, -54)), pause_ms=20)
+    # Held before the release, longer than a frame: the last frame is then at rest where the
+    # page shows it, not up to 1/24 s of turning before.
+    drag(page, line((-90, 30), (90, -54)), pause_ms=20, hold_ms=100)
     orientation(page)
     inner = page.locator("#view").evaluate(
         "v => { const r = v.getBoundingClientRect();"
