@@ -32,6 +32,7 @@ from ..motion import (
     parse_drag_path,
     plan_motion,
 )
+from ..rotation import frames_for
 from ..usd import shipped_scenes
 from .models import JobCreate
 
@@ -117,13 +118,6 @@ class JobCost:
     def budget(self) -> int:
         """Pixels × spp × frames."""
         return self.pixels * self.spp * self.frames
-
-
-def frames_for(duration_s: float, fps: float) -> float:
-    """``floor(duration · fps) + 1`` frames, as a float (it may be far beyond any limit)."""
-    return (
-        math.floor(duration_s * fps + 1e-9) + 1.0 if math.isfinite(duration_s * fps) else math.inf
-    )
 
 
 def _join(prefix: str, path: str) -> str:

@@ -29,7 +29,14 @@ from .euler import (
     gimbal_lock_mask,
     quaternion_from_euler,
 )
-from .interpolation import INTERPOLATIONS, Interpolation, frame_times, sample_keyframes, slerp
+from .interpolation import (
+    INTERPOLATIONS,
+    Interpolation,
+    frame_times,
+    frames_for,
+    sample_keyframes,
+    slerp,
+)
 from .quaternion import (
     IDENTITY,
     angle_between,
@@ -78,6 +85,7 @@ __all__ = [
     "euler_curve_from_quaternions",
     "euler_from_quaternion",
     "frame_times",
+    "frames_for",
     "gimbal_lock_mask",
     "half_turn",
     "lift_to_ball",

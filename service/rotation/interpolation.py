@@ -26,6 +26,7 @@ __all__ = [
     "INTERPOLATIONS",
     "Interpolation",
     "frame_times",
+    "frames_for",
     "sample_keyframes",
     "slerp",
 ]
@@ -110,6 +111,16 @@ def sample_keyframes(
     return slerp(keys[segment], keys[segment + 1], (times - t0) / (t1 - t0))
 
 
+def frames_for(duration: float, fps: float) -> float:
+    """How many frames ``duration`` seconds give at ``fps``: ``floor(duration · fps) + 1``.
+
+    A float, so that a price far beyond any limit (even ``inf``) can be told without
+    overflow; a duration that is a whole number of frames up to rounding keeps its last frame.
+    """
+    product = duration * fps
+    return math.floor(product + 1e-9) + 1.0 if math.isfinite(product) else math.inf
+
+
 def frame_times(duration: float, fps: float) -> Array:
     """Frame times ``i / fps`` for ``i = 0 … floor(duration · fps)``.
 
@@ -129,5 +140,4 @@ def frame_times(duration: float, fps: float) -> Array:
     """
     if not fps > 0.0:
         raise ValueError(f"fps must be positive, got {fps}")
-    count = math.floor(duration * fps + 1e-9) + 1
-    return np.arange(count) / fps
+    return np.arange(int(frames_for(duration, fps))) / fps
