@@ -18,7 +18,8 @@ COPY clients clients
 COPY scenes scenes
 RUN pip install --no-cache-dir .
 
-# Job state, artifacts and per-job files; workers must see the same volume.
+# The server's job state (SQLite), and its artifacts unless --store names a bucket; workers
+# need no volume: they read and write the store.
 VOLUME /data
 EXPOSE 8000
 CMD ["arcball-render", "serve", "--host", "0.0.0.0", "--port", "8000", "--data-dir", "/data"]

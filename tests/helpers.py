@@ -49,6 +49,9 @@ def same_rotation(q1: np.ndarray, q2: np.ndarray, atol: float = 1e-12) -> bool:
 
 ROOT = Path(__file__).parents[1]
 
+#: A drag with a flick and a spin, the example most service tests render.
+DRAG: dict[str, Any] = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
+
 
 def cli(
     *args: str, stdin: str | None = None, env: dict[str, str] | None = None
@@ -200,3 +203,141 @@ CHROMIUM_ARGS = [
 def launch_chromium(playwright: Playwright) -> Browser:
     """Headless Chromium from Debian's package, for the page's tests, benchmark and screenshot."""
     return playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+
+
+BIN = Path(sys.executable).parent
+
+
+def _stop_group(process: subprocess.Popen[bytes], sig: int = signal.SIGTERM) -> None:
+    if process.poll() is None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, sig)
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=30)
+
+
+def _wait_until(ready: Any, what: str, process: subprocess.Popen[bytes], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert process.poll() is None, f"{what} exited while starting"
+        assert time.monotonic() < deadline, f"{what} did not start"
+        time.sleep(0.2)
+
+
+class S3Server:
+    """moto's S3-compatible server on a free loopback port, with one bucket made.
+
+    ``env`` is what a process needs to use it: the endpoint and (moto's any) credentials,
+    through the standard AWS variables.
+    """
+
+    def __init__(self, folder: Path, bucket: str = "arcball") -> None:
+        self.folder = folder
+        self.bucket = bucket
+        self.port = free_port()
+        self.endpoint = f"http://127.0.0.1:{self.port}"
+        self.env = {
+            "AWS_ENDPOINT_URL": self.endpoint,
+            "AWS_ACCESS_KEY_ID": "testing",
+            "AWS_SECRET_ACCESS_KEY": "testing",
+            "AWS_DEFAULT_REGION": "us-east-1",
+        }
+        self.process: subprocess.Popen[bytes] | None = None
+
+    def __enter__(self) -> S3Server:
+        log = (self.folder / f"moto-{self.port}.log").open("ab")
+        self.process = subprocess.Popen(
+            [str(BIN / "moto_server"), "-H", "127.0.0.1", "-p", str(self.port)],
+            stdout=log,
+            stderr=log,
+            start_new_session=True,
+        )
+
+        def up() -> bool:
+            try:
+                return httpx.get(self.endpoint, timeout=2).status_code < 500
+            except httpx.TransportError:
+                return False
+
+        _wait_until(up, "moto_server", self.process, 60)
+        self.fs().mkdir(self.bucket)
+        return self
+
+    def fs(self) -> Any:
+        import s3fs
+
+        return s3fs.S3FileSystem(
+            endpoint_url=self.endpoint,
+            key="testing",
+            secret="testing",
+            use_listings_cache=False,
+            skip_instance_cache=True,
+        )
+
+    def keys(self, prefix: str) -> list[str]:
+        """Every key under ``bucket/prefix``."""
+        return sorted(self.fs().find(f"{self.bucket}/{prefix}"))
+
+    def __exit__(self, *exc: object) -> None:
+        assert self.process is not None
+        _stop_group(self.process)
+
+
+class DaskCluster:
+    """An external ``dask scheduler`` and ``workers`` one-thread ``dask worker``s, each in a
+    working directory of its own under ``folder``: they see nothing of the server's disk."""
+
+    def __init__(self, folder: Path, workers: int = 2, env: dict[str, str] | None = None) -> None:
+        self.folder = folder
+        self.port = free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        self.env = {**os.environ, **(env or {})}
+        self.count = workers
+        self.scheduler: subprocess.Popen[bytes] | None = None
+        self.workers: list[subprocess.Popen[bytes]] = []
+
+    def _spawn(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+        home = self.folder / name
+        home.mkdir(parents=True, exist_ok=True)
+        log = (self.folder / f"{name}.log").open("ab")
+        return subprocess.Popen(
+            [str(BIN / "dask"), *args],
+            cwd=home,
+            env=self.env,
+            stdout=log,
+            stderr=log,
+            start_new_session=True,
+        )
+
+    def __enter__(self) -> DaskCluster:
+        self.scheduler = self._spawn(
+            "scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(self.port),
+            "--no-dashboard",
+        )  # fmt: skip
+        for i in range(self.count):
+            self.add_worker(f"w{i}")
+        return self
+
+    def add_worker(self, name: str) -> subprocess.Popen[bytes]:
+        worker = self._spawn(
+            name, "worker", self.address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+            "--name", name, "--local-directory", str(self.folder / name / "local"),
+            "--preload", "service.jobs.worker_setup",
+        )  # fmt: skip
+        self.workers.append(worker)
+        return worker
+
+    def __exit__(self, *exc: object) -> None:
+        for process in [*self.workers, self.scheduler]:
+            if process is not None:
+                _stop_group(process)
+
+
+def wait_for_workers(client: httpx.Client, count: int, timeout: float = 90) -> None:
+    deadline = time.monotonic() + timeout
+    while client.get("/healthz").json()["workers"] < count:
+        assert time.monotonic() < deadline, f"fewer than {count} workers joined"
+        time.sleep(0.2)

@@ -3,7 +3,6 @@ with bounded memory over 2 000 frames. Every job ends succeeded with each frame 
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sqlite3
@@ -19,9 +18,8 @@ from arcball_client import ArcballClient
 
 from service.jobs.failpoints import ENV, FAILPOINTS
 
-from .helpers import ROOT, Server, sse_events, submit_and_wait_for_frames, wait_for
+from .helpers import DRAG, Server, sse_events, submit_and_wait_for_frames, wait_for
 
-DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
 TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
 
 
@@ -79,7 +77,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
 ) -> None:
     data = tmp_path / "data"
     server = Server(data, "--workers", "1").start()
-    body = {"turntable": {"frames": 60}, "scene": "globe", "render": {**TINY, "width": 48}}
+    body = {"turntable": {"frames": 400}, "scene": "globe", "render": {**TINY, "width": 48}}
     events: list[tuple[int, str, dict[str, Any]]] = []
     try:
         with server.client() as client:
@@ -115,7 +113,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
         with back.client() as client:
             resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
             assert resumed[-1][2]["status"] == "succeeded"
-            assert_complete(client, data, job["id"], 60)
+            assert_complete(client, data, job["id"], 400)
             waiter.join(timeout=60)
             assert waited and waited[0]["status"] == "succeeded"
     finally:

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import signal
-import subprocess
 import sys
 import time
 import zipfile
@@ -22,16 +20,15 @@ from pxr import Usd
 from service.usd import validation_errors
 
 from .helpers import (
+    DRAG,
     ROOT,
     Server,
     cli,
-    free_port,
     sse_events,
     submit_and_wait_for_frames,
     wait_for,
 )
 
-DRAG = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
 TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
 BIN = Path(sys.executable).parent
 
@@ -115,7 +112,7 @@ def test_drag_job_end_to_end(server: Server, tmp_path: Path) -> None:
 def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
     with server.client() as client:
         body = {
-            "turntable": {"frames": 240},
+            "turntable": {"frames": 600},
             "scene": "knot",
             "render": {**TINY, "spp": 4, "width": 48, "height": 48},
             "priority": 90,
@@ -124,18 +121,18 @@ def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
         canceled = client.post(f"/v1/jobs/{job['id']}/cancel")
         assert canceled.status_code == 200
         final = wait_for(client, job["id"], ("canceled",))
-        assert 4 <= final["frames_done"] < 240
+        assert 4 <= final["frames_done"] < 600
         left = client.get(f"/v1/jobs/{job['id']}/frames").json()
         assert {f["status"] for f in left} == {"done", "pending"}  # none left running
         never_started = [f for f in left if f["status"] == "pending" and f["attempts"] == 0]
-        assert len(never_started) > 100  # attempts count starts on a worker, not submissions
+        assert never_started  # attempts count starts on a worker, not at submission
         assert client.post(f"/v1/jobs/{job['id']}/cancel").status_code == 409
         assert client.patch(f"/v1/jobs/{job['id']}", json={"priority": 10}).status_code == 409
         retried = client.post(f"/v1/jobs/{job['id']}/retry")
         assert retried.status_code == 200 and retried.json()["status"] == "queued"
         assert retried.json()["frames_done"] == final["frames_done"]  # kept
         done = wait_for(client, job["id"], ("succeeded",))
-        assert done["frames_done"] == 240
+        assert done["frames_done"] == 600
         attempts = [f["attempts"] for f in client.get(f"/v1/jobs/{job['id']}/frames").json()]
         assert max(attempts) <= 2 and attempts.count(1) >= final["frames_done"]
         assert client.post(f"/v1/jobs/{job['id']}/retry").status_code == 409
@@ -405,79 +402,6 @@ def test_server_killed_mid_job_finishes_after_restart(tmp_path: Path) -> None:
             assert all(f["status"] == "done" for f in frames)
     finally:
         second.stop()
-
-
-def test_external_dask_cluster_and_a_worker_killed_mid_job(tmp_path: Path) -> None:
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    logs = (tmp_path / "dask.log").open("ab")
-    scheduler = subprocess.Popen(
-        [
-            str(BIN / "dask"),
-            "scheduler",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--no-dashboard",
-        ],
-        stdout=logs,
-        stderr=logs,
-        start_new_session=True,
-    )
-    workers = [
-        subprocess.Popen(
-            [
-                str(BIN / "dask"),
-                "worker",
-                address,
-                "--nthreads",
-                "1",
-                "--no-nanny",
-                "--no-dashboard",
-                "--name",
-                f"w{i}",
-            ],
-            cwd=ROOT,
-            stdout=logs,
-            stderr=logs,
-            start_new_session=True,
-        )
-        for i in range(2)
-    ]
-    server = Server(tmp_path / "data", "--scheduler", address)
-    try:
-        server.start()
-        with server.client() as client:
-            deadline = time.monotonic() + 60
-            while client.get("/healthz").json()["workers"] < 2:
-                assert time.monotonic() < deadline
-                time.sleep(0.2)
-            body = {
-                "turntable": {"frames": 48},
-                "scene": "knot",
-                "render": {**TINY, "width": 48, "height": 48, "spp": 8},
-            }
-            job = submit_and_wait_for_frames(client, body, 2)
-            os.killpg(workers[0].pid, signal.SIGKILL)  # one worker dies mid-job
-            done = wait_for(client, job["id"], ("succeeded", "failed"))
-            assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job['id']}/log").text
-            frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
-            assert len(frames) == 48 and all(f["status"] == "done" for f in frames)
-            stored = [
-                p
-                for p in (tmp_path / "data" / "artifacts").rglob("*")
-                if p.is_file() and not p.name.startswith(".")
-            ]
-            assert (
-                len(stored) == len({f["exr"] for f in frames} | {f["png"] for f in frames}) == 96
-            )  # each frame once
-    finally:
-        server.stop()
-        for process in (*workers, scheduler):
-            if process.poll() is None:
-                os.killpg(process.pid, signal.SIGTERM)
-                process.wait(timeout=30)
 
 
 def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:

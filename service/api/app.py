@@ -9,7 +9,7 @@ from distributed import Client, LocalCluster
 from fastapi import FastAPI
 
 from .. import __version__
-from ..jobs.artifacts import ArtifactStore
+from ..jobs.artifacts import JobArtifacts
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
@@ -50,20 +50,19 @@ def create_app(settings: Settings) -> FastAPI:
                 preload=["service.jobs.worker_setup"],
             )
             client = Client(cluster)
-        artifacts = ArtifactStore(settings.data_dir / "artifacts")
-        store = JobStore(settings.data_dir / "jobs.sqlite3", size_of=artifacts.size)
-        jobs_dir = settings.data_dir / "jobs"
+        artifacts = JobArtifacts(settings.store_spec().open())
+        artifacts.store.check()
+        store = JobStore(settings.data_dir / "jobs.sqlite3", size_of=artifacts.frames.size)
         retention = Retention(
-            store, artifacts, jobs_dir, settings.retention_days, settings.limits.max_store_bytes
+            store, artifacts, settings.retention_days, settings.limits.max_store_bytes
         )
         runner = JobRunner(
             store,
             artifacts,
-            jobs_dir,
+            settings.data_dir / "staging",
             client,
             settings.limits,
             retention,
-            settings.chunk_size,
             settings.retries,
         )
         app.state.arcball = AppState(settings, store, artifacts, runner, retention)

@@ -1,110 +1,79 @@
-"""Downloads: the USD, the keyframes, frames one by one or zipped, and the previews."""
+"""Downloads: the USD, the keyframes, frames one by one or zipped, and the previews.
+
+Each streams from the store with ``Range`` and ``ETag``; ``?redirect=1`` answers with a
+presigned URL instead where the store has them (S3).
+"""
 
 from __future__ import annotations
 
 import zipfile
 from collections.abc import Iterator
-from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Query, Request, Response
 from fastapi import Path as PathParam
-from fastapi.responses import FileResponse, StreamingResponse
-from starlette.datastructures import Headers
-from starlette.types import Message, Receive, Scope, Send
+from fastapi.responses import StreamingResponse
 
 from ..jobs.models import FramePublic
 from ..jobs.store import JobRow
+from ..storage import Store
 from .jobs import frame_public, frames_public
-from .problems import Problem, problem_response, problems
+from .problems import Problem, problems
 from .state import AppState, Job, State
+from .stored import stored_file
 
 __all__ = ["router"]
 
 router = APIRouter(prefix="/v1/jobs/{job_id}", tags=["downloads"], responses=problems(404, 422))
 
-MEDIA_TYPES = {
-    ".usda": "model/vnd.usda",
-    ".usdc": "model/vnd.usd",
-    ".json": "application/json",
-    ".exr": "image/x-exr",
-    ".png": "image/png",
-    ".gif": "image/gif",
-}
+Redirect = Annotated[
+    bool,
+    Query(
+        description="Answer 307 with a presigned URL of the store (S3), for clients that fetch "
+        "straight from it; a local store serves the file itself."
+    ),
+]
 
 
-class _File(FileResponse):
-    """A file download whose Range errors are problem documents like every other error.
-
-    Starlette answers a malformed or unsatisfiable ``Range`` itself, in plain text; this
-    catches that answer on its way out and sends the problem document instead.
-    """
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        refused: Message | None = None
-
-        async def relay(message: Message) -> None:
-            nonlocal refused
-            if message["type"] == "http.response.start" and message["status"] in (400, 416):
-                refused = message
-            elif refused is None:
-                await send(message)
-
-        await super().__call__(scope, receive, relay)
-        if refused is not None:
-            status = int(refused["status"])
-            extra = {k.decode(): v.decode() for k, v in refused.get("headers", [])}
-            detail = (
-                f"Range: {Headers(scope=scope).get('range')!r} is outside the file"
-                + (f" ({extra['content-range']})" if "content-range" in extra else "")
-                if status == 416
-                else f"Range: {Headers(scope=scope).get('range')!r} is not a valid bytes range"
-            )
-            headers = (
-                {"Content-Range": extra["content-range"]} if "content-range" in extra else None
-            )
-            response = problem_response(status, detail, scope.get("path", ""), headers=headers)
-            await response(scope, receive, send)
+def download(media_type: str) -> dict[str, Any]:
+    """A download route's documentation: its media type, and its errors of ``Range``."""
+    ok = {200: {"content": {media_type: {}}, "description": "The file, or the part asked for."}}
+    return {"response_class": Response, "responses": {**ok, **problems(400, 416)}}
 
 
-def _file(path: Path, filename: str, etag: str | None = None) -> FileResponse:
-    if not path.is_file():
-        raise Problem(404, f"{filename} is not there yet")
-    headers = {"ETag": f'"{etag}"'} if etag else None
-    return _File(
-        path,
-        media_type=MEDIA_TYPES[Path(filename).suffix],
-        filename=filename,
-        headers=headers,
-    )
+def _job_file(
+    request: Request, job: JobRow, state: AppState, name: str, redirect: bool
+) -> Response:
+    key = state.artifacts.key(job.id, name)
+    return stored_file(request, state.artifacts.store, key, name, redirect=redirect)
 
 
-def _job_file(job: JobRow, state: AppState, name: str) -> FileResponse:
-    return _file(state.runner.job_dir(job.id) / name, name)
-
-
-@router.get("/animation.usda", response_class=FileResponse)
-def animation_usda(job: Job, state: State) -> FileResponse:
+@router.get("/animation.usda", **download("model/vnd.usda"))
+def animation_usda(
+    request: Request, job: Job, state: State, redirect: Redirect = False
+) -> Response:
     """The USD animation (its scene is referenced from ``scenes/``; the zip has both)."""
-    return _job_file(job, state, "animation.usda")
+    return _job_file(request, job, state, "animation.usda", redirect)
 
 
-@router.get("/keyframes.json", response_class=FileResponse)
-def keyframes_json(job: Job, state: State) -> FileResponse:
+@router.get("/keyframes.json", **download("application/json"))
+def keyframes_json(
+    request: Request, job: Job, state: State, redirect: Redirect = False
+) -> Response:
     """The keyframes document, as ``arcball-render keyframes`` prints it."""
-    return _job_file(job, state, "keyframes.json")
+    return _job_file(request, job, state, "keyframes.json", redirect)
 
 
-@router.get("/contact-sheet.png", response_class=FileResponse)
-def contact_sheet(job: Job, state: State) -> FileResponse:
+@router.get("/contact-sheet.png", **download("image/png"))
+def contact_sheet(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
     """All frames side by side, labelled (once the job has succeeded)."""
-    return _job_file(job, state, "contact-sheet.png")
+    return _job_file(request, job, state, "contact-sheet.png", redirect)
 
 
-@router.get("/preview.gif", response_class=FileResponse)
-def preview(job: Job, state: State) -> FileResponse:
+@router.get("/preview.gif", **download("image/gif"))
+def preview(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
     """An animated preview (once the job has succeeded)."""
-    return _job_file(job, state, "preview.gif")
+    return _job_file(request, job, state, "preview.gif", redirect)
 
 
 @router.get("/frames")
@@ -135,21 +104,32 @@ def _frame(job: JobRow, state: AppState, index: int) -> FramePublic:
 FrameIndex = Annotated[int, PathParam(ge=0, le=1_000_000)]
 
 
-@router.get("/frames/{index}.exr", response_class=FileResponse, responses=problems(400, 416))
-def frame_exr(job: Job, state: State, index: FrameIndex) -> FileResponse:
+@router.get("/frames/{index}.exr", **download("image/x-exr"))
+def frame_exr(
+    request: Request, job: Job, state: State, index: FrameIndex, redirect: Redirect = False
+) -> Response:
     """One frame as OpenEXR (``Range`` and ``ETag`` supported)."""
     frame = _frame(job, state, index)
     assert frame.exr is not None
-    return _file(state.artifacts.path(frame.exr), f"frame.{index:04d}.exr", frame.exr)
+    return _frame_file(request, state, frame.exr, f"frame.{index:04d}.exr", redirect)
 
 
-@router.get("/frames/{index}.png", response_class=FileResponse, responses=problems(400, 416))
-def frame_png(job: Job, state: State, index: FrameIndex) -> FileResponse:
+@router.get("/frames/{index}.png", **download("image/png"))
+def frame_png(
+    request: Request, job: Job, state: State, index: FrameIndex, redirect: Redirect = False
+) -> Response:
     """One frame as an sRGB PNG preview."""
     frame = _frame(job, state, index)
     if frame.png is None:
         raise Problem(404, f"frame {index} of job {job.id} has no PNG")
-    return _file(state.artifacts.path(frame.png), f"frame.{index:04d}.png", frame.png)
+    return _frame_file(request, state, frame.png, f"frame.{index:04d}.png", redirect)
+
+
+def _frame_file(
+    request: Request, state: AppState, digest: str, filename: str, redirect: bool
+) -> Response:
+    key = state.artifacts.frames.key(digest)
+    return stored_file(request, state.artifacts.store, key, filename, digest, redirect)
 
 
 class _Chunks:
@@ -175,11 +155,11 @@ class _Chunks:
         return data
 
 
-def _zip_stream(files: list[tuple[str, Path]]) -> Iterator[bytes]:
+def _zip_stream(store: Store, files: list[tuple[str, str]]) -> Iterator[bytes]:
     sink = _Chunks()
     with zipfile.ZipFile(sink, "w", compression=zipfile.ZIP_STORED) as archive:  # type: ignore[call-overload]
-        for name, path in files:
-            with path.open("rb") as source, archive.open(name, "w", force_zip64=True) as entry:
+        for name, key in files:
+            with store.open(key) as source, archive.open(name, "w", force_zip64=True) as entry:
                 for block in iter(lambda: source.read(1 << 20), b""):
                     entry.write(block)
                     yield sink.take()
@@ -194,16 +174,14 @@ def _zip_stream(files: list[tuple[str, Path]]) -> Iterator[bytes]:
 )
 def frames_zip(job: Job, state: State) -> StreamingResponse:
     """The frames rendered so far, the USD with its scene and the keyframes, streamed (stored entries)."""
-    folder = state.runner.job_dir(job.id)
+    artifacts = state.artifacts
     files = [
-        (f"frames/frame.{f.index:04d}.exr", state.artifacts.path(f.exr))
+        (f"frames/frame.{f.index:04d}.exr", artifacts.frames.key(f.exr))
         for f in frames_public(job, state)
         if f.exr
     ]
-    files += [
-        (str(p.relative_to(folder)), p)
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and not p.name.startswith(".")
-    ]
+    files += [(name, artifacts.key(job.id, name)) for name in artifacts.files(job.id)]
     headers = {"Content-Disposition": f'attachment; filename="{job.id}.zip"'}
-    return StreamingResponse(_zip_stream(files), media_type="application/zip", headers=headers)
+    return StreamingResponse(
+        _zip_stream(artifacts.store, files), media_type="application/zip", headers=headers
+    )

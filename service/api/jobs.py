@@ -156,11 +156,12 @@ class JobUpdate(BaseModel):
 
 @router.patch("/{job_id}", response_model=JobPublic, responses=problems(400, 409, 413))
 def update_job(job: Job, update: JobUpdate, state: State) -> JobPublic:
-    """Change the priority of a job that is still waiting."""
+    """Change a job's priority: a queued job's place in the queue, a running job's frames
+    not yet started."""
     changed = state.store.set_priority(job.id, update.priority)
     if changed is None:
         raise Problem(
-            409, f"job {job.id} is {job.status.value}: only a queued job's priority can change"
+            409, f"job {job.id} is {job.status.value}: a finished job's priority cannot change"
         )
     return job_public(changed)
 

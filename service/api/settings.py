@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..jobs.admission import Limits
+from ..storage import StoreSpec
 
 __all__ = ["Limits", "Settings"]
 
@@ -17,13 +18,18 @@ class Settings:
     Attributes
     ----------
     data_dir : Path
-        ``jobs.sqlite3``, ``artifacts/`` (content-addressed frames) and ``jobs/ID/``.
+        ``jobs.sqlite3``; and the store, unless ``store`` names another.
+    store : str or None
+        Where artifacts live: a folder or ``s3://bucket/prefix``; None: ``data_dir``. The
+        store holds ``artifacts/`` (frames by content) and ``jobs/ID/`` (USD, keyframes,
+        previews).
+    s3_endpoint : str or None
+        An S3-compatible endpoint; None: ``AWS_ENDPOINT_URL``, or AWS itself.
+    s3_region : str or None
     scheduler : str or None
         An existing Dask scheduler (``tcp://HOST:8786``); None starts a local cluster.
     workers : int
         Worker processes of the local cluster.
-    chunk_size : int
-        Frames per Dask task.
     retries : int
         Times a failed chunk is tried again.
     retention_days : float or None
@@ -33,9 +39,14 @@ class Settings:
     """
 
     data_dir: Path = Path("data")
+    store: str | None = None
+    s3_endpoint: str | None = None
+    s3_region: str | None = None
     scheduler: str | None = None
     workers: int = 2
-    chunk_size: int = 4
     retries: int = 2
     retention_days: float | None = None
     limits: Limits = field(default_factory=Limits)
+
+    def store_spec(self) -> StoreSpec:
+        return StoreSpec(self.store or str(self.data_dir), self.s3_endpoint, self.s3_region)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from ..jobs.artifacts import ArtifactStore
+from ..jobs.artifacts import JobArtifacts
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobRow, JobStore
@@ -21,7 +21,7 @@ __all__ = ["AppState", "Job", "State"]
 class AppState:
     settings: Settings
     store: JobStore
-    artifacts: ArtifactStore
+    artifacts: JobArtifacts
     runner: JobRunner
     retention: Retention
 

@@ -19,9 +19,26 @@ __all__ = ["serve"]
 def serve(
     host: Annotated[str, typer.Option(help="Address to listen on.")] = "127.0.0.1",
     port: Annotated[int, typer.Option(min=0, max=65535, help="Port (0 picks a free one).")] = 8000,
-    data_dir: Annotated[Path, typer.Option(help="Job state, artifacts and per-job files.")] = Path(
-        "data"
-    ),
+    data_dir: Annotated[
+        Path, typer.Option(help="Job state (SQLite), and the store unless --store names one.")
+    ] = Path("data"),
+    store: Annotated[
+        str | None,
+        typer.Option(
+            help="Where frames, USD and previews live: a folder or s3://BUCKET/PREFIX "
+            "(credentials from AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY); default: --data-dir."
+        ),
+    ] = None,
+    s3_endpoint: Annotated[
+        str | None,
+        typer.Option(
+            envvar="AWS_ENDPOINT_URL",
+            help="An S3-compatible endpoint (MinIO, Ceph…); default: AWS.",
+        ),
+    ] = None,
+    s3_region: Annotated[
+        str | None, typer.Option(envvar="AWS_REGION", help="The bucket's region.")
+    ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option(
@@ -49,15 +66,23 @@ def serve(
     import uvicorn
 
     from ..api import Settings, begin_stop, create_app
+    from ..storage import StoreError
 
     chosen = read_limits(limits)
     settings = Settings(
         data_dir=data_dir,
+        store=store,
+        s3_endpoint=s3_endpoint,
+        s3_region=s3_region,
         scheduler=scheduler,
         workers=workers,
         retention_days=retention_days,
         limits=chosen,
     )
+    try:
+        settings.store_spec().open().check()
+    except StoreError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--store") from exc
     app = create_app(settings)
 
     class Server(uvicorn.Server):

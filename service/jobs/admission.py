@@ -70,6 +70,7 @@ class Limits(BaseModel):
     max_spp: int = Field(4096, ge=1)
     max_budget: int = Field(256 * 256 * 64 * 2_000, ge=1, description="pixels × spp × frames")
     max_queued: int = Field(100, ge=1, description="Jobs waiting at once.")
+    max_running: int = Field(4, ge=1, description="Jobs rendering at once.")
     max_store_bytes: int | None = Field(
         None, ge=0, description="Bytes of stored frames past which new jobs are refused (507)."
     )

@@ -1,59 +1,65 @@
-"""A content-addressed artifact store: files named by their SHA-256, written whole."""
+"""Where a job's files live in the store: frames by content, the rest under ``jobs/ID/``."""
 
 from __future__ import annotations
 
-import hashlib
-import os
+import json
+from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ArtifactStore"]
+from ..storage import ContentStore, Store
+from ..storage.artifacts import file_digest
+
+__all__ = ["INPUTS", "JobArtifacts", "JobInputs"]
+
+#: The manifest of what a worker needs to render a job: relative path → SHA-256.
+INPUTS = "inputs.json"
 
 
-class ArtifactStore:
-    """``ROOT/ab/abcdef…``: the same bytes are stored once, under one name."""
+@dataclass(frozen=True)
+class JobInputs:
+    """What a chunk fetches: store keys and the digests of their bytes, by relative path."""
 
-    def __init__(self, root: Path) -> None:
-        self.root = root
-        root.mkdir(parents=True, exist_ok=True)
+    keys: dict[str, str]
+    digests: dict[str, str]
 
-    def path(self, digest: str) -> Path:
-        if len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
-            raise ValueError(f"not a SHA-256 digest: {digest!r}")
-        return self.root / digest[:2] / digest
 
-    def sweep(self, keep: set[str], since: float) -> int:
-        """Remove files stored at or after ``since`` (a ``time.time()``) that are not in ``keep``.
+class JobArtifacts:
+    """A job's files in a store.
 
-        A chunk whose worker died after storing its frames is run again elsewhere; Dr.Jit's
-        parallel BVH build may change the last bits of a pixel, so the copy that nobody
-        references is swept away. Returns how many files went.
-        """
-        removed = 0
-        for path in self.root.glob("??/*"):
-            if path.name not in keep and path.stat().st_mtime >= since:
-                path.unlink(missing_ok=True)
-                removed += 1
-        return removed
+    ``artifacts/ab/abcd…`` holds rendered frames and thumbnails, shared between jobs that
+    render the same bytes. ``jobs/ID/`` holds the keyframes, the USD with its scene copy
+    (the job's inputs), and the previews.
+    """
 
-    def size(self, digest: str) -> int:
-        """Bytes of one stored file; 0 if it is not there."""
-        try:
-            return self.path(digest).stat().st_size
-        except FileNotFoundError:
-            return 0
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self.frames = ContentStore(store, "artifacts")
 
-    def remove(self, digest: str) -> None:
-        """Remove one stored file, if it is there."""
-        self.path(digest).unlink(missing_ok=True)
+    @staticmethod
+    def key(job_id: str, name: str) -> str:
+        return f"jobs/{job_id}/{name}"
 
-    def put(self, source: Path) -> str:
-        """Move a finished file into the store (a rename on the same file system)."""
-        sha = hashlib.sha256()
-        with source.open("rb") as file:
-            for block in iter(lambda: file.read(1 << 20), b""):
-                sha.update(block)
-        digest = sha.hexdigest()
-        target = self.path(digest)
-        target.parent.mkdir(exist_ok=True)
-        os.replace(source, target)
-        return digest
+    def publish(self, job_id: str, folder: Path) -> None:
+        """Store the files of a prepared job folder; the inputs' manifest goes last."""
+        keys = self.store.put_tree(folder, f"jobs/{job_id}")
+        digests = {
+            relative: file_digest(folder / relative)
+            for relative in keys
+            if relative == "animation.usda" or relative.startswith("scenes/")
+        }
+        self.store.put_bytes(self.key(job_id, INPUTS), json.dumps(digests).encode())
+
+    def inputs(self, job_id: str) -> JobInputs:
+        """The manifest :meth:`publish` wrote."""
+        with self.store.open(self.key(job_id, INPUTS)) as file:
+            digests: dict[str, str] = json.load(file)
+        return JobInputs({r: self.key(job_id, r) for r in digests}, digests)
+
+    def files(self, job_id: str) -> list[str]:
+        """The job's own files (not its frames) by relative path, manifest left out."""
+        prefix = f"jobs/{job_id}/"
+        found = (obj.key.removeprefix(prefix) for obj in self.store.list(f"jobs/{job_id}"))
+        return sorted(name for name in found if name != INPUTS)
+
+    def remove_job(self, job_id: str) -> None:
+        self.store.remove_tree(f"jobs/{job_id}")

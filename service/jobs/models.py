@@ -210,6 +210,7 @@ class JobBase(BaseModel):
     error: str | None
     created_at: datetime
     updated_at: datetime
+    finished_at: datetime | None = None
 
 
 class JobPublic(JobBase):

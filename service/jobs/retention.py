@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
-from pathlib import Path
 
-from .artifacts import ArtifactStore
+from .artifacts import JobArtifacts
 from .store import JobStore
 
 __all__ = ["Retention"]
@@ -19,9 +17,7 @@ class Retention:
     Parameters
     ----------
     store : JobStore
-    artifacts : ArtifactStore
-    jobs_dir : Path
-        Per-job folders (``jobs_dir / ID``).
+    artifacts : JobArtifacts
     days : float or None
         Finished jobs older than this are deleted; None keeps them until deleted by hand.
     max_store_bytes : int or None
@@ -32,14 +28,12 @@ class Retention:
     def __init__(
         self,
         store: JobStore,
-        artifacts: ArtifactStore,
-        jobs_dir: Path,
+        artifacts: JobArtifacts,
         days: float | None = None,
         max_store_bytes: int | None = None,
     ) -> None:
         self.store = store
         self.artifacts = artifacts
-        self.jobs_dir = jobs_dir
         self.days = days
         self.max_store_bytes = max_store_bytes
 
@@ -51,9 +45,8 @@ class Retention:
         orphans = self.store.delete(job_id)
         if orphans is None:
             return False
-        shutil.rmtree(self.jobs_dir / job_id, ignore_errors=True)
-        for digest in orphans:
-            self.artifacts.remove(digest)
+        self.artifacts.remove_job(job_id)
+        self.artifacts.frames.remove(orphans)
         return True
 
     def expire(self, now: datetime | None = None) -> int:

@@ -1,20 +1,30 @@
-"""The job runner: takes queued jobs in priority order and fans their frames out to Dask.
+"""The job runner: several jobs at once, their frames shared out over one Dask cluster.
 
-A job's steps are each restart-safe. Its keyframes and USD are written whole (renamed into
-place) and count only once :meth:`JobStore.prepare` has recorded its frames; each frame
-counts once its artifacts are stored and recorded; previews are remade until the job is
-marked succeeded. A crash at any point therefore resumes where the record says, and a stop
-(:meth:`JobRunner.request_stop`) puts the running job back in the queue with its frames kept.
+Scheduling. Up to ``limits.max_running`` jobs run together. The runner keeps about two chunks
+per worker thread in flight and picks each next chunk from the running job of highest
+priority; among equals, from the one with the fewest chunks in flight, so a small job is not
+starved behind a long one. Chunks not yet submitted take a changed priority. Submitted chunks
+carry their job's priority to Dask, which orders what waits on the scheduler the same way.
+
+Restart safety. A job's keyframes and USD are published to the store whole and count only once
+:meth:`JobStore.prepare` has recorded its frames; each frame counts once its artifacts are
+stored and recorded; previews are remade until the job is marked succeeded. A crash at any
+point resumes where the record says, and a stop (:meth:`JobRunner.request_stop`) puts the
+running jobs back in the queue with their frames kept.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import shutil
+import tempfile
 import threading
 import time
-from dataclasses import asdict
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,14 +32,16 @@ from distributed import Client, Future, wait
 
 from ..motion import Animation, animation_document, animation_from_plan, turntable_animation
 from ..render import write_previews
+from ..storage import StoreSpec
 from ..usd import resolve_scene, write_animation
 from .admission import Limits, admit_job_drag
-from .artifacts import ArtifactStore
+from .artifacts import JobArtifacts, JobInputs
+from .chunks import chunk_frames, frame_seconds
 from .failpoints import failpoint
 from .models import FrameStatus, JobCreate, JobStatus
 from .retention import Retention
 from .store import JobRow, JobStore, StoredFrame
-from .tasks import CHUNK_STARTED, render_chunk
+from .tasks import CHUNK_STARTED, FRAMES_STORING, render_chunk
 
 __all__ = ["JobRunner"]
 
@@ -38,22 +50,47 @@ log = logging.getLogger(__name__)
 #: Seconds between retention passes.
 RETENTION_EVERY_S = 60.0
 
+#: Chunks kept in flight per worker thread: one running, one waiting to start at once.
+IN_FLIGHT_PER_SLOT = 2
+
+Outcome = tuple[JobStatus, str | None]
+
+
+@dataclass
+class _Running:
+    """A job with frames on the cluster."""
+
+    job: JobRow
+    request: JobCreate
+    inputs: JobInputs
+    options: dict[str, Any]
+    waiting: deque[list[int]]
+    submitted: dict[Future, list[int]] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)
+    # Digests its chunks said they were storing: what a chunk run twice may leave behind.
+    stored: set[str] = field(default_factory=set)
+
+    @property
+    def rank(self) -> tuple[int, int, str]:
+        """Which job's chunk goes next: highest priority, fewest in flight, oldest."""
+        return -self.job.priority, len(self.submitted), self.job.created_at.isoformat()
+
 
 class JobRunner:
-    """One job at a time; its frames in chunks on the cluster, each chunk retried on failure.
+    """Runs the queue on the cluster; each chunk retried on failure.
 
     Parameters
     ----------
     store : JobStore
-    artifacts : ArtifactStore
-    jobs_dir : Path
-        Per-job folders for the USD, the keyframes and the previews.
+    artifacts : JobArtifacts
+        Where inputs, frames and previews go; workers open the same store from its spec.
+    staging_dir : Path
+        A local folder where a job's USD and previews are made before they are published.
     client : distributed.Client
     limits : Limits
-        The limits the job was admitted under; a drag is planned under them again.
+        The limits jobs were admitted under (a drag is planned under them again), and
+        ``max_running``.
     retention : Retention
-    chunk_size : int
-        Frames per Dask task.
     retries : int
         How often a chunk is tried again (on a worker that died, on an error) before its
         frames count as failed.
@@ -62,52 +99,60 @@ class JobRunner:
     def __init__(
         self,
         store: JobStore,
-        artifacts: ArtifactStore,
-        jobs_dir: Path,
+        artifacts: JobArtifacts,
+        staging_dir: Path,
         client: Client,
         limits: Limits,
         retention: Retention,
-        chunk_size: int = 4,
         retries: int = 2,
     ) -> None:
         self.store = store
         self.artifacts = artifacts
-        self.jobs_dir = jobs_dir
-        self.scratch_dir = artifacts.root.parent / "scratch"
+        self.spec: StoreSpec = artifacts.store.spec
+        self.staging_dir = staging_dir
         self.client = client
         self.limits = limits
         self.retention = retention
-        self.chunk_size = chunk_size
         self.retries = retries
+        self._running: dict[str, _Running] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="job-runner", daemon=True)
+        self._slots = (0.0, 1)
 
     def start(self) -> None:
         self.store.requeue_running()
-        self._sweep_scratch()
+        shutil.rmtree(self.staging_dir, ignore_errors=True)
+        self._sweep_unrecorded()
         self.retention.tick()
         self.client.subscribe_topic(CHUNK_STARTED, self._chunk_started)
+        self.client.subscribe_topic(FRAMES_STORING, self._frames_storing)
         self._thread.start()
 
     def _chunk_started(self, event: tuple[float, dict[str, Any]]) -> None:
         _, message = event
         self.store.frames_started(message["job"], message["frames"])
 
-    def _sweep_scratch(self, older_than_s: float = 3600.0) -> None:
-        """Remove what workers that died mid-chunk left in the scratch folder."""
-        if not self.scratch_dir.is_dir():
-            return
-        cutoff = time.time() - older_than_s
-        for folder in self.scratch_dir.iterdir():
-            if folder.stat().st_mtime < cutoff:
-                shutil.rmtree(folder, ignore_errors=True)
+    def _frames_storing(self, event: tuple[float, dict[str, Any]]) -> None:
+        _, message = event
+        running = self._running.get(message["job"])
+        if running is not None:
+            running.stored.update(message["digests"])
+
+    def _sweep_unrecorded(self) -> None:
+        """After a crash: remove frames stored since the oldest unfinished job began that no
+        record names (the chunk that stored them never reported)."""
+        began = self.store.oldest_unfinished()
+        if began is not None:
+            swept = self.artifacts.frames.sweep(self.store.referenced_digests(), began - 1.0)
+            if swept:
+                log.info("removed %d unrecorded frame file(s)", swept)
 
     def request_stop(self) -> None:
-        """Stop soon: the running job's outstanding chunks are canceled and it is requeued."""
+        """Stop soon: running jobs' outstanding chunks are canceled and they are requeued."""
         self._stop.set()
 
     def stop(self, timeout: float = 30.0) -> None:
-        """Stop and wait for the running job to be put back."""
+        """Stop and wait for the running jobs to be put back."""
         self._stop.set()
         self._thread.join(timeout=timeout)
 
@@ -118,8 +163,15 @@ class JobRunner:
     def worker_count(self) -> int:
         return len(self.client.scheduler_info().get("workers", {}))
 
-    def job_dir(self, job_id: str) -> Path:
-        return self.jobs_dir / job_id
+    def slots(self) -> int:
+        """Worker threads in the cluster (asked of the scheduler at most once a second)."""
+        asked, slots = self._slots
+        if time.monotonic() - asked > 1.0:
+            slots = sum(self.client.nthreads().values())
+            self._slots = (time.monotonic(), slots)
+        return slots
+
+    # The loop
 
     def _loop(self) -> None:
         next_retention = time.monotonic() + RETENTION_EVERY_S
@@ -127,25 +179,112 @@ class JobRunner:
             if time.monotonic() >= next_retention:
                 self.retention.tick()
                 next_retention = time.monotonic() + RETENTION_EVERY_S
+            self._take_queued()
+            self._follow_requests()
+            self._submit()
+            self._collect()
+            for running in [r for r in self._running.values() if not (r.waiting or r.submitted)]:
+                self._guard(running, functools.partial(self._complete, running))
+        for running in self._running.values():
+            self.client.cancel(list(running.submitted))
+            self.store.interrupt(running.job.id)
+        self._running.clear()
+
+    def _guard(self, running: _Running, step: Callable[[], None]) -> None:
+        """Run one step of a job; whatever goes wrong in it ends that job, not the others."""
+        try:
+            step()
+        except Exception as exc:
+            log.exception("job %s failed", running.job.id)
+            self._end(running, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
+
+    def _take_queued(self) -> None:
+        while len(self._running) < self.limits.max_running and not self._stop.is_set():
             job = self.store.next_queued()
             if job is None:
-                self._stop.wait(0.2)
-                continue
+                return
             try:
-                outcome = self._run(job)
-            except Exception as exc:  # a job must end, whatever went wrong in it
+                self._running[job.id] = self._start(job)
+            except Exception as exc:
                 log.exception("job %s failed", job.id)
-                outcome = JobStatus.failed, f"{exc.__class__.__name__}: {exc}"
-            if outcome is None:
-                self.store.interrupt(job.id)
+                self.store.finish(job.id, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
+
+    def _follow_requests(self) -> None:
+        """Cancel requests and priority changes made since the last look."""
+        for running in list(self._running.values()):
+            current = self.store.get(running.job.id)
+            if current is None:
                 continue
-            # Frames stored by a chunk that ran twice (its worker died after storing) and
-            # that no record names; files may be coarser than the clock, hence the second.
-            since = job.created_at.timestamp() - 1.0
-            swept = self.artifacts.sweep(self.store.referenced_digests(), since)
-            if swept:
-                log.info("job %s: removed %d unreferenced frame file(s)", job.id, swept)
-            self.store.finish(job.id, *outcome)
+            running.job = current
+            if current.cancel_requested:
+                self._end(running, JobStatus.canceled, None)
+
+    def _submit(self) -> None:
+        """Top the cluster up to its share of chunks in flight, best-ranked job first."""
+        limit = max(self.slots(), 1) * IN_FLIGHT_PER_SLOT
+        in_flight = sum(len(r.submitted) for r in self._running.values())
+        while in_flight < limit:
+            ready = [r for r in self._running.values() if r.waiting]
+            if not ready:
+                return
+            running = min(ready, key=lambda r: r.rank)
+            chunk = running.waiting.popleft()
+            future = self.client.submit(
+                render_chunk,
+                running.job.id,
+                running.inputs,
+                chunk,
+                running.options,
+                self.spec,
+                pure=False,
+                retries=self.retries,
+                priority=running.job.priority,
+            )
+            running.submitted[future] = chunk
+            in_flight += 1
+
+    def _collect(self) -> None:
+        """Wait a moment for chunks to finish and record what they stored."""
+        owners = {f: r for r in self._running.values() for f in r.submitted}
+        if not owners:
+            self._stop.wait(0.2)
+            return
+        try:
+            done, _ = wait(list(owners), timeout=0.2, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            return
+        for future in done:
+            running = owners[future]
+            if running.job.id in self._running:
+                self._guard(running, functools.partial(self._record, running, future))
+
+    def _record(self, running: _Running, future: Future) -> None:
+        chunk = running.submitted.pop(future)
+        try:
+            results = future.result()
+        except Exception as exc:
+            error = f"{exc.__class__.__name__}: {exc}"
+            running.failures.append(f"frames {chunk}: {error}")
+            self.store.frame_failed(running.job.id, chunk, error)
+            return
+        for frame in results:
+            stored = StoredFrame(
+                frame["index"], frame["exr"], frame["png"], frame["thumb"], frame["sizes"]
+            )
+            self.store.frame_done(running.job.id, stored)
+            failpoint("frame-recorded")
+
+    def _end(self, running: _Running, status: JobStatus, error: str | None) -> None:
+        """A job is over: what its chunks stored and no frame names goes, then its status."""
+        self._running.pop(running.job.id, None)
+        self.client.cancel(list(running.submitted))
+        orphans = self.store.unreferenced(running.stored)
+        if orphans:
+            self.artifacts.frames.remove(orphans)
+            log.info("job %s: removed %d unreferenced frame file(s)", running.job.id, len(orphans))
+        self.store.finish(running.job.id, status, error)
+
+    # A job's steps
 
     def _animation(self, request: JobCreate) -> Animation:
         settings = request.animation
@@ -158,90 +297,59 @@ class JobRunner:
             frames=spec.frames, axis=spec.axis, degrees=spec.degrees, fps=settings.fps
         )
 
-    def _prepare(self, job: JobRow, request: JobCreate) -> Path:
-        """Keyframes and USD for the job, made once; recorded last, so a crash redoes them."""
-        folder = self.job_dir(job.id)
-        usd = folder / "animation.usda"
-        if job.prepared:
-            return usd
+    def _prepare(self, job: JobRow, request: JobCreate) -> None:
+        """Keyframes and USD for the job, published once; recorded last, so a crash redoes them."""
         self.store.set_activity(job.id, "computing keyframes and writing the USD")
         animation = self._animation(request)
-        folder.mkdir(parents=True, exist_ok=True)
-        partial = folder / ".keyframes.json.partial"
-        partial.write_text(json.dumps(animation_document(animation)), encoding="utf-8")
-        partial.replace(folder / "keyframes.json")
-        failpoint("keyframes-written")
-        write_animation(animation, resolve_scene(request.scene), usd, provenance={"job": job.id})
-        failpoint("usd-written")
+        self.staging_dir.mkdir(parents=True, exist_ok=True)
+        folder = Path(tempfile.mkdtemp(prefix=f"{job.id}-", dir=self.staging_dir))
+        try:
+            (folder / "keyframes.json").write_text(
+                json.dumps(animation_document(animation)), encoding="utf-8"
+            )
+            failpoint("keyframes-written")
+            write_animation(
+                animation,
+                resolve_scene(request.scene),
+                folder / "animation.usda",
+                provenance={"job": job.id},
+            )
+            failpoint("usd-written")
+            self.artifacts.publish(job.id, folder)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
         self.store.prepare(job.id, len(animation.frame_times))
-        return usd
 
-    def _run(self, job: JobRow) -> tuple[JobStatus, str | None] | None:
-        """Render the job's outstanding frames; how it ended, or None when stopped."""
+    def _start(self, job: JobRow) -> _Running:
+        """Prepare a job taken from the queue and split its outstanding frames into chunks."""
         request = JobCreate.model_validate(self.store.request(job.id))
-        usd = self._prepare(job, request)
+        if not job.prepared:
+            self._prepare(job, request)
         options = request.render.options()
         pending = [f.index for f in self.store.frames(job.id) if f.status != FrameStatus.done]
-        chunks = [pending[i : i + self.chunk_size] for i in range(0, len(pending), self.chunk_size)]
+        size = chunk_frames(len(pending), self.slots(), frame_seconds(options))
+        chunks = deque(pending[i : i + size] for i in range(0, len(pending), size))
+        self.store.set_activity(
+            job.id, f"rendering {len(pending)} frames in {len(chunks)} chunks of up to {size}"
+        )
         payload = {**asdict(options), "aovs": list(options.aovs)}
-        futures: dict[Future, list[int]] = {
-            self.client.submit(
-                render_chunk,
-                job.id,
-                str(usd),
-                chunk,
-                payload,
-                str(self.artifacts.root),
-                str(self.scratch_dir),
-                pure=False,
-                retries=self.retries,
-            ): chunk
-            for chunk in chunks
-        }
-        self.store.set_activity(job.id, f"rendering {len(pending)} frames in {len(chunks)} chunks")
-        waiting, failures = set(futures), []
-        while waiting:
-            if self._stop.is_set():
-                self.client.cancel(list(waiting))
-                return None
-            current = self.store.get(job.id)
-            if current is not None and current.cancel_requested:
-                self.client.cancel(list(waiting))
-                return JobStatus.canceled, None
-            try:
-                done, not_done = wait(list(waiting), timeout=0.5, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                continue
-            waiting = set(not_done)
-            for future in done:
-                try:
-                    results = future.result()
-                except Exception as exc:
-                    error = f"{exc.__class__.__name__}: {exc}"
-                    failures.append(f"frames {futures[future]}: {error}")
-                    self.store.frame_failed(job.id, futures[future], error)
-                    continue
-                for frame in results:
-                    self.store.frame_done(
-                        job.id,
-                        StoredFrame(
-                            frame["index"],
-                            frame["exr"],
-                            frame["png"],
-                            frame["thumb"],
-                            frame["sizes"],
-                        ),
-                    )
-                    failpoint("frame-recorded")
-        if failures:
-            return (
+        return _Running(job, request, self.artifacts.inputs(job.id), payload, chunks)
+
+    def _complete(self, running: _Running) -> None:
+        """Every chunk has reported: previews for a job whose frames all rendered."""
+        if running.failures:
+            self._end(
+                running,
                 JobStatus.failed,
-                f"{len(failures)} chunk(s) failed after {self.retries + 1} tries; first: {failures[0]}",
+                f"{len(running.failures)} chunk(s) failed after {self.retries + 1} tries; "
+                f"first: {running.failures[0]}",
             )
-        self.store.set_activity(job.id, "making the contact sheet and the GIF")
-        self._previews(job.id, request.animation.fps)
+            return
+        job_id = running.job.id
+        self.store.set_activity(job_id, "making the contact sheet and the GIF")
+        self._previews(job_id, running.request.animation.fps)
         failpoint("previews-written")
-        return JobStatus.succeeded, None
+        self._end(running, JobStatus.succeeded, None)
 
     def _previews(self, job_id: str, fps: float) -> None:
         """The contact sheet and animated GIF of a finished job, from its frames' thumbnails."""
@@ -249,5 +357,14 @@ class JobRunner:
         thumbs = [f.thumb for f in frames]
         if not frames or None in thumbs:
             return
-        paths = [self.artifacts.path(t) for t in thumbs if t is not None]
-        write_previews(self.job_dir(job_id), paths, [str(f.index) for f in frames], fps)
+        self.staging_dir.mkdir(parents=True, exist_ok=True)
+        folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
+        try:
+            paths = [folder / f"{f.index}.png" for f in frames]
+            keys = [self.artifacts.frames.key(t) for t in thumbs if t is not None]
+            self.artifacts.store.get_files(list(zip(keys, paths, strict=True)))
+            written = write_previews(folder, paths, [str(f.index) for f in frames], fps)
+            for path in written:
+                self.artifacts.store.put_file(path, self.artifacts.key(job_id, path.name))
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)

@@ -524,10 +524,12 @@ class JobStore:
         return self.get(job_id)
 
     def set_priority(self, job_id: str, priority: int) -> JobRow | None:
-        """Change a queued job's priority; None if it is no longer queued."""
+        """Change the priority of a job that has not finished (a running job's frames not yet
+        started take it); None if it has finished."""
         with self._transaction() as db:
             changed = db.execute(
-                "UPDATE jobs SET priority = ?, updated_at = ? WHERE id = ? AND status = 'queued'",
+                "UPDATE jobs SET priority = ?, updated_at = ?"
+                " WHERE id = ? AND status IN ('queued', 'running')",
                 (priority, _now(), job_id),
             ).rowcount
         return self.get(job_id) if changed else None
@@ -576,6 +578,26 @@ class JobStore:
             rows = self._db.execute("SELECT exr, png, thumb FROM frames").fetchall()
         return {d for row in rows for d in row if d}
 
+    def unreferenced(self, digests: set[str]) -> list[str]:
+        """Those of ``digests`` that no frame of any job names, sorted."""
+        with self._lock:
+            return [
+                d
+                for d in sorted(digests)
+                if self._db.execute(
+                    "SELECT 1 FROM frames WHERE exr = ?1 OR png = ?1 OR thumb = ?1 LIMIT 1", (d,)
+                ).fetchone()
+                is None
+            ]
+
+    def oldest_unfinished(self) -> float | None:
+        """When the oldest job not yet finished was made (POSIX seconds); None if none."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT MIN(created_at) FROM jobs WHERE finished_at IS NULL"
+            ).fetchone()
+        return None if row[0] is None else datetime.fromisoformat(row[0]).timestamp()
+
     def stored_bytes(self) -> int:
         """Bytes of every artifact the store records."""
         with self._lock:
@@ -611,13 +633,6 @@ class JobStore:
             db.execute("DELETE FROM events WHERE job_id = ?", (job_id,))
             db.execute("DELETE FROM frames WHERE job_id = ?", (job_id,))
             db.execute("DELETE FROM jobs WHERE id = ?", (job_id,))
-            orphans = [
-                d
-                for d in sorted(digests)
-                if db.execute(
-                    "SELECT 1 FROM frames WHERE exr = ?1 OR png = ?1 OR thumb = ?1 LIMIT 1", (d,)
-                ).fetchone()
-                is None
-            ]
+            orphans = self.unreferenced(digests)
             db.executemany("DELETE FROM artifacts WHERE digest = ?", [(d,) for d in orphans])
         return orphans

@@ -1,7 +1,14 @@
-"""What runs on a Dask worker: render a chunk of frames straight into the artifact store."""
+"""What runs on a Dask worker: fetch a job's inputs, render a chunk, store the frames.
+
+A worker needs the package, the scheduler's address and the store's credentials; nothing
+of the server's disk. Inputs come from the store through a per-worker cache, frames go back
+to it by content.
+"""
 
 from __future__ import annotations
 
+import functools
+import os
 import shutil
 import tempfile
 from dataclasses import asdict
@@ -12,17 +19,37 @@ from distributed import get_worker
 from pxr import Sdf, Usd
 
 from ..render import THUMBNAIL_SUFFIX, FrameRenderer, RenderOptions, frame_path, render_animation
-from .artifacts import ArtifactStore
+from ..storage import InputCache, Store, StoreSpec
+from ..storage.artifacts import file_digest
+from .artifacts import JobArtifacts, JobInputs
 
-__all__ = ["CHUNK_STARTED", "render_chunk"]
+__all__ = ["CACHE_BYTES_ENV", "CHUNK_STARTED", "FRAMES_STORING", "render_chunk"]
 
 #: The Dask event topic on which a worker says it has begun a chunk: ``{"job", "frames"}``.
 #: The runner counts attempts from these, so a retry on another worker counts too.
 CHUNK_STARTED = "arcball-chunk-started"
 
+#: Sent before a chunk stores its files, ``{"job", "digests"}``: if the worker dies before
+#: its result arrives, the runner still knows what it may have left in the store.
+FRAMES_STORING = "arcball-frames-storing"
+
+#: Bytes of job inputs a worker keeps between chunks (default 2 GiB).
+CACHE_BYTES_ENV = "ARCBALL_WORKER_CACHE_BYTES"
+
 # A worker process keeps its translated scenes between chunks of the same job.
 _RENDERERS: dict[tuple[str, tuple[Any, ...]], tuple[Usd.Stage, FrameRenderer]] = {}
 _KEEP = 2
+
+
+@functools.cache
+def _store(spec: StoreSpec) -> Store:
+    return spec.open()
+
+
+def _cache() -> InputCache:
+    root = Path(get_worker().local_directory) / "arcball-inputs"
+    root.mkdir(exist_ok=True)
+    return InputCache(root, int(os.environ.get(CACHE_BYTES_ENV, 2 << 30)))
 
 
 def _renderer(usd_path: str, options: RenderOptions) -> tuple[Usd.Stage, FrameRenderer]:
@@ -38,16 +65,15 @@ def _renderer(usd_path: str, options: RenderOptions) -> tuple[Usd.Stage, FrameRe
 
 def render_chunk(
     job_id: str,
-    usd_path: str,
+    inputs: JobInputs,
     indices: list[int],
     options: dict[str, Any],
-    artifacts_root: str,
-    scratch_root: str,
+    spec: StoreSpec,
 ) -> list[dict[str, Any]]:
-    """Render frames ``indices`` of a job's USD; store each EXR, PNG and thumbnail.
+    """Render frames ``indices`` of a job; store each EXR, PNG and thumbnail by content.
 
-    Frames are written under ``scratch_root`` (on the store's file system), then renamed into
-    the store. Frames are deterministic, so a chunk run twice stores nothing twice.
+    Frames are deterministic up to the last bits of a pixel, so a chunk run twice stores
+    nothing twice, or a copy the runner removes.
 
     Returns
     -------
@@ -55,31 +81,36 @@ def render_chunk(
         ``{"index", "exr", "png", "thumb", "sizes", "seconds"}`` per frame: digests and their
         sizes in bytes; the bytes themselves are in the store.
     """
-    get_worker().log_event(CHUNK_STARTED, {"job": job_id, "frames": indices})
+    worker = get_worker()
+    worker.log_event(CHUNK_STARTED, {"job": job_id, "frames": indices})
+    store = _store(spec)
+    folder = _cache().fetch(store, inputs.keys, inputs.digests)
     render_options = RenderOptions(**{**options, "aovs": tuple(options["aovs"])})
-    stage, renderer = _renderer(usd_path, render_options)
-    store = ArtifactStore(Path(artifacts_root))
-    Path(scratch_root).mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix="chunk-", dir=scratch_root))
+    stage, renderer = _renderer(str(folder / "animation.usda"), render_options)
+    scratch = Path(tempfile.mkdtemp(prefix="chunk-", dir=worker.local_directory))
     try:
         result = render_animation(
             stage, scratch, render_options, indices, thumbnails=True, renderer=renderer
         )
-        frames = []
+        frames, files = [], {}
         for frame in result.frames:
-            files = {"exr": frame.path, "thumb": frame_path(scratch, frame.index, THUMBNAIL_SUFFIX)}
+            paths = {"exr": frame.path, "thumb": frame_path(scratch, frame.index, THUMBNAIL_SUFFIX)}
             if render_options.png:
-                files["png"] = frame_path(scratch, frame.index, ".png")
-            sizes = {name: path.stat().st_size for name, path in files.items()}
-            digests = {name: store.put(path) for name, path in files.items()}
+                paths["png"] = frame_path(scratch, frame.index, ".png")
+            digests = {name: file_digest(path) for name, path in paths.items()}
+            files.update({digests[name]: path for name, path in paths.items()})
             frames.append(
                 {
                     "index": frame.index,
                     **{name: digests.get(name) for name in ("exr", "png", "thumb")},
-                    "sizes": {digests[name]: size for name, size in sizes.items()},
+                    "sizes": {digests[n]: path.stat().st_size for n, path in paths.items()},
                     "seconds": frame.render_seconds,
                 }
             )
+        worker.log_event(FRAMES_STORING, {"job": job_id, "digests": sorted(files)})
+        content = JobArtifacts(store).frames
+        for digest, path in files.items():
+            content.put(path, digest)
         return frames
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -1,0 +1,72 @@
+"""How many frames go in one Dask task: enough tasks for the cluster, few enough to pay off.
+
+Each chunk pays a fixed cost before its first frame (fetching the job's inputs, opening the
+stage, translating it into Mitsuba, the store's round trips). Two rules set its size:
+
+- enough chunks to keep every worker thread busy: ``CHUNKS_PER_SLOT`` per thread, so the
+  last chunks of a job still spread over the cluster and another job's frames can interleave;
+- never so few frames that the fixed cost is more than ``MAX_OVERHEAD`` of the chunk's time;
+- never more than ``MAX_CHUNK_S`` of work, since frames are recorded (progress shown, a cancel
+  or a dead worker losing nothing more) a chunk at a time. This one wins over the last.
+
+``benchmarks/bench_scale.py`` measures the fixed cost and the frame time on this machine;
+the constants below come from it (see the README's benchmark section).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..render import RenderOptions
+
+__all__ = [
+    "CHUNKS_PER_SLOT",
+    "CHUNK_OVERHEAD_S",
+    "MAX_CHUNK_S",
+    "MAX_OVERHEAD",
+    "chunk_frames",
+    "frame_seconds",
+]
+
+#: Seconds a chunk costs before its first frame, measured (bench_scale, one worker thread).
+CHUNK_OVERHEAD_S = 0.25
+
+#: Seconds a frame costs whatever its size (writing its EXR, PNG and thumbnail), measured.
+FRAME_FIXED_S = 0.01
+
+#: Seconds per camera sample per path bounce, measured (bench_scale, one worker thread).
+SECONDS_PER_SAMPLE_BOUNCE = 5e-8
+
+#: The most work one chunk holds, in seconds.
+MAX_CHUNK_S = 2.0
+
+#: Chunks per worker thread a job is split into.
+CHUNKS_PER_SLOT = 2
+
+#: The largest share of a chunk's time its fixed cost may take.
+MAX_OVERHEAD = 0.1
+
+
+def frame_seconds(options: RenderOptions) -> float:
+    """A rough frame time on one thread: pixels × samples × bounces (× 2 with AOVs)."""
+    passes = 2 if options.render_aovs else 1
+    samples = options.width * options.height * options.spp * options.max_depth
+    return FRAME_FIXED_S + samples * SECONDS_PER_SAMPLE_BOUNCE * passes
+
+
+def chunk_frames(frames: int, slots: int, seconds_per_frame: float) -> int:
+    """Frames per chunk for ``frames`` frames on ``slots`` worker threads.
+
+    Examples
+    --------
+    >>> chunk_frames(48, 2, 0.5)  # 4 chunks for 2 threads, each 6 s: cut to 2 s
+    4
+    >>> chunk_frames(48, 128, 3.0)  # a big cluster, slow frames: one frame each
+    1
+    >>> chunk_frames(48, 128, 0.05)  # fast frames: 45 would pay off 0.25 s; 2 s hold 40
+    40
+    """
+    spread = math.ceil(frames / (max(slots, 1) * CHUNKS_PER_SLOT))
+    payoff = math.ceil(CHUNK_OVERHEAD_S * (1 - MAX_OVERHEAD) / MAX_OVERHEAD / seconds_per_frame)
+    most = max(1, math.floor(MAX_CHUNK_S / seconds_per_frame))
+    return max(1, min(frames, most, max(spread, payoff)))

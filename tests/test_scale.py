@@ -1,0 +1,252 @@
+"""Scale-out on one machine: the service on an S3 server (moto) with an external Dask cluster
+whose workers see nothing of the server's disk; several jobs at once, priority and fair share.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import threading
+import time
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from .helpers import (
+    DRAG,
+    DaskCluster,
+    S3Server,
+    Server,
+    submit_and_wait_for_frames,
+    wait_for,
+    wait_for_workers,
+)
+
+TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
+
+
+@pytest.fixture(scope="module")
+def farm(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Iterator[tuple[Server, S3Server, DaskCluster]]:
+    """The server on ``s3://arcball/farm`` and two workers in folders of their own."""
+    root = tmp_path_factory.mktemp("farm")
+    # The workers get the store's credentials and nothing else of the server's.
+    with S3Server(root) as s3, DaskCluster(root / "cluster", workers=2, env=s3.env) as cluster:
+        server = Server(
+            root / "server" / "data",
+            "--scheduler",
+            cluster.address,
+            "--store",
+            f"s3://{s3.bucket}/farm",
+            env=s3.env,
+        )
+        (root / "server").mkdir()
+        server.start()
+        try:
+            with server.client() as client:
+                wait_for_workers(client, 2)
+            yield server, s3, cluster
+        finally:
+            server.stop()
+
+
+def stored_frames(s3: S3Server) -> list[str]:
+    return [k.rsplit("/", 1)[1] for k in s3.keys("farm/artifacts")]
+
+
+def referenced(frames: list[dict[str, Any]]) -> set[str]:
+    return {f[name] for f in frames for name in ("exr", "png") if f[name]}
+
+
+def test_drag_turntable_and_batch_jobs_render_into_the_bucket(
+    farm: tuple[Server, S3Server, DaskCluster], tmp_path: Path
+) -> None:
+    server, s3, cluster = farm
+    with server.client() as client:
+        drag = client.post("/v1/jobs", json={"drag": DRAG, "scene": "die", "render": TINY})
+        turntable = client.post(
+            "/v1/jobs", json={"turntable": {"frames": 6}, "scene": "globe", "render": TINY}
+        )
+        batch = client.post(
+            "/v1/batches",
+            json={"scenes": ["knot", "gnomon"], "turntable": {"frames": 3}, "renders": [TINY]},
+        )
+        assert {drag.status_code, turntable.status_code, batch.status_code} == {202}
+        ids = [drag.json()["id"], turntable.json()["id"]]
+        ids += [j["id"] for j in batch.json()["jobs"]]
+        for job_id in ids:
+            done = wait_for(client, job_id, ("succeeded", "failed"))
+            assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job_id}/log").text
+
+        job_id = ids[0]
+        frames = client.get(f"/v1/jobs/{job_id}/frames").json()
+        exr = client.get(frames[5]["links"]["exr"])
+        assert exr.status_code == 200 and exr.content[:4] == b"\x76\x2f\x31\x01"
+        assert exr.headers["etag"] == f'"{frames[5]["exr"]}"'
+        part = client.get(frames[5]["links"]["exr"], headers={"Range": "bytes=2-5"})
+        assert part.status_code == 206 and part.content == exr.content[2:6]
+        assert part.headers["content-range"] == f"bytes 2-5/{len(exr.content)}"
+        unchanged = client.get(
+            frames[5]["links"]["exr"], headers={"If-None-Match": exr.headers["etag"]}
+        )
+        assert unchanged.status_code == 304
+        past = client.get(frames[5]["links"]["exr"], headers={"Range": "bytes=99999999-"})
+        assert (
+            past.status_code == 416 and past.headers["content-type"] == "application/problem+json"
+        )
+
+        moved = client.get(f"{frames[5]['links']['exr']}?redirect=1")
+        assert moved.status_code == 307 and moved.headers["location"].startswith(s3.endpoint)
+        assert httpx.get(moved.headers["location"]).content == exr.content
+
+        for name in ("animation.usda", "keyframes.json", "contact-sheet.png", "preview.gif"):
+            got = client.get(f"/v1/jobs/{job_id}/{name}")
+            assert got.status_code == 200 and len(got.content) > 0, name
+        archive = zipfile.ZipFile(io.BytesIO(client.get(f"/v1/jobs/{job_id}/frames.zip").content))
+        names = set(archive.namelist())
+        assert {"animation.usda", "keyframes.json", "scenes/die/die.usda"} <= names
+        assert sum(n.startswith("frames/") for n in names) == len(frames)
+        assert archive.read("frames/frame.0005.exr") == exr.content
+
+    # Everything is in the bucket; the server's folder holds its database alone.
+    local = {p.name for p in server.data_dir.iterdir()}
+    assert "artifacts" not in local and "jobs" not in local
+    assert set(referenced(frames)) <= set(stored_frames(s3))
+    assert s3.keys(f"farm/jobs/{job_id}/scenes")
+    cached = list(cluster.folder.glob("w*/local/**/arcball-inputs/*/animation.usda"))
+    assert cached  # workers fetched the inputs into caches of their own
+
+
+def test_a_worker_killed_mid_job_changes_nothing_a_user_sees(
+    farm: tuple[Server, S3Server, DaskCluster],
+) -> None:
+    server, s3, cluster = farm
+    with server.client() as client:
+        body = {
+            "turntable": {"frames": 48},
+            "scene": "knot",
+            "render": {**TINY, "width": 64, "height": 64, "spp": 16},
+        }
+        job = submit_and_wait_for_frames(client, body, 2)
+        victim = cluster.workers[0]
+        os.killpg(victim.pid, signal.SIGKILL)
+        victim.wait(timeout=30)
+        done = wait_for(client, job["id"], ("succeeded", "failed"))
+        assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job['id']}/log").text
+        frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
+        assert len(frames) == 48 and all(f["status"] == "done" for f in frames)
+        mine = referenced(frames)
+        assert len(mine) == 96
+        everyone = set()
+        for listed in client.get("/v1/jobs", params={"limit": 100}).json()["items"]:
+            everyone |= referenced(client.get(f"/v1/jobs/{listed['id']}/frames").json())
+        assert sorted(stored_frames(s3)) == sorted(everyone)  # each frame stored once
+    cluster.workers[0] = cluster.add_worker("w0-again")
+    with server.client() as client:
+        wait_for_workers(client, 2)
+
+
+def watch_statuses(client: httpx.Client, ids: list[str], stop: threading.Event) -> list[set[str]]:
+    """Which of ``ids`` were running at once, sampled until ``stop``."""
+    seen: list[set[str]] = []
+    while not stop.is_set():
+        running = {j for j in ids if client.get(f"/v1/jobs/{j}").json()["status"] == "running"}
+        seen.append(running)
+        time.sleep(0.05)
+    return seen
+
+
+def finished_at(client: httpx.Client, job_id: str) -> str:
+    job = wait_for(client, job_id, ("succeeded", "failed"))
+    assert job["status"] == "succeeded", client.get(f"/v1/jobs/{job_id}/log").text
+    return str(job["finished_at"])
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    server = Server(tmp_path_factory.mktemp("scheduling") / "data", "--workers", "2").start()
+    yield server
+    server.stop()
+
+
+# Frames slow enough to make chunks of a few frames, so that priorities act within the job.
+LONG = {
+    "turntable": {"frames": 300},
+    "scene": "knot",
+    "render": {**TINY, "width": 64, "height": 64, "spp": 64},
+}
+SHORT = {"turntable": {"frames": 4}, "scene": "gnomon", "render": TINY}
+
+
+def test_two_jobs_run_at_once_and_a_short_one_is_not_starved(local: Server) -> None:
+    with local.client() as client:
+        long = submit_and_wait_for_frames(client, {**LONG, "priority": 10}, 1)
+        short = client.post("/v1/jobs", json={**SHORT, "priority": 10}).json()
+        stop = threading.Event()
+        seen: list[set[str]] = []
+        watcher = threading.Thread(
+            target=lambda: seen.extend(watch_statuses(client, [long["id"], short["id"]], stop))
+        )
+        watcher.start()
+        try:
+            short_done = finished_at(client, short["id"])
+        finally:
+            stop.set()
+            watcher.join()
+        assert {long["id"], short["id"]} in seen  # both running at once
+        assert client.get(f"/v1/jobs/{long['id']}").json()["status"] == "running"
+        assert short_done < finished_at(client, long["id"])
+
+
+def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
+    local: Server,
+) -> None:
+    with local.client() as client:
+        low = submit_and_wait_for_frames(client, {**LONG, "priority": 0}, 1)
+        medium = client.post("/v1/jobs", json={**LONG, "priority": 0}).json()
+        high = client.post(
+            "/v1/jobs", json={**LONG, "turntable": {"frames": 40}, "priority": 90}
+        ).json()
+        # A running job's priority changes too: the medium one overtakes the low one.
+        wait_for(client, medium["id"], ("running",))
+        raised = client.patch(f"/v1/jobs/{medium['id']}", json={"priority": 50})
+        assert raised.status_code == 200 and raised.json()["priority"] == 50
+        high_done = finished_at(client, high["id"])
+        medium_done = finished_at(client, medium["id"])
+        low_done = finished_at(client, low["id"])
+        assert high_done < medium_done < low_done
+
+
+def test_max_running_bounds_the_jobs_in_flight(tmp_path: Path) -> None:
+    limits = tmp_path / "limits.json"
+    limits.write_text(json.dumps({"max_running": 1}))
+    server = Server(tmp_path / "data", "--workers", "2", "--limits", str(limits)).start()
+    try:
+        with server.client() as client:
+            assert client.get("/v1/limits").json()["max_running"] == 1
+            ids = [
+                client.post("/v1/jobs", json={**SHORT, "turntable": {"frames": 8}}).json()["id"]
+                for _ in range(3)
+            ]
+            stop = threading.Event()
+            seen: list[set[str]] = []
+            watcher = threading.Thread(
+                target=lambda: seen.extend(watch_statuses(client, ids, stop))
+            )
+            watcher.start()
+            try:
+                for job_id in ids:
+                    finished_at(client, job_id)
+            finally:
+                stop.set()
+                watcher.join()
+            assert max(len(s) for s in seen) == 1
+    finally:
+        server.stop()
