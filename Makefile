@@ -63,6 +63,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_fireflies
 	$(BIN)/python -m benchmarks.bench_service
 	$(BIN)/python -m benchmarks.bench_load
+	$(BIN)/python -m benchmarks.bench_scale
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web
 
 clean:

@@ -17,6 +17,7 @@ Run: ``make bench`` or ``python -m benchmarks.bench_scale [--size 128 --spp 32]`
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -52,6 +53,7 @@ def run_jobs(server: Server, bodies: list[dict[str, Any]]) -> float:
 
 def timed_server(folder: Path, bodies: list[dict[str, Any]], *args: str, **env: str) -> float:
     """Warm a fresh server up with one frame, then time the jobs; best of two."""
+    folder.mkdir(parents=True)
     server = Server(folder / "data", *args, env=env or None).start()
     try:
         warm = {**bodies[0], "turntable": {"frames": 2}}
@@ -61,8 +63,9 @@ def timed_server(folder: Path, bodies: list[dict[str, Any]], *args: str, **env: 
         server.stop()
 
 
-def chunk_costs(size: int, spp: int) -> dict[str, float]:
-    """A frame's time and a chunk's fixed cost on one worker, by calling ``render_chunk``."""
+def chunk_costs(size: int, spp: int, store_url: str | None = None) -> dict[str, float]:
+    """A frame's time and a chunk's fixed cost on one worker, by calling ``render_chunk``
+    (with the store in a temporary folder, or at ``store_url``)."""
     from dataclasses import asdict
 
     from distributed import Client, LocalCluster
@@ -75,7 +78,7 @@ def chunk_costs(size: int, spp: int) -> dict[str, float]:
     from service.usd import resolve_scene, write_animation
 
     root = Path(tempfile.mkdtemp(prefix="bench-scale-chunks-"))
-    artifacts = JobArtifacts(open_store(str(root / "store")))
+    artifacts = JobArtifacts(open_store(store_url or str(root / "store")))
     options = RenderOptions(**render(size, spp), png=True)
     payload = {**asdict(options), "aovs": []}
     jobs = []
@@ -154,6 +157,10 @@ def main() -> None:
 
     estimate = frame_seconds(RenderOptions(**settings))
     print(f"    chunks.frame_seconds estimates {estimate * 1e3:.0f} ms a frame")
+    print(
+        f"    the server's recording saturates at about {costs['frame'] / record:.0f} workers "
+        "rendering such frames"
+    )
     for workers in (8, 32, 128):
         frames = 2000
         size = chunk_frames(frames, workers, costs["frame"])
@@ -170,7 +177,13 @@ def main() -> None:
         s3_s = timed_server(
             root / "c-s3", one_job, "--workers", "2", "--store", f"s3://{s3.bucket}/bench", **s3.env
         )
+        os.environ.update(s3.env)
+        s3_costs = chunk_costs(args.size, args.spp, f"s3://{s3.bucket}/chunks")
     print(f"(c) local store {job_s:.2f} s, S3 (moto) {s3_s:.2f} s: ratio {s3_s / job_s:.2f}")
+    print(
+        f"    S3 chunk overhead {s3_costs['new_job'] * 1e3:.0f} ms (a new job's first chunk), "
+        f"{s3_costs['same_job'] * 1e3:.0f} ms (a later chunk)"
+    )
 
 
 if __name__ == "__main__":

@@ -89,7 +89,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
                 target=lambda: waited.append(ArcballClient(server.url).wait(job["id"]))
             )
             waiter.start()
-            submit_and_wait_for_frames(client, body, 0)  # a second job waits in the queue
+            second = submit_and_wait_for_frames(client, body, 0)  # a second job at once
             time.sleep(0.5)
             assert server.process is not None
             began = time.monotonic()
@@ -114,6 +114,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
             resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
             assert resumed[-1][2]["status"] == "succeeded"
             assert_complete(client, data, job["id"], 400)
+            assert_complete(client, data, second["id"], 400)
             waiter.join(timeout=60)
             assert waited and waited[0]["status"] == "succeeded"
     finally:

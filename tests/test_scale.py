@@ -18,6 +18,9 @@ from typing import Any
 import httpx
 import pytest
 
+from service.jobs import chunks
+from service.jobs.models import RenderSettings
+
 from .helpers import (
     DRAG,
     DaskCluster,
@@ -29,6 +32,26 @@ from .helpers import (
 )
 
 TINY = {"width": 24, "height": 24, "spp": 1, "max_depth": 2}
+
+
+def test_the_chunk_rule() -> None:
+    import doctest
+
+    assert doctest.testmod(chunks).failed == 0
+    for frames in (1, 7, 48, 2000):
+        for slots in (1, 2, 8, 128):
+            for seconds in (0.001, 0.05, 0.5, 3.0):
+                size = chunks.chunk_frames(frames, slots, seconds)
+                assert 1 <= size <= frames
+                assert size == 1 or size * seconds <= chunks.MAX_CHUNK_S  # progress shows
+                if size < frames and (size + 1) * seconds <= chunks.MAX_CHUNK_S:
+                    share = chunks.CHUNK_OVERHEAD_S / (chunks.CHUNK_OVERHEAD_S + size * seconds)
+                    assert share <= chunks.MAX_OVERHEAD + 1e-9  # the fixed cost paid off
+                if seconds >= 9 * chunks.CHUNK_OVERHEAD_S:  # slow frames spread out
+                    assert -(-frames // size) >= min(frames, slots * chunks.CHUNKS_PER_SLOT) / 2
+    default = chunks.frame_seconds(RenderSettings().options())
+    assert 0.5 < default < 3.0
+    assert chunks.chunk_frames(48, 2, default) == 1  # the default frame: one per chunk
 
 
 @pytest.fixture(scope="module")
@@ -135,15 +158,16 @@ def test_a_worker_killed_mid_job_changes_nothing_a_user_sees(
             "render": {**TINY, "width": 64, "height": 64, "spp": 16},
         }
         job = submit_and_wait_for_frames(client, body, 2)
+        other = client.post("/v1/jobs", json={**body, "scene": "die"}).json()  # two at once
         victim = cluster.workers[0]
         os.killpg(victim.pid, signal.SIGKILL)
         victim.wait(timeout=30)
-        done = wait_for(client, job["id"], ("succeeded", "failed"))
-        assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job['id']}/log").text
-        frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
-        assert len(frames) == 48 and all(f["status"] == "done" for f in frames)
-        mine = referenced(frames)
-        assert len(mine) == 96
+        for job_id in (job["id"], other["id"]):
+            done = wait_for(client, job_id, ("succeeded", "failed"))
+            assert done["status"] == "succeeded", client.get(f"/v1/jobs/{job_id}/log").text
+            frames = client.get(f"/v1/jobs/{job_id}/frames").json()
+            assert len(frames) == 48 and all(f["status"] == "done" for f in frames)
+            assert len(referenced(frames)) == 96
         everyone = set()
         for listed in client.get("/v1/jobs", params={"limit": 100}).json()["items"]:
             everyone |= referenced(client.get(f"/v1/jobs/{listed['id']}/frames").json())

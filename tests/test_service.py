@@ -114,7 +114,8 @@ def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
         body = {
             "turntable": {"frames": 600},
             "scene": "knot",
-            "render": {**TINY, "spp": 4, "width": 48, "height": 48},
+            # Frames slow enough for more chunks than the two workers hold in flight.
+            "render": {**TINY, "spp": 16, "width": 64, "height": 64},
             "priority": 90,
         }
         job = submit_and_wait_for_frames(client, body, 4)

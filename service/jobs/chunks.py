@@ -29,13 +29,13 @@ __all__ = [
 ]
 
 #: Seconds a chunk costs before its first frame, measured (bench_scale, one worker thread).
-CHUNK_OVERHEAD_S = 0.25
+CHUNK_OVERHEAD_S = 0.04
 
 #: Seconds a frame costs whatever its size (writing its EXR, PNG and thumbnail), measured.
 FRAME_FIXED_S = 0.01
 
 #: Seconds per camera sample per path bounce, measured (bench_scale, one worker thread).
-SECONDS_PER_SAMPLE_BOUNCE = 5e-8
+SECONDS_PER_SAMPLE_BOUNCE = 6e-8
 
 #: The most work one chunk holds, in seconds.
 MAX_CHUNK_S = 2.0
@@ -63,8 +63,10 @@ def chunk_frames(frames: int, slots: int, seconds_per_frame: float) -> int:
     4
     >>> chunk_frames(48, 128, 3.0)  # a big cluster, slow frames: one frame each
     1
-    >>> chunk_frames(48, 128, 0.05)  # fast frames: 45 would pay off 0.25 s; 2 s hold 40
-    40
+    >>> chunk_frames(48, 128, 0.05)  # fast frames: 8 pay off a 0.04 s overhead
+    8
+    >>> chunk_frames(48, 2, 0.01)  # tiny frames: 36 pay it off
+    36
     """
     spread = math.ceil(frames / (max(slots, 1) * CHUNKS_PER_SLOT))
     payoff = math.ceil(CHUNK_OVERHEAD_S * (1 - MAX_OVERHEAD) / MAX_OVERHEAD / seconds_per_frame)
