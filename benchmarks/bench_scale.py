@@ -115,7 +115,7 @@ def recording_cost() -> float:
     from service.jobs.store import JobStore, StoredFrame
 
     store = JobStore(Path(tempfile.mkdtemp(prefix="bench-scale-db-")) / "jobs.sqlite3")
-    job, _ = store.create({}, JobKind.turntable, "knot", 50, None)
+    job, _ = store.create({}, JobKind.turntable, "knot", 50, None, "bench", 2000)
     store.prepare(job.id, 2000)
     began = time.perf_counter()
     for i in range(2000):

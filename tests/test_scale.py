@@ -181,8 +181,9 @@ def watch_statuses(client: httpx.Client, ids: list[str], stop: threading.Event) 
     """Which of ``ids`` were running at once, sampled until ``stop``."""
     seen: list[set[str]] = []
     while not stop.is_set():
-        running = {j for j in ids if client.get(f"/v1/jobs/{j}").json()["status"] == "running"}
-        seen.append(running)
+        # One request, one SQL query: a consistent view (asking job by job is not).
+        listed = client.get("/v1/jobs", params={"status": "running"}).json()["items"]
+        seen.append({j["id"] for j in listed} & set(ids))
         time.sleep(0.05)
     return seen
 

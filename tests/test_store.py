@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+from datetime import UTC, datetime
 from pathlib import Path
 
 from service.jobs.models import FrameStatus, JobKind, JobStatus
@@ -33,6 +34,7 @@ def test_state_of_schema_0_is_upgraded_in_place(tmp_path: Path) -> None:
             (2, "pending", None, None),
         ],
     )
+    old.execute("UPDATE jobs SET idempotency_key = 'k1' WHERE id = 'waiting'")
     old.commit()
     old.close()
 
@@ -41,7 +43,12 @@ def test_state_of_schema_0_is_upgraded_in_place(tmp_path: Path) -> None:
     assert done is not None and waiting is not None
     assert done.status is JobStatus.succeeded and done.prepared and done.frames_done == 2
     assert waiting.frames_done == 0 and waiting.frames_total == 3
-    assert store.by_idempotency_key("none") is None
+    assert store.by_idempotency_key("none", "anonymous") is None
+    assert done.owner == waiting.owner == "anonymous"  # made before accounts, with auth off
+    found = store.by_idempotency_key("k1", "anonymous")
+    assert found is not None and found[0].id == "waiting"
+    assert store.by_idempotency_key("k1", "alice") is None  # keys are their owner's
+    assert store.usage("anonymous", datetime(2026, 12, 13, tzinfo=UTC)).frames == 6
     assert store.stored_bytes() == 60  # a, b (shared by two frames) and c, once each
     assert store.referenced_digests() == {"a" * 64, "b" * 64, "c" * 64}
     assert [f.status for f in store.frames("done")] == [
@@ -70,7 +77,7 @@ def test_a_new_store_starts_at_the_current_schema(tmp_path: Path) -> None:
 
 def test_the_stored_size_counts_each_artifact_once(tmp_path: Path) -> None:
     store = JobStore(tmp_path / "jobs.sqlite3")
-    job, _ = store.create({"turntable": {}}, JobKind.turntable, "die", 50, None)
+    job, _ = store.create({"turntable": {}}, JobKind.turntable, "die", 50, None, "alice", 2)
     store.prepare(job.id, 2)
     store.frame_done(
         job.id, StoredFrame(0, "e" * 64, "p" * 64, "p" * 64, {"e" * 64: 7, "p" * 64: 5})

@@ -1,6 +1,6 @@
 """The HTTP API: FastAPI routes over the job store and runner. Calls the pipeline, never the reverse."""
 
 from .app import begin_stop, create_app
-from .settings import Limits, Settings
+from .settings import ClusterTLS, Limits, Settings
 
-__all__ = ["Limits", "Settings", "begin_stop", "create_app"]
+__all__ = ["ClusterTLS", "Limits", "Settings", "begin_stop", "create_app"]

@@ -6,21 +6,25 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from distributed import Client, LocalCluster
-from fastapi import FastAPI
+from distributed.security import Security
+from fastapi import Depends, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
 
 from .. import __version__
+from ..accounts import RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from . import batches, catalog, files, jobs
-from .problems import BodyLimit, install_problem_handlers
+from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
 from .settings import Settings
-from .state import AppState
+from .state import AppState, authenticate
 from .web import mount_web
 
 __all__ = ["begin_stop", "create_app"]
+
 
 DESCRIPTION = """
 Arcball drag paths and turntables rendered into USD animations and EXR frames.
@@ -29,6 +33,11 @@ The web page at `/` records drags with the mouse and renders them. POST a drag p
 `/v1/keyframes` for the math alone, or a job to `/v1/jobs` to render it;
 follow `/v1/jobs/{id}/events` (Server-Sent Events) and download the results. Every error is
 `application/problem+json` (RFC 9457). The limits in force are at `/v1/limits`.
+
+With `serve --auth required` (the default on any address but loopback), every route but
+`/healthz`, these docs and the page needs `Authorization: Bearer TOKEN`; make tokens with
+`arcball-render token create NAME`. A caller sees their own jobs and batches (an admin's
+token sees all); anyone else's answer 404.
 """
 
 
@@ -40,16 +49,25 @@ def create_app(settings: Settings) -> FastAPI:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         cluster = None
         if settings.scheduler:
-            client = Client(settings.scheduler)
+            client = Client(settings.scheduler, security=settings.tls.security())
         else:
+            # Workers run whatever a client submits, so the embedded cluster admits only
+            # holders of its temporary certificate: this process and its workers.
+            security = Security.temporary()
             cluster = LocalCluster(
                 n_workers=settings.workers,
                 threads_per_worker=1,
                 processes=True,
+                protocol="tls://",
+                host="127.0.0.1",
+                security=security,
                 dashboard_address=None,
                 preload=["service.jobs.worker_setup"],
             )
-            client = Client(cluster)
+            # Without a dashboard the scheduler still serves its HTTP routes (cluster state,
+            # a proxy to the workers) on port 8787 of every interface: none is wanted here.
+            cluster.scheduler.http_server.stop()
+            client = Client(cluster, security=security)
         artifacts = JobArtifacts(settings.store_spec().open())
         artifacts.store.check()
         store = JobStore(settings.data_dir / "jobs.sqlite3", size_of=artifacts.frames.size)
@@ -65,7 +83,10 @@ def create_app(settings: Settings) -> FastAPI:
             retention,
             settings.retries,
         )
-        app.state.arcball = AppState(settings, store, artifacts, runner, retention)
+        tokens = TokenStore(settings.data_dir / "jobs.sqlite3")
+        rate = settings.limits.max_requests_per_minute
+        limiter = RateLimiter(rate) if rate else None
+        app.state.arcball = AppState(settings, store, artifacts, runner, retention, tokens, limiter)
         runner.start()
         try:
             yield
@@ -77,6 +98,7 @@ def create_app(settings: Settings) -> FastAPI:
             if cluster is not None:
                 cluster.close()
             store.close()
+            tokens.close()
 
     app = FastAPI(
         title="arcball-render", version=__version__, description=DESCRIPTION, lifespan=lifespan
@@ -84,8 +106,21 @@ def create_app(settings: Settings) -> FastAPI:
     install_problem_handlers(app)
     install_openapi(app)
     app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["GET", "POST", "PATCH", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
+            expose_headers=["Location", "Retry-After", "ETag", "Content-Range"],
+        )
+    if settings.allowed_hosts:
+        app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)
+    app.include_router(catalog.health)
     for module in (catalog, jobs, batches, files):
-        app.include_router(module.router)
+        app.include_router(
+            module.router, dependencies=[Depends(authenticate)], responses=problems(401)
+        )
     mount_web(app)
     return app
 

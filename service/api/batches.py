@@ -7,12 +7,12 @@ from typing import Annotated
 from fastapi import APIRouter, Response
 
 from ..jobs.admission import AdmissionError, admit_job
-from ..jobs.models import BatchCreate, BatchPublic, JobStatus
-from ..jobs.store import JobRow, request_digest
+from ..jobs.models import BatchCreate, BatchPublic, JobKind, JobStatus
+from ..jobs.store import JobRow, NewJob, request_digest
 from .jobs import IdempotencyKey, check_capacity_for, job_public, reused_key
 from .problems import Problem, problems
 from .schema import json_body, request_body
-from .state import State
+from .state import Caller, RateLimited, State
 
 __all__ = ["router"]
 
@@ -42,38 +42,47 @@ def _public(batch_id: str, jobs: list[JobRow]) -> BatchPublic:
     "",
     status_code=202,
     response_model=BatchPublic,
-    responses=problems(413, 503, 507),
+    responses=problems(413, 429, 503, 507),
     openapi_extra=request_body(BatchCreate),
 )
 def submit_batch(
     request: Annotated[BatchCreate, json_body(BatchCreate)],
     state: State,
+    caller: RateLimited,
     response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> BatchPublic:
     """Queue one turntable job per scene and render setting; each is priced as a job is."""
     body = request.model_dump(mode="json")
-    found = state.store.batch_by_idempotency_key(idempotency_key) if idempotency_key else None
+    owner = caller.name
+    found = (
+        state.store.batch_by_idempotency_key(idempotency_key, owner) if idempotency_key else None
+    )
     if found is None:
-        jobs = request.jobs()
+        jobs, costs = request.jobs(), []
         for index, job in enumerate(jobs):
             try:
-                admit_job(job, state.settings.limits)
+                costs.append(admit_job(job, state.settings.limits))
             except AdmissionError as exc:
                 raise _in_batch(exc, request, index) from None
-        check_capacity_for(state, len(jobs))
-        specs = [(job.model_dump(mode="json"), job.scene, job.priority) for job in jobs]
-        batch_id, created = state.store.create_batch(body, specs, idempotency_key)
+        check_capacity_for(state, owner, [cost.frames for cost in costs])
+        specs = [
+            NewJob(
+                job.model_dump(mode="json"), JobKind.turntable, job.scene, job.priority, c.frames
+            )
+            for job, c in zip(jobs, costs, strict=True)
+        ]
+        batch_id, created = state.store.create_batch(body, specs, idempotency_key, owner)
         if not created:
-            found = state.store.batch_by_idempotency_key(idempotency_key or "")
+            found = state.store.batch_by_idempotency_key(idempotency_key or "", owner)
     if found is not None:
         batch_id, digest = found
         if digest != request_digest(body):
             raise reused_key()
     response.headers["Location"] = f"/v1/batches/{batch_id}"
-    listed = state.store.batch_jobs(batch_id)
+    listed = state.store.batch(batch_id)
     assert listed is not None
-    return _public(batch_id, listed)
+    return _public(batch_id, listed[1])
 
 
 def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> AdmissionError:
@@ -88,9 +97,9 @@ def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> Admissio
 
 
 @router.get("/{batch_id}", response_model=BatchPublic)
-def get_batch(batch_id: str, state: State) -> BatchPublic:
+def get_batch(batch_id: str, state: State, caller: Caller) -> BatchPublic:
     """A batch's jobs and their combined progress."""
-    jobs = state.store.batch_jobs(batch_id)
-    if jobs is None:
+    found = state.store.batch(batch_id)
+    if found is None or not caller.sees(found[0]):
         raise Problem(404, f"no batch {batch_id!r}")
-    return _public(batch_id, jobs)
+    return _public(batch_id, found[1])

@@ -1,7 +1,8 @@
-"""Health, limits, scenes, and the synchronous keyframes route."""
+"""Health, limits and usage, scenes, and the synchronous keyframes route."""
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
 from functools import lru_cache
 from typing import Annotated, Any, Literal
 
@@ -10,6 +11,7 @@ from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, Field
 
+from ..accounts.quotas import DAY
 from ..jobs.admission import AdmissionError, Limits, admit_drag
 from ..jobs.models import JobStatus
 from ..motion import (
@@ -28,14 +30,16 @@ from ..usd import shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
 from .problems import Problem, problems
 from .schema import json_body, request_body
-from .state import State
+from .state import Caller, RateLimited, State
 
-__all__ = ["router"]
+__all__ = ["health", "router"]
 
+#: Open to all, with auth or without: whether the service is up.
+health = APIRouter()
 router = APIRouter()
 
 
-@router.get("/healthz", tags=["service"])
+@health.get("/healthz", tags=["service"])
 def healthz(state: State) -> dict[str, Any]:
     """Whether the service is up (``ok``) or stopping, its queue, workers and stored bytes."""
     return {
@@ -50,6 +54,34 @@ def healthz(state: State) -> dict[str, Any]:
 def limits(state: State) -> Limits:
     """The limits every request is held to."""
     return state.settings.limits
+
+
+class UsagePublic(BaseModel):
+    """What the caller has in the service, against their quotas (None: no quota)."""
+
+    owner: str
+    queued: int
+    running: int
+    frames_last_24h: int
+    max_queued_per_owner: int | None
+    max_running_per_owner: int | None
+    max_frames_per_day: int | None
+
+
+@router.get("/v1/usage", tags=["service"])
+def usage(state: State, caller: Caller) -> UsagePublic:
+    """The caller's jobs waiting and running and the frames they asked for in 24 hours."""
+    now = state.store.usage(caller.name, datetime.now(UTC) - DAY)
+    limits = state.settings.limits
+    return UsagePublic(
+        owner=caller.name,
+        queued=now.queued,
+        running=now.running,
+        frames_last_24h=now.frames,
+        max_queued_per_owner=limits.max_queued_per_owner,
+        max_running_per_owner=limits.max_running_per_owner,
+        max_frames_per_day=limits.max_frames_per_day,
+    )
 
 
 def _scene_public(name: str) -> dict[str, Any]:
@@ -159,11 +191,12 @@ def get_preview_mesh(
     "/v1/keyframes",
     tags=["keyframes"],
     response_class=JSONResponse,
-    responses=problems(413, 422),
+    responses=problems(413, 422, 429),
     openapi_extra=request_body(DragPath),
 )
 def keyframes(
     state: State,
+    caller: RateLimited,
     drag: Annotated[DragPath, json_body(DragPath)],
     fps: Annotated[float, Query(ge=MIN_FPS, le=MAX_FPS)] = DEFAULT_FPS,
     tolerance_deg: Annotated[

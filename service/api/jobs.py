@@ -5,19 +5,22 @@ from __future__ import annotations
 import asyncio
 import json
 from collections.abc import AsyncIterator
+from datetime import UTC, datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..accounts import check_quota
+from ..accounts.quotas import DAY
 from ..jobs.admission import admit_job, check_capacity
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus
 from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
 from ..jsontypes import JsonInt
 from .problems import Problem, problems
 from .schema import json_body, request_body
-from .state import AppState, Job, State
+from .state import AppState, Caller, Job, RateLimited, State
 
 __all__ = [
     "IdempotencyKey",
@@ -60,15 +63,28 @@ def reused_key() -> Problem:
     )
 
 
-def check_capacity_for(state: AppState, adding: int) -> None:
-    """Refuse ``adding`` new jobs when the service stops or is full (after making room)."""
+def check_capacity_for(state: AppState, owner: str, frames: list[int]) -> None:
+    """Refuse new jobs of ``frames`` frames each when the service stops or is full (after
+    making room), or when they would take ``owner`` past a quota."""
     state.retention.make_room()  # deletes nothing unless retention is on and the store full
+    limits = state.settings.limits
     check_capacity(
         queued=state.store.count(JobStatus.queued),
-        adding=adding,
+        adding=len(frames),
         store_bytes=state.store.stored_bytes(),
-        limits=state.settings.limits,
+        limits=limits,
         stopping=state.stopping,
+    )
+    usage = state.store.usage(owner, datetime.now(UTC) - DAY)
+    check_quota(
+        owner=owner,
+        queued=usage.queued,
+        frames_today=usage.frames,
+        oldest_today=usage.oldest,
+        adding_jobs=len(frames),
+        adding_frames=sum(frames),
+        max_queued=limits.max_queued_per_owner,
+        max_frames_per_day=limits.max_frames_per_day,
     )
 
 
@@ -87,12 +103,13 @@ IdempotencyKey = Annotated[
     "",
     status_code=202,
     response_model=JobPublic,
-    responses=problems(413, 422, 503, 507),
+    responses=problems(413, 422, 429, 503, 507),
     openapi_extra=request_body(JobCreate),
 )
 def submit_job(
     request: Annotated[JobCreate, json_body(JobCreate)],
     state: State,
+    caller: RateLimited,
     response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> JobPublic:
@@ -102,19 +119,22 @@ def submit_job(
     spins) and refused with 422 naming the field when over a limit in ``/v1/limits``.
     """
     # A replay is answered with its job, even when the queue has filled up since.
-    found = state.store.by_idempotency_key(idempotency_key) if idempotency_key else None
+    owner = caller.name
+    found = state.store.by_idempotency_key(idempotency_key, owner) if idempotency_key else None
     if found is None:
-        admit_job(request, state.settings.limits)
-        check_capacity_for(state, 1)
+        cost = admit_job(request, state.settings.limits)
+        check_capacity_for(state, owner, [cost.frames])
         job, created = state.store.create(
             request.model_dump(mode="json"),
             request.kind,
             request.scene,
             request.priority,
             idempotency_key,
+            owner,
+            cost.frames,
         )
         if not created:  # a twin request won the race for the key
-            found = state.store.by_idempotency_key(idempotency_key or "")
+            found = state.store.by_idempotency_key(idempotency_key or "", owner)
     if found is not None:
         job, digest = found
         if digest != request_digest(request.model_dump(mode="json")):
@@ -133,12 +153,14 @@ class JobPage(BaseModel):
 @router.get("", response_model=JobPage)
 def list_jobs(
     state: State,
+    caller: Caller,
     status: JobStatus | None = None,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=MAX_INDEX)] = 0,
 ) -> JobPage:
-    """Jobs, newest first, optionally of one status."""
-    jobs, total = state.store.list_jobs(status, limit, offset)
+    """The caller's jobs (an admin's: everyone's), newest first, optionally of one status."""
+    owner = None if caller.admin else caller.name
+    jobs, total = state.store.list_jobs(status, limit, offset, owner)
     return JobPage(items=[job_public(j) for j in jobs], total=total, limit=limit, offset=offset)
 
 
@@ -175,14 +197,14 @@ def cancel_job(job: Job, state: State) -> JobPublic:
     return job_public(canceled)
 
 
-@router.post("/{job_id}/retry", response_model=JobPublic, responses=problems(409, 503, 507))
-def retry_job(job: Job, state: State) -> JobPublic:
+@router.post("/{job_id}/retry", response_model=JobPublic, responses=problems(409, 429, 503, 507))
+def retry_job(job: Job, state: State, caller: RateLimited) -> JobPublic:
     """Queue a failed or canceled job again; frames already rendered are kept."""
     if job.status not in (JobStatus.failed, JobStatus.canceled):
         raise Problem(
             409, f"job {job.id} is {job.status.value}: only failed or canceled jobs can be retried"
         )
-    check_capacity_for(state, 1)
+    check_capacity_for(state, job.owner, [0])  # its frames were counted when it was made
     return job_public(state.store.requeue(job.id))
 
 

@@ -1,8 +1,10 @@
-"""RFC 9457 problem details for every error, and a request-body limit that chunking cannot dodge."""
+"""RFC 9457 problem details for every error, and guards that refuse requests before the app: a
+body limit that chunking cannot dodge, and the hosts answered."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from http import HTTPStatus
 from typing import Any
 
@@ -13,10 +15,12 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from ..accounts import QuotaError
 from ..jobs.admission import AdmissionError, CapacityError
 
 __all__ = [
     "PROBLEM_JSON",
+    "AllowedHosts",
     "BodyLimit",
     "Problem",
     "ProblemDocument",
@@ -50,11 +54,13 @@ class ProblemDocument(BaseModel):
 
 _MEANINGS = {
     400: "The request is malformed (a Range header, for instance).",
+    401: "No token, or one unknown or revoked (with --auth required); see WWW-Authenticate.",
     404: "No such job, batch, scene or frame.",
     409: "The job is not in a state that allows this.",
     413: "The request body is larger than max_body_bytes.",
     416: "The Range is outside the file.",
     422: "A value is invalid or over a limit; errors name each field.",
+    429: "Over a quota or the request rate of the caller; see Retry-After.",
     503: "The queue is full or the service is stopping; see Retry-After.",
     507: "The frame store is at max_store_bytes; delete finished jobs.",
 }
@@ -138,6 +144,11 @@ def install_problem_handlers(app: FastAPI) -> None:
         errors = [{"path": p or "body", "message": m} for p, m in exc.problems]
         return problem_response(422, str(exc), request.url.path, errors)
 
+    @app.exception_handler(QuotaError)
+    async def _quota(request: Request, exc: QuotaError) -> JSONResponse:
+        headers = {"Retry-After": str(exc.retry_after)}
+        return problem_response(429, str(exc), request.url.path, headers=headers)
+
     @app.exception_handler(CapacityError)
     async def _full(request: Request, exc: CapacityError) -> JSONResponse:
         headers = {"Retry-After": "30"} if exc.status == 503 else None
@@ -219,3 +230,26 @@ class BodyLimit:
             413, f"the request body is larger than {self.max_bytes} bytes", scope.get("path", "")
         )
         await response(scope, receive, send)
+
+
+class AllowedHosts:
+    """Refuse requests whose ``Host`` is not one of ``hosts`` (ports ignored) with 400: a
+    guard against DNS rebinding when the service answers on a public address."""
+
+    def __init__(self, app: ASGIApp, hosts: Sequence[str]) -> None:
+        self.app = app
+        self.hosts = {h.lower() for h in hosts}
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and self.hosts:
+            host = dict(scope.get("headers", [])).get(b"host", b"").decode("latin-1")
+            name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+            if name.lower() not in self.hosts:
+                allowed = ", ".join(sorted(self.hosts))
+                response = problem_response(
+                    400, f"Host: {host!r} is not one this service answers to ({allowed})",
+                    scope.get("path", ""),
+                )  # fmt: skip
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)

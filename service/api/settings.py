@@ -5,10 +5,31 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from distributed.security import Security
+
 from ..jobs.admission import Limits
 from ..storage import StoreSpec
 
-__all__ = ["Limits", "Settings"]
+__all__ = ["ClusterTLS", "Limits", "Settings"]
+
+
+@dataclass(frozen=True)
+class ClusterTLS:
+    """Certificates for an existing scheduler that requires TLS (``serve --tls-*``)."""
+
+    ca_file: Path | None = None
+    cert: Path | None = None
+    key: Path | None = None
+
+    def security(self) -> Security | None:
+        if self.ca_file is None and self.cert is None:
+            return None
+        return Security(
+            tls_ca_file=str(self.ca_file) if self.ca_file else None,
+            tls_client_cert=str(self.cert) if self.cert else None,
+            tls_client_key=str(self.key) if self.key else None,
+            require_encryption=True,
+        )
 
 
 @dataclass(frozen=True)
@@ -28,10 +49,18 @@ class Settings:
     s3_region : str or None
     scheduler : str or None
         An existing Dask scheduler (``tcp://HOST:8786``); None starts a local cluster.
+    tls : ClusterTLS
+        Certificates for ``scheduler``; the embedded cluster makes its own.
     workers : int
         Worker processes of the local cluster.
     retries : int
         Times a failed chunk is tried again.
+    auth : bool
+        Whether every route but ``/healthz``, the docs and the page needs a bearer token.
+    cors_origins : tuple of str
+        Origins allowed to call from a browser; none: CORS is off.
+    allowed_hosts : tuple of str
+        ``Host`` headers answered; none: any.
     retention_days : float or None
         Finished jobs older than this are deleted (and the oldest go first when the store
         passes ``limits.max_store_bytes``); None keeps every job until it is deleted.
@@ -43,8 +72,12 @@ class Settings:
     s3_endpoint: str | None = None
     s3_region: str | None = None
     scheduler: str | None = None
+    tls: ClusterTLS = field(default_factory=ClusterTLS)
     workers: int = 2
     retries: int = 2
+    auth: bool = False
+    cors_origins: tuple[str, ...] = ()
+    allowed_hosts: tuple[str, ...] = ()
     retention_days: float | None = None
     limits: Limits = field(default_factory=Limits)
 

@@ -1,4 +1,4 @@
-"""What the routes share, declared once as a dependency."""
+"""What the routes share, declared once as dependencies: the state, who is calling, their job."""
 
 from __future__ import annotations
 
@@ -6,7 +6,9 @@ from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from ..accounts import ANONYMOUS, Principal, RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
@@ -14,7 +16,7 @@ from ..jobs.store import JobRow, JobStore
 from .problems import Problem
 from .settings import Settings
 
-__all__ = ["AppState", "Job", "State"]
+__all__ = ["AppState", "Caller", "Job", "RateLimited", "State", "authenticate"]
 
 
 @dataclass
@@ -24,6 +26,8 @@ class AppState:
     artifacts: JobArtifacts
     runner: JobRunner
     retention: Retention
+    tokens: TokenStore
+    limiter: RateLimiter | None = None
 
     @property
     def stopping(self) -> bool:
@@ -38,10 +42,60 @@ def _state(request: Request) -> AppState:
 
 State = Annotated[AppState, Depends(_state)]
 
+_bearer = HTTPBearer(
+    auto_error=False,
+    description="A token made by `arcball-render token create NAME` (needed with --auth required).",
+)
 
-def _job(job_id: str, state: State) -> JobRow:
+_CHALLENGE = 'Bearer realm="arcball-render"'
+
+
+def authenticate(
+    state: State,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+) -> Principal:
+    """Who is calling: the token's name, or the anonymous admin when auth is off."""
+    if not state.settings.auth:
+        return Principal(ANONYMOUS, admin=True)
+    if credentials is None:
+        raise Problem(
+            401,
+            "Authorization: this service needs a token, sent as 'Authorization: Bearer TOKEN'",
+            headers={"WWW-Authenticate": _CHALLENGE},
+        )
+    principal = state.tokens.principal(credentials.credentials)
+    if principal is None:
+        raise Problem(
+            401,
+            "Authorization: the token is unknown or has been revoked",
+            headers={"WWW-Authenticate": f'{_CHALLENGE}, error="invalid_token"'},
+        )
+    return principal
+
+
+Caller = Annotated[Principal, Depends(authenticate)]
+
+
+def _rate_limited(state: State, caller: Caller) -> Principal:
+    if state.limiter is not None and (wait := state.limiter.take(caller.name)):
+        seconds = max(1, round(wait + 0.5))
+        raise Problem(
+            429,
+            f"{caller.name} is sending requests faster than "
+            f"{state.settings.limits.max_requests_per_minute} a minute; wait {seconds} s",
+            headers={"Retry-After": str(seconds)},
+        )
+    return caller
+
+
+#: The caller of a route that makes work, once their request rate allows it.
+RateLimited = Annotated[Principal, Depends(_rate_limited)]
+
+
+def _job(job_id: str, state: State, caller: Caller) -> JobRow:
     job = state.store.get(job_id)
-    if job is None:
+    # Another owner's job is not there for this caller: ids are not to be probed.
+    if job is None or not caller.sees(job.owner):
         raise Problem(404, f"no job {job_id!r}")
     return job
 

@@ -11,6 +11,7 @@ from .client import cancel, delete, download, job, jobs, retry, submit
 from .keyframes import keyframes
 from .render import make, render, turntable
 from .serve import serve
+from .tokens import token
 from .usd import animate, scenes, validate
 
 __all__ = ["app"]
@@ -40,6 +41,7 @@ for command in (
     download,
 ):
     app.command()(command)
+app.add_typer(token)
 
 
 def _version(value: bool) -> None:

@@ -3,17 +3,37 @@
 from __future__ import annotations
 
 import contextlib
+import enum
+import ipaddress
 import signal
 from collections.abc import Iterator
 from pathlib import Path
 from types import FrameType
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
 from .common import LimitsOption, read_limits
 
-__all__ = ["serve"]
+__all__ = ["Auth", "serve"]
+
+
+class Auth(enum.StrEnum):
+    required = "required"
+    off = "off"
+
+
+def _refuse(message: str) -> NoReturn:
+    """One line on stderr and exit status 2: a setting the service cannot start with."""
+    typer.echo(f"arcball-render serve: {message}", err=True)
+    raise typer.Exit(2)
+
+
+def _loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return host == "localhost"
 
 
 def serve(
@@ -45,10 +65,36 @@ def serve(
             help="An existing Dask scheduler, e.g. tcp://HOST:8786; default: a local cluster."
         ),
     ] = None,
+    tls_ca_file: Annotated[
+        Path | None, typer.Option(help="The CA that signed the scheduler's certificate.")
+    ] = None,
+    tls_cert: Annotated[
+        Path | None, typer.Option(help="This client's certificate for a TLS scheduler.")
+    ] = None,
+    tls_key: Annotated[Path | None, typer.Option(help="Its private key.")] = None,
     workers: Annotated[
         int, typer.Option(min=1, max=64, help="Worker processes of the local cluster.")
     ] = 2,
     limits: LimitsOption = None,
+    auth: Annotated[
+        Auth | None,
+        typer.Option(
+            help="required: every route but /healthz, the docs and the page needs a bearer "
+            "token (`arcball-render token create`). Default: off on a loopback address, "
+            "required on any other."
+        ),
+    ] = None,
+    insecure: Annotated[
+        bool, typer.Option(help="Allow --auth off on an address other than loopback.")
+    ] = False,
+    cors_origin: Annotated[
+        list[str] | None,
+        typer.Option(help="An origin allowed to call from a browser (repeatable); default: none."),
+    ] = None,
+    allowed_host: Annotated[
+        list[str] | None,
+        typer.Option(help="A Host header to answer (repeatable); default: any."),
+    ] = None,
     retention_days: Annotated[
         float | None,
         typer.Option(
@@ -65,24 +111,35 @@ def serve(
     """
     import uvicorn
 
-    from ..api import Settings, begin_stop, create_app
+    from ..api import ClusterTLS, Settings, begin_stop, create_app
     from ..storage import StoreError
 
     chosen = read_limits(limits)
+    required = (auth or (Auth.off if _loopback(host) else Auth.required)) is Auth.required
+    if not required and not _loopback(host) and not insecure:
+        _refuse(
+            f"{host} is not a loopback address: anyone who reaches it could use the service. "
+            "Serve with --auth required (and tokens from `arcball-render token create`), or "
+            "say --insecure to run without auth anyway."
+        )
     settings = Settings(
         data_dir=data_dir,
         store=store,
         s3_endpoint=s3_endpoint,
         s3_region=s3_region,
         scheduler=scheduler,
+        tls=ClusterTLS(tls_ca_file, tls_cert, tls_key),
         workers=workers,
+        auth=required,
+        cors_origins=tuple(cors_origin or ()),
+        allowed_hosts=tuple(allowed_host or ()),
         retention_days=retention_days,
         limits=chosen,
     )
     try:
         settings.store_spec().open().check()
     except StoreError as exc:
-        raise typer.BadParameter(str(exc), param_hint="--store") from exc
+        _refuse(str(exc))
     app = create_app(settings)
 
     class Server(uvicorn.Server):

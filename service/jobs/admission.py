@@ -71,6 +71,18 @@ class Limits(BaseModel):
     max_budget: int = Field(256 * 256 * 64 * 2_000, ge=1, description="pixels × spp × frames")
     max_queued: int = Field(100, ge=1, description="Jobs waiting at once.")
     max_running: int = Field(4, ge=1, description="Jobs rendering at once.")
+    max_queued_per_owner: int | None = Field(
+        None, ge=1, description="Jobs one owner may have waiting (429 past it); None: no quota."
+    )
+    max_running_per_owner: int | None = Field(
+        None, ge=1, description="Jobs of one owner rendering at once (the rest wait)."
+    )
+    max_frames_per_day: int | None = Field(
+        None, ge=1, description="Frames one owner may ask for in 24 hours (429 past it)."
+    )
+    max_requests_per_minute: int | None = Field(
+        None, ge=1, description="Requests one owner may make a minute to the routes that make work."
+    )
     max_store_bytes: int | None = Field(
         None, ge=0, description="Bytes of stored frames past which new jobs are refused (507)."
     )

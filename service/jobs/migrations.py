@@ -2,7 +2,9 @@
 
 Each upgrade is one transaction, so an interrupted one leaves the file as it was. Schema 0
 (arcball-render before admission) kept no request digests, no progress column, no
-thumbnails and no table of the stored artifacts' sizes.
+thumbnails and no table of the stored artifacts' sizes. Schema 2 (before accounts) had no
+owners: its jobs and batches become the ``anonymous`` owner's, as jobs made with auth off are,
+and its idempotency keys theirs.
 """
 
 from __future__ import annotations
@@ -48,6 +50,30 @@ def _from_0(
     )
 
 
+_FROM_2 = [
+    "ALTER TABLE batches ADD COLUMN owner TEXT NOT NULL DEFAULT 'anonymous'",
+    "ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT 'anonymous'",
+    "ALTER TABLE jobs ADD COLUMN frames_asked INTEGER NOT NULL DEFAULT 0",
+    "UPDATE jobs SET frames_asked = frames_total",
+    "UPDATE jobs SET idempotency_key = 'anonymous' || char(31) || idempotency_key"
+    " WHERE idempotency_key IS NOT NULL",
+    "UPDATE batches SET idempotency_key = 'anonymous' || char(31) || idempotency_key"
+    " WHERE idempotency_key IS NOT NULL",
+]
+
+
+def _from_2(
+    db: sqlite3.Connection,
+    digest: Callable[[dict[str, Any]], str],
+    size_of: Callable[[str], int],
+) -> None:
+    for statement in _FROM_2:
+        db.execute(statement)
+
+
+_UPGRADES = {0: (_from_0, 2), 2: (_from_2, 3)}
+
+
 def migrate(
     db: sqlite3.Connection,
     version: int,
@@ -59,14 +85,15 @@ def migrate(
     ``digest`` hashes a stored request as new ones are hashed; ``size_of`` gives the size in
     bytes of a stored artifact.
     """
-    if version != 0:
-        return version
-    db.execute("BEGIN IMMEDIATE")
-    try:
-        _from_0(db, digest, size_of)
-        db.execute("PRAGMA user_version = 2")
-    except BaseException:
-        db.execute("ROLLBACK")
-        raise
-    db.execute("COMMIT")
-    return 2
+    while version in _UPGRADES:
+        upgrade, target = _UPGRADES[version]
+        db.execute("BEGIN IMMEDIATE")
+        try:
+            upgrade(db, digest, size_of)
+            db.execute(f"PRAGMA user_version = {target}")
+        except BaseException:
+            db.execute("ROLLBACK")
+            raise
+        db.execute("COMMIT")
+        version = target
+    return version

@@ -199,6 +199,7 @@ class JobBase(BaseModel):
     model_config = ConfigDict(frozen=True)
 
     id: str
+    owner: str
     kind: JobKind
     status: JobStatus
     cancel_requested: bool

@@ -200,7 +200,7 @@ class JobRunner:
 
     def _take_queued(self) -> None:
         while len(self._running) < self.limits.max_running and not self._stop.is_set():
-            job = self.store.next_queued()
+            job = self.store.next_queued(self.limits.max_running_per_owner)
             if job is None:
                 return
             try:

@@ -22,9 +22,18 @@ from typing import Any
 from .migrations import migrate
 from .models import FrameStatus, JobBase, JobKind, JobStatus
 
-__all__ = ["EventRow", "FrameRow", "JobRow", "JobStore", "StoredFrame", "request_digest"]
+__all__ = [
+    "EventRow",
+    "FrameRow",
+    "JobRow",
+    "JobStore",
+    "NewJob",
+    "StoredFrame",
+    "Usage",
+    "request_digest",
+]
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS batches (
@@ -32,7 +41,8 @@ CREATE TABLE IF NOT EXISTS batches (
     idempotency_key TEXT UNIQUE,
     request TEXT NOT NULL,
     request_sha256 TEXT NOT NULL,
-    created_at TEXT NOT NULL
+    created_at TEXT NOT NULL,
+    owner TEXT NOT NULL DEFAULT 'anonymous'
 );
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,
@@ -52,11 +62,15 @@ CREATE TABLE IF NOT EXISTS jobs (
     created_at TEXT NOT NULL,
     updated_at TEXT NOT NULL,
     finished_at TEXT,
-    batch_id TEXT REFERENCES batches(id)
+    batch_id TEXT REFERENCES batches(id),
+    owner TEXT NOT NULL DEFAULT 'anonymous',
+    frames_asked INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_queue ON jobs (status, priority DESC, created_at);
 CREATE INDEX IF NOT EXISTS jobs_finished ON jobs (finished_at);
 CREATE INDEX IF NOT EXISTS jobs_batch ON jobs (batch_id);
+CREATE INDEX IF NOT EXISTS jobs_owner ON jobs (owner, status);
+CREATE INDEX IF NOT EXISTS jobs_owner_created ON jobs (owner, created_at);
 CREATE TABLE IF NOT EXISTS frames (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     idx INTEGER NOT NULL,
@@ -101,6 +115,11 @@ def _now() -> str:
     return datetime.now(UTC).isoformat()
 
 
+def _scoped(owner: str, key: str) -> str:
+    """An idempotency key as stored: each owner's keys are their own."""
+    return f"{owner}\x1f{key}"
+
+
 def request_digest(request: dict[str, Any]) -> str:
     """SHA-256 of a request in canonical JSON: an idempotency key's body compares by it."""
     canonical = json.dumps(request, sort_keys=True, separators=(",", ":"))
@@ -133,6 +152,27 @@ class StoredFrame:
     png: str | None
     thumb: str | None
     sizes: dict[str, int]
+
+
+@dataclass(frozen=True)
+class NewJob:
+    """A job to make: its request, as admitted, and its price in frames."""
+
+    request: dict[str, Any]
+    kind: JobKind
+    scene: str
+    priority: int
+    frames: int
+
+
+@dataclass(frozen=True)
+class Usage:
+    """An owner's jobs now, and the frames they asked for in a window."""
+
+    queued: int
+    running: int
+    frames: int
+    oldest: datetime | None  # the first job in the window, for when it frees up
 
 
 @dataclass(frozen=True)
@@ -205,102 +245,105 @@ class JobStore:
         scene: str,
         priority: int,
         idempotency_key: str | None,
+        owner: str,
+        frames: int,
     ) -> tuple[JobRow, bool]:
-        """A new queued job, or the one already made with this idempotency key (and False)."""
+        """A new queued job of ``owner``, priced at ``frames``, or the one they already made
+        with this idempotency key (and False)."""
+        key = None if idempotency_key is None else _scoped(owner, idempotency_key)
         with self._transaction() as db:
-            if idempotency_key is not None:
-                row = db.execute(
-                    "SELECT id FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
-                ).fetchone()
+            if key is not None:
+                row = db.execute("SELECT id FROM jobs WHERE idempotency_key = ?", (key,)).fetchone()
                 if row is not None:
                     return self._get(row["id"]), False
-            job_id = self._insert_job(db, request, kind, scene, priority, idempotency_key, None)
+            job = NewJob(request, kind, scene, priority, frames)
+            job_id = self._insert_job(db, job, key, None, owner)
         return self._get(job_id), True
 
     def _insert_job(
         self,
         db: sqlite3.Connection,
-        request: dict[str, Any],
-        kind: JobKind,
-        scene: str,
-        priority: int,
+        job: NewJob,
         idempotency_key: str | None,
         batch_id: str | None,
+        owner: str,
     ) -> str:
         job_id = uuid.uuid4().hex
         now = _now()
         db.execute(
             "INSERT INTO jobs (id, kind, status, scene, priority, request, request_sha256,"
-            " idempotency_key, activity, created_at, updated_at, batch_id)"
-            " VALUES (?, ?, 'queued', ?, ?, ?, ?, ?, 'waiting in the queue', ?, ?, ?)",
+            " idempotency_key, activity, created_at, updated_at, batch_id, owner, frames_asked)"
+            " VALUES (?, ?, 'queued', ?, ?, ?, ?, ?, 'waiting in the queue', ?, ?, ?, ?, ?)",
             (
                 job_id,
-                kind.value,
-                scene,
-                priority,
-                json.dumps(request),
-                request_digest(request),
+                job.kind.value,
+                job.scene,
+                job.priority,
+                json.dumps(job.request),
+                request_digest(job.request),
                 idempotency_key,
                 now,
                 now,
                 batch_id,
+                owner,
+                job.frames,
             ),
         )
         self._event(db, job_id, "status", {"status": "queued"})
         return job_id
 
-    def by_idempotency_key(self, key: str) -> tuple[JobRow, str] | None:
-        """The job made with this key and its request's digest, or None."""
+    def by_idempotency_key(self, key: str, owner: str) -> tuple[JobRow, str] | None:
+        """The job ``owner`` made with this key and its request's digest, or None."""
         with self._lock:
             row = self._db.execute(
-                "SELECT id, request_sha256 FROM jobs WHERE idempotency_key = ?", (key,)
+                "SELECT id, request_sha256 FROM jobs WHERE idempotency_key = ?",
+                (_scoped(owner, key),),
             ).fetchone()
         return None if row is None else (self._get(row["id"]), row["request_sha256"])
 
     def create_batch(
         self,
         request: dict[str, Any],
-        jobs: list[tuple[dict[str, Any], str, int]],
+        jobs: list[NewJob],
         idempotency_key: str | None,
+        owner: str,
     ) -> tuple[str, bool]:
-        """A batch of turntable jobs ``(request, scene, priority)`` made at once, or the one
-        already made with this key. Returns its id and whether it is new."""
+        """A batch of ``owner``'s turntable jobs made at once, or the one they already made
+        with this key. Returns its id and whether it is new."""
+        key = None if idempotency_key is None else _scoped(owner, idempotency_key)
         with self._transaction() as db:
-            if idempotency_key is not None:
+            if key is not None:
                 row = db.execute(
-                    "SELECT id FROM batches WHERE idempotency_key = ?", (idempotency_key,)
+                    "SELECT id FROM batches WHERE idempotency_key = ?", (key,)
                 ).fetchone()
                 if row is not None:
                     return row["id"], False
             batch_id = uuid.uuid4().hex
             db.execute(
-                "INSERT INTO batches (id, idempotency_key, request, request_sha256, created_at)"
-                " VALUES (?, ?, ?, ?, ?)",
-                (batch_id, idempotency_key, json.dumps(request), request_digest(request), _now()),
+                "INSERT INTO batches (id, idempotency_key, request, request_sha256, created_at,"
+                " owner) VALUES (?, ?, ?, ?, ?, ?)",
+                (batch_id, key, json.dumps(request), request_digest(request), _now(), owner),
             )
-            for job_request, scene, priority in jobs:
-                self._insert_job(
-                    db, job_request, JobKind.turntable, scene, priority, None, batch_id
-                )
+            for job in jobs:
+                self._insert_job(db, job, None, batch_id, owner)
         return batch_id, True
 
-    def batch_by_idempotency_key(self, key: str) -> tuple[str, str] | None:
-        """The batch made with this key and its request's digest, or None."""
+    def batch_by_idempotency_key(self, key: str, owner: str) -> tuple[str, str] | None:
+        """The batch ``owner`` made with this key and its request's digest, or None."""
         with self._lock:
             row = self._db.execute(
-                "SELECT id, request_sha256 FROM batches WHERE idempotency_key = ?", (key,)
+                "SELECT id, request_sha256 FROM batches WHERE idempotency_key = ?",
+                (_scoped(owner, key),),
             ).fetchone()
         return None if row is None else (row["id"], row["request_sha256"])
 
-    def batch_jobs(self, batch_id: str) -> list[JobRow] | None:
-        """The jobs of a batch in the order they were made; None for an unknown batch."""
+    def batch(self, batch_id: str) -> tuple[str, list[JobRow]] | None:
+        """A batch's owner and its jobs in the order they were made; None if unknown."""
         with self._lock:
-            known = self._db.execute("SELECT 1 FROM batches WHERE id = ?", (batch_id,)).fetchone()
-            return (
-                None
-                if known is None
-                else self._select("WHERE batch_id = ?", [batch_id], "ORDER BY rowid")
-            )
+            row = self._db.execute("SELECT owner FROM batches WHERE id = ?", (batch_id,)).fetchone()
+            if row is None:
+                return None
+            return row["owner"], self._select("WHERE batch_id = ?", [batch_id], "ORDER BY rowid")
 
     def get(self, job_id: str) -> JobRow | None:
         """One job, or None."""
@@ -319,10 +362,13 @@ class JobStore:
         return dict(json.loads(row["request"]))
 
     def list_jobs(
-        self, status: JobStatus | None, limit: int, offset: int
+        self, status: JobStatus | None, limit: int, offset: int, owner: str | None = None
     ) -> tuple[list[JobRow], int]:
-        """A page of jobs, newest first, and how many there are in all."""
-        where, args = ("WHERE status = ?", [status.value]) if status else ("", [])
+        """A page of jobs (``owner``'s, or everyone's), newest first, and how many in all."""
+        terms = [("status = ?", status.value if status else None), ("owner = ?", owner)]
+        chosen = [(term, value) for term, value in terms if value is not None]
+        where = "WHERE " + " AND ".join(t for t, _ in chosen) if chosen else ""
+        args: list[Any] = [v for _, v in chosen]
         with self._lock:
             total = self._db.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
             rows = self._select(
@@ -339,13 +385,35 @@ class JobStore:
                 ).fetchone()[0]
             )
 
+    def usage(self, owner: str, since: datetime) -> Usage:
+        """What ``owner`` has queued and running, and the frames of the jobs they made since
+        ``since``."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT SUM(status = 'queued') AS queued, SUM(status = 'running') AS running,"
+                " SUM(CASE WHEN created_at >= ?2 THEN frames_asked ELSE 0 END) AS frames,"
+                " MIN(CASE WHEN created_at >= ?2 THEN created_at END) AS oldest"
+                " FROM jobs WHERE owner = ?1",
+                (owner, since.isoformat()),
+            ).fetchone()
+        oldest = None if row["oldest"] is None else datetime.fromisoformat(row["oldest"])
+        return Usage(row["queued"] or 0, row["running"] or 0, row["frames"] or 0, oldest)
+
     # A job's life
 
-    def next_queued(self) -> JobRow | None:
-        """Take the queued job of highest priority (oldest first) and mark it running."""
+    def next_queued(self, running_per_owner: int | None = None) -> JobRow | None:
+        """Take the queued job of highest priority (oldest first) and mark it running; with
+        ``running_per_owner``, only of an owner who has fewer jobs running."""
+        quota = (
+            ""
+            if running_per_owner is None
+            else " AND (SELECT COUNT(*) FROM jobs r WHERE r.owner = jobs.owner"
+            f" AND r.status = 'running') < {int(running_per_owner)}"
+        )
         with self._transaction() as db:
             row = db.execute(
-                "SELECT id FROM jobs WHERE status = 'queued' ORDER BY priority DESC, created_at LIMIT 1"
+                f"SELECT id FROM jobs WHERE status = 'queued'{quota}"
+                " ORDER BY priority DESC, created_at LIMIT 1"
             ).fetchone()
             if row is None:
                 return None

@@ -1,0 +1,264 @@
+"""Who may do what, against a real server with ``--auth required``: tokens, ownership,
+quotas and request rates, CORS and the hosts answered."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from service.accounts import RateLimiter, TokenStore, check_quota
+from service.accounts.quotas import QuotaError
+
+from .helpers import DRAG, Server, cli, wait_for
+
+TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
+SMALL = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
+LIMITS = {
+    "max_queued_per_owner": 2,
+    "max_running_per_owner": 1,
+    "max_frames_per_day": 400,
+    "max_requests_per_minute": 600,
+}
+
+
+def make_token(data: Path, name: str, *options: str) -> str:
+    made = cli("token", "create", name, "--data-dir", str(data), *options)
+    assert made.returncode == 0, made.stderr
+    assert "webhook secret:" in made.stderr
+    return made.stdout.strip()
+
+
+@pytest.fixture(scope="module")
+def team(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dict[str, str]]]:
+    root = tmp_path_factory.mktemp("team")
+    data = root / "data"
+    tokens = {name: make_token(data, name) for name in ("alice", "bob", "dave", "erin", "frank")}
+    tokens["root"] = make_token(data, "root", "--admin")
+    (root / "limits.json").write_text(json.dumps(LIMITS))
+    server = Server(
+        data,
+        "--workers", "2", "--auth", "required", "--limits", str(root / "limits.json"),
+        "--cors-origin", "http://page.example", "--allowed-host", "127.0.0.1",
+    )  # fmt: skip
+    server.start()
+    yield server, tokens
+    server.stop()
+
+
+def as_(server: Server, token: str | None) -> httpx.Client:
+    headers = {"Authorization": f"Bearer {token}"} if token else {}
+    return httpx.Client(base_url=server.url, headers=headers, timeout=60)
+
+
+def test_no_token_is_refused_but_health_docs_and_the_page_are_open(
+    team: tuple[Server, dict[str, str]],
+) -> None:
+    server, _ = team
+    with as_(server, None) as anyone:
+        for method, path in [
+            ("GET", "/v1/jobs"),
+            ("POST", "/v1/jobs"),
+            ("GET", "/v1/limits"),
+            ("GET", "/v1/scenes"),
+            ("POST", "/v1/keyframes"),
+            ("GET", "/v1/usage"),
+            ("GET", "/v1/jobs/0123/frames.zip"),
+        ]:
+            refused = anyone.request(method, path, json=SMALL)
+            assert refused.status_code == 401, (method, path)
+            assert refused.headers["www-authenticate"].startswith("Bearer")
+            assert refused.headers["content-type"] == "application/problem+json"
+            assert "Authorization" in refused.json()["detail"]
+        wrong = anyone.get("/v1/jobs", headers={"Authorization": "Bearer arc_not-a-token"})
+        assert wrong.status_code == 401 and "invalid_token" in wrong.headers["www-authenticate"]
+        for path in ("/healthz", "/docs", "/openapi.json", "/"):
+            assert anyone.get(path).status_code == 200, path
+        schemes = anyone.get("/openapi.json").json()["components"]["securitySchemes"]
+        assert any(s["type"] == "http" and s["scheme"] == "bearer" for s in schemes.values())
+
+
+def test_a_users_jobs_are_theirs_alone_and_an_admin_sees_all(
+    team: tuple[Server, dict[str, str]],
+) -> None:
+    server, tokens = team
+    with as_(server, tokens["alice"]) as alice, as_(server, tokens["bob"]) as bob:
+        job = alice.post("/v1/jobs", json=SMALL, headers={"Idempotency-Key": "k"}).json()
+        assert job["owner"] == "alice"
+        batch = alice.post(
+            "/v1/batches", json={"scenes": ["die"], "turntable": {"frames": 2}, "renders": [TINY]}
+        ).json()
+        wait_for(alice, job["id"], ("succeeded",))
+        base = f"/v1/jobs/{job['id']}"
+        routes = [
+            ("GET", base),
+            ("PATCH", base),
+            ("DELETE", base),
+            ("POST", f"{base}/cancel"),
+            ("POST", f"{base}/retry"),
+            ("GET", f"{base}/events"),
+            ("GET", f"{base}/log"),
+            ("GET", f"{base}/frames"),
+            ("GET", f"{base}/frames/0.exr"),
+            ("GET", f"{base}/frames/0.png"),
+            ("GET", f"{base}/frames.zip"),
+            ("GET", f"{base}/animation.usda"),
+            ("GET", f"{base}/keyframes.json"),
+            ("GET", f"{base}/contact-sheet.png"),
+            ("GET", f"{base}/preview.gif"),
+            ("GET", f"/v1/batches/{batch['id']}"),
+        ]
+        for method, path in routes:
+            kwargs: dict[str, Any] = {"json": {"priority": 1}} if method == "PATCH" else {}
+            hidden = bob.request(method, path, **kwargs)
+            assert hidden.status_code == 404, (method, path, hidden.text)
+            assert alice.request("GET", path).status_code == 200 if method == "GET" else True
+        assert bob.get("/v1/jobs").json()["total"] == 0
+        # Bob's key is his own: the same key makes him a job of his own, not Alice's.
+        his = bob.post("/v1/jobs", json=SMALL, headers={"Idempotency-Key": "k"}).json()
+        assert his["id"] != job["id"] and his["owner"] == "bob"
+    with as_(server, tokens["root"]) as admin:
+        assert admin.get(base).status_code == 200
+        owners = {j["owner"] for j in admin.get("/v1/jobs").json()["items"]}
+        assert {"alice", "bob"} <= owners
+
+
+def test_a_revoked_token_is_refused_at_once(team: tuple[Server, dict[str, str]]) -> None:
+    server, tokens = team
+    temporary = make_token(server.data_dir, "temp")
+    with as_(server, temporary) as temp:
+        assert temp.get("/v1/jobs").status_code == 200
+        revoked = cli("token", "revoke", "temp", "--data-dir", str(server.data_dir))
+        assert revoked.returncode == 0
+        assert temp.get("/v1/jobs").status_code == 401
+    listed = cli("token", "list", "--data-dir", str(server.data_dir)).stdout
+    assert "alice\tuser" in listed and "root\tadmin" in listed and "temp" not in listed
+    assert tokens["alice"] not in listed  # never the tokens themselves
+    again = cli("token", "create", "alice", "--data-dir", str(server.data_dir))
+    assert again.returncode != 0 and "revoke it first" in again.stderr
+
+
+def test_quotas_and_the_request_rate_answer_429_with_retry_after(
+    team: tuple[Server, dict[str, str]],
+) -> None:
+    server, tokens = team
+    slow = {**TINY, "width": 64, "height": 64, "spp": 64}
+    long = {"turntable": {"frames": 300}, "scene": "knot", "render": slow}
+    with as_(server, tokens["erin"]) as erin:
+        first = erin.post("/v1/jobs", json=long).json()
+        wait_for(erin, first["id"], ("running",))
+        waiting = [erin.post("/v1/jobs", json=SMALL).json() for _ in range(2)]
+        time.sleep(0.5)  # one running job per owner: the others wait, though the server has room
+        assert {erin.get(f"/v1/jobs/{j['id']}").json()["status"] for j in waiting} == {"queued"}
+        over = erin.post("/v1/jobs", json=SMALL)
+        assert over.status_code == 429 and int(over.headers["retry-after"]) > 0
+        assert "2 jobs waiting" in over.json()["detail"]
+        usage = erin.get("/v1/usage").json()
+        assert usage["owner"] == "erin" and usage["queued"] == 2 and usage["running"] == 1
+        assert usage["frames_last_24h"] == 304
+        for job in (first, *waiting):
+            erin.post(f"/v1/jobs/{job['id']}/cancel")
+    with as_(server, tokens["dave"]) as dave:
+        assert (
+            dave.post("/v1/jobs", json={**SMALL, "turntable": {"frames": 300}}).status_code == 202
+        )
+        over = dave.post("/v1/jobs", json={**SMALL, "turntable": {"frames": 101}})
+        assert over.status_code == 429 and "24 hours" in over.json()["detail"]
+        assert 80_000 < int(over.headers["retry-after"]) <= 86_400
+        assert (
+            dave.post("/v1/jobs", json={**SMALL, "turntable": {"frames": 100}}).status_code == 202
+        )
+    with as_(server, tokens["frank"]) as frank:
+        answers = [frank.post("/v1/keyframes", json=DRAG) for _ in range(100)]
+        limited = [a for a in answers if a.status_code == 429]
+        assert answers[0].status_code == 200 and limited
+        assert int(limited[0].headers["retry-after"]) >= 1
+        assert "a minute" in limited[0].json()["detail"]
+    with as_(server, tokens["bob"]) as bob:  # another owner's rate is their own
+        assert bob.post("/v1/keyframes", json=DRAG).status_code == 200
+
+
+def test_cors_only_for_the_origins_named_and_only_the_hosts_named(
+    team: tuple[Server, dict[str, str]],
+) -> None:
+    server, tokens = team
+    with as_(server, tokens["alice"]) as alice:
+        ask = {
+            "Access-Control-Request-Method": "POST",
+            "Access-Control-Request-Headers": "authorization",
+        }
+        allowed = alice.options("/v1/jobs", headers={"Origin": "http://page.example", **ask})
+        assert allowed.headers.get("access-control-allow-origin") == "http://page.example"
+        other = alice.options("/v1/jobs", headers={"Origin": "http://evil.example", **ask})
+        assert "access-control-allow-origin" not in other.headers
+        rebound = alice.get("/v1/jobs", headers={"Host": "evil.example"})
+        assert rebound.status_code == 400 and "Host" in rebound.json()["detail"]
+
+
+def test_serving_a_public_address_without_auth_is_refused(tmp_path: Path) -> None:
+    refused = cli(
+        "serve", "--host", "0.0.0.0", "--port", "0", "--auth", "off", "--data-dir", str(tmp_path)
+    )  # fmt: skip
+    assert refused.returncode != 0
+    assert "--auth required" in refused.stderr and "--insecure" in refused.stderr
+
+
+def test_tokens_quotas_and_rates_in_process(tmp_path: Path) -> None:
+    store = TokenStore(tmp_path / "jobs.sqlite3")
+    token, secret = store.create("ann")
+    assert token.startswith("arc_") and len(secret) == 64
+    assert store.principal(token) == store.principal(token)
+    principal = store.principal(token)
+    assert principal is not None and principal.name == "ann" and not principal.admin
+    assert principal.sees("ann") and not principal.sees("bea")
+    assert store.principal(token + "x") is None and store.principal("") is None
+    raw = (tmp_path / "jobs.sqlite3").read_bytes()
+    assert token.encode() not in raw  # only its digest is kept
+    for bad in ("", "a b", "x" * 65, "anonymous"):
+        with pytest.raises(ValueError):
+            store.create(bad)
+    assert store.webhook_secret("ann") == secret
+    store.close()
+    with pytest.raises(QuotaError) as over:
+        check_quota(
+            owner="ann", queued=3, frames_today=0, oldest_today=None, adding_jobs=1,
+            adding_frames=1, max_queued=3, max_frames_per_day=None,
+        )  # fmt: skip
+    assert over.value.retry_after > 0
+    limiter = RateLimiter(60, burst=2)
+    assert [limiter.take("ann") for _ in range(2)] == [0.0, 0.0]
+    assert 0.5 < limiter.take("ann") <= 1.0 and limiter.take("bea") == 0.0
+
+
+def test_the_embedded_cluster_admits_no_client_without_its_certificate(tmp_path: Path) -> None:
+    import psutil
+    from distributed import Client
+    from distributed.security import Security
+
+    server = Server(tmp_path / "data", "--workers", "1").start()
+    try:
+        assert server.process is not None
+        listening = {
+            c.laddr.port
+            for c in psutil.Process(server.process.pid).net_connections("tcp")
+            if c.status == psutil.CONN_LISTEN
+        }
+        assert server.port in listening and 8787 not in listening  # no dashboard
+        assert len(listening) == 3  # HTTP, the scheduler and the worker's nanny
+        for port in listening - {server.port}:
+            for address, security in [
+                (f"tcp://127.0.0.1:{port}", None),
+                (f"tls://127.0.0.1:{port}", Security.temporary()),  # a certificate, not its
+            ]:
+                with pytest.raises((OSError, TimeoutError)):
+                    Client(address, security=security, timeout=3).close()
+        with httpx.Client(base_url=server.url) as client:  # its own workers still render
+            job = client.post("/v1/jobs", json=SMALL).json()
+            assert wait_for(client, job["id"], ("succeeded", "failed"))["status"] == "succeeded"
+    finally:
+        server.stop()
