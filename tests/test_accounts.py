@@ -3,7 +3,12 @@ quotas and request rates, CORS and the hosts answered."""
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import http.server
 import json
+import socket
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -27,10 +32,14 @@ LIMITS = {
 }
 
 
+#: Each name's webhook secret, as ``token create`` showed it.
+SECRETS: dict[str, str] = {}
+
+
 def make_token(data: Path, name: str, *options: str) -> str:
     made = cli("token", "create", name, "--data-dir", str(data), *options)
     assert made.returncode == 0, made.stderr
-    assert "webhook secret:" in made.stderr
+    SECRETS[name] = made.stderr.split("webhook secret: ", 1)[1].split()[0]
     return made.stdout.strip()
 
 
@@ -262,3 +271,69 @@ def test_the_embedded_cluster_admits_no_client_without_its_certificate(tmp_path:
             assert wait_for(client, job["id"], ("succeeded", "failed"))["status"] == "succeeded"
     finally:
         server.stop()
+
+
+class Receiver(http.server.ThreadingHTTPServer):
+    """A webhook receiver on 127.0.0.1 that keeps what it was sent."""
+
+    def __init__(self) -> None:
+        self.received: list[tuple[dict[str, str], bytes]] = []
+        outer = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_POST(self) -> None:
+                body = self.rfile.read(int(self.headers["Content-Length"]))
+                outer.received.append((dict(self.headers), body))
+                self.send_response(204)
+                self.end_headers()
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        super().__init__(("127.0.0.1", 0), Handler)
+        threading.Thread(target=self.serve_forever, daemon=True).start()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.server_address[1]}/hook"
+
+
+def test_a_webhook_is_signed_and_a_dead_receiver_slows_nothing(
+    team: tuple[Server, dict[str, str]],
+) -> None:
+    server, tokens = team
+    receiver = Receiver()
+    # A receiver that takes the connection and never answers.
+    silent = socket.socket()
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(16)
+    silent_url = f"http://127.0.0.1:{silent.getsockname()[1]}/hook"
+    try:
+        with as_(server, tokens["alice"]) as alice:
+            far = alice.post("/v1/jobs", json={**SMALL, "notify": {"url": "http://example.com/x"}})
+            assert far.status_code == 422 and far.json()["errors"][0]["path"] == "notify.url"
+            stuck = alice.post("/v1/jobs", json={**SMALL, "notify": {"url": silent_url}}).json()
+            wait_for(alice, stuck["id"], ("succeeded",))
+            began = time.monotonic()
+            job = alice.post("/v1/jobs", json={**SMALL, "notify": {"url": receiver.url}}).json()
+            wait_for(alice, job["id"], ("succeeded",))
+            assert time.monotonic() - began < 10  # the silent receiver held up nobody
+            deadline = time.monotonic() + 30
+            while not receiver.received:
+                assert time.monotonic() < deadline, "no webhook arrived"
+                time.sleep(0.1)
+            headers, body = receiver.received[0]
+            expected = hmac.new(SECRETS["alice"].encode(), body, hashlib.sha256).hexdigest()
+            assert headers["X-Arcball-Signature"] == f"sha256={expected}"
+            assert headers["X-Arcball-Event"] == "job.succeeded"
+            event = json.loads(body)
+            assert event["job"]["id"] == job["id"] and event["job"]["owner"] == "alice"
+            log = alice.get(f"/v1/jobs/{job['id']}/log").text
+            assert "webhook" in log and '"outcome": "delivered"' in log
+            deadline = time.monotonic() + 30
+            while '"outcome": "will retry"' not in alice.get(f"/v1/jobs/{stuck['id']}/log").text:
+                assert time.monotonic() < deadline, "the silent receiver's attempt is not logged"
+                time.sleep(0.2)
+    finally:
+        receiver.shutdown()
+        silent.close()

@@ -1,7 +1,8 @@
 """Property-based fuzzing of the live server from its own OpenAPI schema (schemathesis).
 
 Every generated request must get an answer the schema documents (status, media type, body)
-and never a 5xx, within a time bound, from a real uvicorn with small limits.
+and never a 5xx, within a time bound, from a real uvicorn with small limits and auth
+required: requests carry a valid token, and schemathesis checks that a wrong one is refused.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from service.api import Limits, Settings, create_app
 
-from .helpers import Server
+from .helpers import Server, cli
 
 # A request the schema allows may still be refused with 422 for what no schema can say (a
 # scene that is not shipped, times that go backwards, a price over a limit); every other
@@ -41,13 +42,16 @@ SMALL_LIMITS = {
 
 
 @pytest.fixture(scope="module")
-def fuzzed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+def fuzzed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, str]]:
     folder = tmp_path_factory.mktemp("fuzz")
     (folder / "limits.json").write_text(json.dumps(SMALL_LIMITS))
+    made = cli("token", "create", "fuzzer", "--data-dir", str(folder / "data"))
+    assert made.returncode == 0, made.stderr
     server = Server(
-        folder / "data", "--workers", "1", "--limits", str(folder / "limits.json")
-    ).start()
-    yield server
+        folder / "data", "--workers", "1", "--limits", str(folder / "limits.json"),
+        "--auth", "required",
+    ).start()  # fmt: skip
+    yield server, made.stdout.strip()
     server.stop()
 
 
@@ -57,14 +61,19 @@ SPEC = create_app(Settings(limits=Limits(**SMALL_LIMITS))).openapi()
 OPERATIONS = [result.ok() for result in schemathesis.openapi.from_dict(SPEC).get_all_operations()]
 
 
-def test_the_live_schema_is_the_one_fuzzed(fuzzed: Server) -> None:
-    with fuzzed.client() as client:
+def test_the_live_schema_is_the_one_fuzzed(fuzzed: tuple[Server, str]) -> None:
+    with fuzzed[0].client() as client:
         assert client.get("/openapi.json").json() == SPEC
     assert len(OPERATIONS) >= 20
 
 
 @pytest.mark.parametrize("operation", OPERATIONS, ids=lambda op: op.label)
-def test_every_generated_request_is_answered_as_documented(operation: Any, fuzzed: Server) -> None:
+def test_every_generated_request_is_answered_as_documented(
+    operation: Any, fuzzed: tuple[Server, str]
+) -> None:
+    server, token = fuzzed
+    auth = {"Authorization": f"Bearer {token}"}
+
     @given(case=operation.as_strategy())
     @settings(
         max_examples=EXAMPLES,
@@ -75,7 +84,7 @@ def test_every_generated_request_is_answered_as_documented(operation: Any, fuzze
     )
     def answered(case: Any) -> None:
         began = time.monotonic()
-        response = case.call(base_url=fuzzed.url, timeout=30)
+        response = case.call(base_url=server.url, headers=auth, timeout=30)
         elapsed = time.monotonic() - began
         case.validate_response(response, excluded_checks=[positive_data_acceptance])
         assert elapsed < TIME_BOUND_S, f"{case.method} {case.formatted_path} took {elapsed:.1f} s"
@@ -83,6 +92,6 @@ def test_every_generated_request_is_answered_as_documented(operation: Any, fuzze
     answered()
 
 
-def test_the_server_survived_the_fuzzing(fuzzed: Server) -> None:
-    with fuzzed.client() as client:
+def test_the_server_survived_the_fuzzing(fuzzed: tuple[Server, str]) -> None:
+    with fuzzed[0].client() as client:
         assert client.get("/healthz").json()["status"] == "ok"

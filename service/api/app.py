@@ -16,6 +16,7 @@ from ..jobs.artifacts import JobArtifacts
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
+from ..jobs.webhooks import Notifier
 from . import batches, catalog, files, jobs
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
@@ -74,6 +75,8 @@ def create_app(settings: Settings) -> FastAPI:
         retention = Retention(
             store, artifacts, settings.retention_days, settings.limits.max_store_bytes
         )
+        tokens = TokenStore(settings.data_dir / "jobs.sqlite3")
+        notifier = Notifier(store, tokens.webhook_secret)
         runner = JobRunner(
             store,
             artifacts,
@@ -82,11 +85,12 @@ def create_app(settings: Settings) -> FastAPI:
             settings.limits,
             retention,
             settings.retries,
+            notifier.job_ended,
         )
-        tokens = TokenStore(settings.data_dir / "jobs.sqlite3")
         rate = settings.limits.max_requests_per_minute
         limiter = RateLimiter(rate) if rate else None
         app.state.arcball = AppState(settings, store, artifacts, runner, retention, tokens, limiter)
+        notifier.start()
         runner.start()
         try:
             yield
@@ -94,6 +98,7 @@ def create_app(settings: Settings) -> FastAPI:
             # The running job goes back to the queue before the cluster goes away, so its
             # outstanding chunks end as canceled rather than as failed.
             runner.stop()
+            notifier.stop()
             client.close()
             if cluster is not None:
                 cluster.close()

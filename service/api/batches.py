@@ -9,7 +9,7 @@ from fastapi import APIRouter, Response
 from ..jobs.admission import AdmissionError, admit_job
 from ..jobs.models import BatchCreate, BatchPublic, JobKind, JobStatus
 from ..jobs.store import JobRow, NewJob, request_digest
-from .jobs import IdempotencyKey, check_capacity_for, job_public, reused_key
+from .jobs import IdempotencyKey, check_capacity_for, check_notify, job_public, reused_key
 from .problems import Problem, problems
 from .schema import json_body, request_body
 from .state import Caller, RateLimited, State
@@ -59,6 +59,7 @@ def submit_batch(
         state.store.batch_by_idempotency_key(idempotency_key, owner) if idempotency_key else None
     )
     if found is None:
+        check_notify(state, request.notify)
         jobs, costs = request.jobs(), []
         for index, job in enumerate(jobs):
             try:

@@ -14,9 +14,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..accounts import check_quota
 from ..accounts.quotas import DAY
-from ..jobs.admission import admit_job, check_capacity
-from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus
+from ..jobs.admission import AdmissionError, admit_job, check_capacity
+from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus, Notify
 from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
+from ..jobs.webhooks import target_problem
 from ..jsontypes import JsonInt
 from .problems import Problem, problems
 from .schema import json_body, request_body
@@ -25,6 +26,7 @@ from .state import AppState, Caller, Job, RateLimited, State
 __all__ = [
     "IdempotencyKey",
     "check_capacity_for",
+    "check_notify",
     "frame_public",
     "frames_public",
     "job_public",
@@ -61,6 +63,12 @@ def reused_key() -> Problem:
         "Idempotency-Key: this key was used with a different request body",
         errors=[{"path": "Idempotency-Key", "message": "reused with a different body"}],
     )
+
+
+def check_notify(state: AppState, notify: Notify | None) -> None:
+    """Refuse a webhook to a host the service may not notify."""
+    if notify is not None and (problem := target_problem(notify.url, state.settings.webhook_hosts)):
+        raise AdmissionError([("notify.url", problem)])
 
 
 def check_capacity_for(state: AppState, owner: str, frames: list[int]) -> None:
@@ -122,6 +130,7 @@ def submit_job(
     owner = caller.name
     found = state.store.by_idempotency_key(idempotency_key, owner) if idempotency_key else None
     if found is None:
+        check_notify(state, request.notify)
         cost = admit_job(request, state.settings.limits)
         check_capacity_for(state, owner, [cost.frames])
         job, created = state.store.create(

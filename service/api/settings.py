@@ -61,6 +61,8 @@ class Settings:
         Origins allowed to call from a browser; none: CORS is off.
     allowed_hosts : tuple of str
         ``Host`` headers answered; none: any.
+    webhook_hosts : tuple of str
+        Hosts webhooks may be sent to, besides loopback ones.
     retention_days : float or None
         Finished jobs older than this are deleted (and the oldest go first when the store
         passes ``limits.max_store_bytes``); None keeps every job until it is deleted.
@@ -78,6 +80,7 @@ class Settings:
     auth: bool = False
     cors_origins: tuple[str, ...] = ()
     allowed_hosts: tuple[str, ...] = ()
+    webhook_hosts: tuple[str, ...] = ()
     retention_days: float | None = None
     limits: Limits = field(default_factory=Limits)
 

@@ -95,6 +95,10 @@ def serve(
         list[str] | None,
         typer.Option(help="A Host header to answer (repeatable); default: any."),
     ] = None,
+    webhook_host: Annotated[
+        list[str] | None,
+        typer.Option(help="A host webhooks may notify (repeatable); default: loopback only."),
+    ] = None,
     retention_days: Annotated[
         float | None,
         typer.Option(
@@ -133,6 +137,7 @@ def serve(
         auth=required,
         cors_origins=tuple(cors_origin or ()),
         allowed_hosts=tuple(allowed_host or ()),
+        webhook_hosts=tuple(webhook_host or ()),
         retention_days=retention_days,
         limits=chosen,
     )

@@ -138,6 +138,22 @@ class TurntableSpec(_Strict):
         return x, y, z
 
 
+Ending = Literal["succeeded", "failed", "canceled"]
+ENDINGS: tuple[Ending, ...] = ("succeeded", "failed", "canceled")
+
+
+class Notify(_Strict):
+    """A webhook: where to POST the job's event, and for which endings."""
+
+    url: str = Field(
+        min_length=1,
+        max_length=2000,
+        description="http:// or https://, on a host the service may notify (loopback, or "
+        "one given by serve --webhook-host).",
+    )
+    events: list[Ending] = Field(default_factory=lambda: list(ENDINGS), min_length=1, max_length=3)
+
+
 class JobCreate(_Strict):
     """A render job: a drag path or a turntable, on a shipped scene."""
 
@@ -147,6 +163,7 @@ class JobCreate(_Strict):
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
     render: RenderSettings = Field(default_factory=RenderSettings)
     priority: JsonInt = Field(50, ge=0, le=100, description="Higher runs first.")
+    notify: Notify | None = Field(None, description="A webhook for when the job ends.")
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:
@@ -169,6 +186,7 @@ class BatchCreate(_Strict):
         default_factory=lambda: [RenderSettings()], min_length=1, max_length=20
     )
     priority: JsonInt = Field(50, ge=0, le=100)
+    notify: Notify | None = Field(None, description="A webhook for each of its jobs.")
 
     def jobs(self) -> list[JobCreate]:
         return [
@@ -178,6 +196,7 @@ class BatchCreate(_Strict):
                 animation=self.animation,
                 render=render,
                 priority=self.priority,
+                notify=self.notify,
             )
             for scene in self.scenes
             for render in self.renders

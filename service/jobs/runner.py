@@ -94,6 +94,8 @@ class JobRunner:
     retries : int
         How often a chunk is tried again (on a worker that died, on an error) before its
         frames count as failed.
+    on_end : callable, optional
+        Told of each job that ends, ``(job, request, status, error)``; it must return at once.
     """
 
     def __init__(
@@ -105,6 +107,7 @@ class JobRunner:
         limits: Limits,
         retention: Retention,
         retries: int = 2,
+        on_end: Callable[[JobRow, JobCreate, JobStatus, str | None], None] | None = None,
     ) -> None:
         self.store = store
         self.artifacts = artifacts
@@ -114,6 +117,7 @@ class JobRunner:
         self.limits = limits
         self.retention = retention
         self.retries = retries
+        self.on_end = on_end
         self._running: dict[str, _Running] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="job-runner", daemon=True)
@@ -203,11 +207,12 @@ class JobRunner:
             job = self.store.next_queued(self.limits.max_running_per_owner)
             if job is None:
                 return
+            request = JobCreate.model_validate(self.store.request(job.id))
             try:
-                self._running[job.id] = self._start(job)
+                self._running[job.id] = self._start(job, request)
             except Exception as exc:
                 log.exception("job %s failed", job.id)
-                self.store.finish(job.id, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
+                self._finish(job, request, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
 
     def _follow_requests(self) -> None:
         """Cancel requests and priority changes made since the last look."""
@@ -282,7 +287,14 @@ class JobRunner:
         if orphans:
             self.artifacts.frames.remove(orphans)
             log.info("job %s: removed %d unreferenced frame file(s)", running.job.id, len(orphans))
-        self.store.finish(running.job.id, status, error)
+        self._finish(running.job, running.request, status, error)
+
+    def _finish(
+        self, job: JobRow, request: JobCreate, status: JobStatus, error: str | None
+    ) -> None:
+        self.store.finish(job.id, status, error)
+        if self.on_end is not None:
+            self.on_end(job, request, status, error)
 
     # A job's steps
 
@@ -320,9 +332,8 @@ class JobRunner:
             shutil.rmtree(folder, ignore_errors=True)
         self.store.prepare(job.id, len(animation.frame_times))
 
-    def _start(self, job: JobRow) -> _Running:
+    def _start(self, job: JobRow, request: JobCreate) -> _Running:
         """Prepare a job taken from the queue and split its outstanding frames into chunks."""
-        request = JobCreate.model_validate(self.store.request(job.id))
         if not job.prepared:
             self._prepare(job, request)
         options = request.render.options()

@@ -619,6 +619,11 @@ class JobStore:
 
     # Events
 
+    def log_event(self, job_id: str, kind: str, data: dict[str, Any]) -> None:
+        """Add an event to a job's log (and its event stream)."""
+        with self._transaction() as db:
+            self._event(db, job_id, kind, data)
+
     def events_after(self, job_id: str, seq: int, limit: int = 1000) -> list[EventRow]:
         """Up to ``limit`` of a job's events after ``seq``, in order."""
         with self._lock:
