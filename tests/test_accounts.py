@@ -47,7 +47,8 @@ def make_token(data: Path, name: str, *options: str) -> str:
 def team(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dict[str, str]]]:
     root = tmp_path_factory.mktemp("team")
     data = root / "data"
-    tokens = {name: make_token(data, name) for name in ("alice", "bob", "dave", "erin", "frank")}
+    names = ("alice", "bob", "dave", "erin", "frank", "gina")
+    tokens = {name: make_token(data, name) for name in names}
     tokens["root"] = make_token(data, "root", "--admin")
     (root / "limits.json").write_text(json.dumps(LIMITS))
     server = Server(
@@ -233,6 +234,10 @@ def test_tokens_quotas_and_rates_in_process(tmp_path: Path) -> None:
             store.create(bad)
     assert store.webhook_secret("ann") == secret
     store.close()
+    shown = cli("token", "anonymous-secret", "--data-dir", str(tmp_path))
+    assert shown.returncode == 0 and len(shown.stdout.strip()) == 64
+    again = cli("token", "anonymous-secret", "--data-dir", str(tmp_path)).stdout
+    assert again == shown.stdout  # made once, then kept
     with pytest.raises(QuotaError) as over:
         check_quota(
             owner="ann", queued=3, frames_today=0, oldest_today=None, adding_jobs=1,
@@ -337,3 +342,60 @@ def test_a_webhook_is_signed_and_a_dead_receiver_slows_nothing(
     finally:
         receiver.shutdown()
         silent.close()
+
+
+def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
+    team: tuple[Server, dict[str, str]], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from arcball_client import (
+        ArcballClient,
+        ArcballError,
+        NotFound,
+        ProblemError,
+        RateLimited,
+        Unauthorized,
+    )
+    from arcball_client import TransportError as ClientTransportError
+
+    server, tokens = team
+    with ArcballClient(server.url) as nobody, pytest.raises(Unauthorized) as refused:
+        nobody.jobs()
+    assert refused.value.status == 401 and "token" in refused.value.detail
+    monkeypatch.setenv("ARCBALL_TOKEN", tokens["alice"])
+    monkeypatch.setenv("ARCBALL_SERVER", server.url)
+    with ArcballClient() as alice:
+        job = alice.submit_turntable("gnomon", turntable={"frames": 2}, render=TINY)
+        assert alice.wait(job["id"])["status"] == "succeeded"
+        frames = alice._call("GET", f"/v1/jobs/{job['id']}/frames").json()
+        link, digest = frames[1]["links"]["exr"], frames[1]["exr"]
+        whole = alice._call("GET", link).content
+        target = tmp_path / "frame.exr"
+        (tmp_path / ".frame.exr.partial").write_bytes(whole[:100])  # an earlier try stopped
+        alice.fetch(link, target, digest)
+        assert target.read_bytes() == whole
+        (tmp_path / ".frame.exr.partial").write_bytes(b"\0" * 100)  # a corrupted start
+        with pytest.raises(ArcballError, match="SHA-256"):
+            alice.fetch(link, tmp_path / "frame.exr", digest)
+        assert not (tmp_path / ".frame.exr.partial").exists()
+    with ArcballClient(token=tokens["bob"]) as bob, pytest.raises(NotFound):
+        bob.job(job["id"])
+    with ArcballClient(token=tokens["gina"]) as gina:
+        gina.cancel(gina.submit_turntable("die", turntable={"frames": 400}, render=TINY)["id"])
+        with pytest.raises(RateLimited) as limited:
+            gina.submit_turntable("die", turntable={"frames": 1}, render=TINY)
+        assert limited.value.retry_after > 30  # too long to wait out: raised at once
+        with pytest.raises(ProblemError) as never:
+            gina.submit_turntable("die", turntable={"frames": 401}, render=TINY)
+        assert never.value.status == 422 and "in a day" in never.value.detail
+    with ArcballClient("http://127.0.0.1:9"), pytest.raises(ClientTransportError):
+        ArcballClient("http://127.0.0.1:9").jobs()
+
+    monkeypatch.delenv("ARCBALL_TOKEN")
+    down = cli("jobs", "--server", "http://127.0.0.1:9")
+    assert down.returncode != 0 and "Traceback" not in down.stderr
+    assert len(down.stderr.strip().splitlines()) == 1 and "cannot reach" in down.stderr
+    unauthorized = cli("jobs")
+    assert unauthorized.returncode != 0 and len(unauthorized.stderr.strip().splitlines()) == 1
+    assert "401" in unauthorized.stderr
+    allowed = cli("jobs", "--token", tokens["alice"])
+    assert allowed.returncode == 0 and job["id"] in allowed.stdout

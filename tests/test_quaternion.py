@@ -196,3 +196,12 @@ def test_broadcasting_over_batches() -> None:
     assert quaternion_multiply(q, IDENTITY).shape == (3, 4)
     assert matrix_from_quaternion(q[None]).shape == (1, 3, 3, 3)
     assert quaternion_from_matrix(matrix_from_quaternion(q[None])).shape == (1, 3, 4)
+
+
+def test_nearly_opposite_vectors_keep_their_small_difference() -> None:
+    tiny = 1.30609381e-09  # once found by Hypothesis: 1 + a·b rounded to 0
+    a = np.array([1.0, 0.0, tiny]) / np.linalg.norm([1.0, 0.0, tiny])
+    b = np.array([-1.0, 0.0, 0.0])
+    q = quaternion_from_vectors(a, b)
+    assert np.allclose(rotate_vectors(q, a), b, atol=1e-15)
+    assert abs(angle_between(IDENTITY, q) - (np.pi - tiny)) < 1e-15

@@ -406,7 +406,7 @@ def test_server_killed_mid_job_finishes_after_restart(tmp_path: Path) -> None:
 
 
 def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:
-    from arcball_client import ArcballClient, ServiceError
+    from arcball_client import ArcballClient, ProblemError
 
     with ArcballClient(server.url) as client:
         job = client.submit_turntable("gnomon", turntable={"frames": 2}, render=TINY)
@@ -420,7 +420,7 @@ def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:
             "frame.0001.exr",
             "frame.0001.png",
         }
-        with pytest.raises(ServiceError) as info:
+        with pytest.raises(ProblemError) as info:
             client.submit_turntable("teapot")
         assert info.value.status == 422 and "teapot" in info.value.detail
     example = str(ROOT / "examples" / "slow-stroke.json")

@@ -27,7 +27,7 @@ from service.rotation import (
     quaternion_multiply,
 )
 
-from .helpers import Server, launch_chromium
+from .helpers import Server, cli, launch_chromium
 
 
 @pytest.fixture(scope="module")
@@ -380,3 +380,43 @@ def test_the_preview_frames_the_model_as_the_render_does(
     assert np.linalg.norm(np.argwhere(seen).mean(0) - np.argwhere(rendered).mean(0)) < 1.0
     for corner in (np.min, np.max):
         assert np.abs(corner(np.argwhere(seen), 0) - corner(np.argwhere(rendered), 0)).max() <= 2
+
+
+def test_with_auth_required_the_page_asks_for_a_token_once(
+    browser: Browser, tmp_path: Path
+) -> None:
+    made = cli("token", "create", "painter", "--data-dir", str(tmp_path / "data"))
+    assert made.returncode == 0, made.stderr
+    token = made.stdout.strip()
+    guarded = Server(tmp_path / "data", "--workers", "1", "--auth", "required").start()
+    opened = browser.new_page(viewport={"width": 1200, "height": 800})
+    asked: list[str] = []
+
+    def answer(dialog: Any) -> None:
+        asked.append(dialog.message)
+        dialog.accept(token)
+
+    opened.on("dialog", answer)
+    try:
+        opened.goto(guarded.url + "/")
+        opened.wait_for_selector("#view[data-scene='gnomon']")  # the scenes came after the token
+        assert len(asked) == 1 and "token" in asked[0]
+        opened.select_option("#size", "160x120")
+        opened.fill("#spp", "1")
+        drag(opened, line((-100, 20), (100, -20), steps=30), pause_ms=15)
+        opened.click("#render")
+        opened.wait_for_selector("#results:not([hidden])", timeout=120_000)
+        # The frames and the event stream came with the session's cookie.
+        opened.wait_for_function("document.querySelector('#flip-image').naturalWidth === 160")
+        assert len(asked) == 1
+        assert httpx.get(guarded.url + "/v1/jobs").status_code == 401  # no cookie, no token
+        cookie = {c["name"]: c["value"] for c in opened.context.cookies()}["arcball_session"]
+        # The cookie alone cannot change anything: another site's page could send it.
+        forged = httpx.post(
+            guarded.url + "/v1/jobs", json={"turntable": {"frames": 1}, "scene": "die"},
+            cookies={"arcball_session": cookie},
+        )  # fmt: skip
+        assert forged.status_code == 401 and "X-Arcball-Session" in forged.json()["detail"]
+    finally:
+        opened.close()
+        guarded.stop()

@@ -24,16 +24,47 @@ async function problemMessage(response, what) {
   return new ServiceError(`${what}: ${detail}`, { status: response.status, errors });
 }
 
+// A service run with --auth required answers 401 until the page has a session: the person
+// is asked for a token once, the service keeps it in a cookie for the browser's session, and
+// that cookie also carries the event stream and the frames. Changes made under the cookie
+// say so with a header, which no other site's page may send.
+const SESSION_HEADER = { "X-Arcball-Session": "1" };
+let signingIn = null;
+
+function signIn() {
+  signingIn ??= (async () => {
+    const token = window.prompt("This service needs a token (arcball-render token create NAME):");
+    if (!token) throw new ServiceError("Signing in: no token was given", { status: 401 });
+    const response = await fetch("v1/session", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ token: token.trim() }),
+    });
+    if (!response.ok) throw await problemMessage(response, "Signing in");
+  })().finally(() => {
+    signingIn = null;
+  });
+  return signingIn;
+}
+
 /** JSON from the service, or a ServiceError saying `what` failed and why. */
-export async function requestJSON(path, what, options = {}) {
+export async function requestJSON(path, what, options = {}, signedIn = false) {
   let response;
   try {
     response = await fetch(path, {
       ...options,
-      headers: { Accept: "application/json", ...(options.body ? { "Content-Type": "application/json" } : {}) },
+      headers: {
+        Accept: "application/json",
+        ...SESSION_HEADER,
+        ...(options.body ? { "Content-Type": "application/json" } : {}),
+      },
     });
   } catch (error) {
     throw new ServiceError(`${what}: cannot reach the service (${error.message})`);
+  }
+  if (response.status === 401 && !signedIn) {
+    await signIn();
+    return requestJSON(path, what, options, true);
   }
   if (!response.ok) throw await problemMessage(response, what);
   return response.json();

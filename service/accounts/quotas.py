@@ -12,9 +12,10 @@ DAY = timedelta(days=1)
 
 
 class QuotaError(RuntimeError):
-    """Over a quota: what and until when, in ``retry_after`` seconds."""
+    """Over a quota: what, and in how many seconds it may fit (``retry_after``); None when
+    it never will (more than the whole quota)."""
 
-    def __init__(self, message: str, retry_after: int) -> None:
+    def __init__(self, message: str, retry_after: int | None) -> None:
         super().__init__(message)
         self.retry_after = retry_after
 
@@ -42,6 +43,12 @@ def check_quota(
             f"{owner} has {queued} jobs waiting, and may have {max_queued} "
             f"({adding_jobs} more asked for); try again once some have started",
             30,
+        )
+    if max_frames_per_day is not None and adding_frames > max_frames_per_day:
+        raise QuotaError(
+            f"{adding_frames} frames are more than {owner} may ask for in a day "
+            f"({max_frames_per_day})",
+            None,
         )
     if max_frames_per_day is not None and frames_today + adding_frames > max_frames_per_day:
         now = now or datetime.now(UTC)

@@ -120,7 +120,7 @@ class TokenStore:
 
     def webhook_secret(self, name: str) -> str:
         """The secret that signs ``name``'s webhook events; made for the anonymous owner on
-        first use (``arcball-render token secret anonymous`` shows it)."""
+        first use (``arcball-render token anonymous-secret`` shows it)."""
         with self._lock:
             row = self._db.execute(
                 "SELECT webhook_secret FROM tokens WHERE name = ?", (name,)

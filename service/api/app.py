@@ -17,7 +17,7 @@ from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from ..jobs.webhooks import Notifier
-from . import batches, catalog, files, jobs
+from . import batches, catalog, files, jobs, session
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
 from .settings import Settings
@@ -122,6 +122,7 @@ def create_app(settings: Settings) -> FastAPI:
     if settings.allowed_hosts:
         app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)
     app.include_router(catalog.health)
+    app.include_router(session.router)
     for module in (catalog, jobs, batches, files):
         app.include_router(
             module.router, dependencies=[Depends(authenticate)], responses=problems(401)

@@ -146,6 +146,8 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(QuotaError)
     async def _quota(request: Request, exc: QuotaError) -> JSONResponse:
+        if exc.retry_after is None:  # no wait makes it fit: a request over the whole quota
+            return problem_response(422, str(exc), request.url.path)
         headers = {"Retry-After": str(exc.retry_after)}
         return problem_response(429, str(exc), request.url.path, headers=headers)
 

@@ -16,7 +16,16 @@ from ..jobs.store import JobRow, JobStore
 from .problems import Problem
 from .settings import Settings
 
-__all__ = ["AppState", "Caller", "Job", "RateLimited", "State", "authenticate"]
+__all__ = [
+    "SESSION_COOKIE",
+    "SESSION_HEADER",
+    "AppState",
+    "Caller",
+    "Job",
+    "RateLimited",
+    "State",
+    "authenticate",
+]
 
 
 @dataclass
@@ -49,21 +58,40 @@ _bearer = HTTPBearer(
 
 _CHALLENGE = 'Bearer realm="arcball-render"'
 
+#: The cookie the web page's session keeps its token in (``POST /v1/session``).
+SESSION_COOKIE = "arcball_session"
+
+#: What a page sends with a request that changes something under its session cookie: a
+#: header no other site's page may send without the service's CORS consent.
+SESSION_HEADER = "X-Arcball-Session"
+
 
 def authenticate(
     state: State,
+    request: Request,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> Principal:
-    """Who is calling: the token's name, or the anonymous admin when auth is off."""
+    """Who is calling: the token's name, or the anonymous admin when auth is off.
+
+    The token comes as ``Authorization: Bearer``, or from the web page's session cookie.
+    """
     if not state.settings.auth:
         return Principal(ANONYMOUS, admin=True)
-    if credentials is None:
+    token = credentials.credentials if credentials else request.cookies.get(SESSION_COOKIE)
+    if token is None:
         raise Problem(
             401,
             "Authorization: this service needs a token, sent as 'Authorization: Bearer TOKEN'",
             headers={"WWW-Authenticate": _CHALLENGE},
         )
-    principal = state.tokens.principal(credentials.credentials)
+    unsafe = request.method not in ("GET", "HEAD")
+    if credentials is None and unsafe and request.headers.get(SESSION_HEADER) != "1":
+        raise Problem(
+            401,
+            f"{SESSION_HEADER}: a change made under a session cookie needs this header",
+            headers={"WWW-Authenticate": _CHALLENGE},
+        )
+    principal = state.tokens.principal(token)
     if principal is None:
         raise Problem(
             401,

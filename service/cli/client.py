@@ -7,15 +7,22 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from arcball_client import ArcballClient, ServiceError
+from arcball_client import DEFAULT_SERVER, ArcballClient, ArcballError
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
 from .common import fail, read_text
 
 __all__ = ["cancel", "delete", "download", "job", "jobs", "retry", "submit"]
 
-Server = Annotated[str, typer.Option("--server", help="The service's base URL.")]
-DEFAULT_SERVER = "http://127.0.0.1:8000"
+Server = Annotated[
+    str, typer.Option("--server", envvar="ARCBALL_SERVER", help="The service's base URL.")
+]
+Token = Annotated[
+    str | None,
+    typer.Option(
+        "--token", envvar="ARCBALL_TOKEN", help="A bearer token (a service with --auth required)."
+    ),
+]
 
 
 def _print(data: Any) -> None:
@@ -60,10 +67,11 @@ def submit(
     download_to: Annotated[
         Path | None, typer.Option("--download", help="Download the results here (implies --wait).")
     ] = None,
+    token: Token = None,
 ) -> None:
     """Submit a drag path (or a turntable) to a running service."""
     render = {"width": width, "height": height, "spp": spp, "denoise": denoise}
-    with ArcballClient(server) as client:
+    with ArcballClient(server, token=token) as client:
         try:
             if turntable is not None:
                 created = client.submit_turntable(
@@ -82,7 +90,7 @@ def submit(
             if download_to is not None:
                 written = client.download(created["id"], download_to)
                 typer.echo(f"downloaded {len(written)} files to {download_to}")
-        except ServiceError as exc:
+        except ArcballError as exc:
             fail(f"{server}: {exc}")
         except (OSError, json.JSONDecodeError) as exc:
             fail(str(exc))
@@ -93,49 +101,53 @@ def submit(
         raise typer.Exit(1)
 
 
-def _call(server: str, action: str, *args: Any) -> Any:
-    with ArcballClient(server) as client:
+def _call(server: str, token: str | None, action: str, *args: Any) -> Any:
+    """One call of the client; whatever fails is one line and a non-zero exit."""
+    with ArcballClient(server, token=token) as client:
         try:
             return getattr(client, action)(*args)
-        except ServiceError as exc:
+        except ArcballError as exc:
             fail(f"{server}: {exc}")
         except OSError as exc:
-            fail(f"{server}: {exc}")
+            fail(str(exc))
 
 
 def jobs(
     server: Server = DEFAULT_SERVER,
     status: Annotated[str | None, typer.Option(help="Only jobs of this status.")] = None,
+    token: Token = None,
 ) -> None:
     """List jobs, newest first."""
-    for item in _call(server, "jobs", status)["items"]:
+    for item in _call(server, token, "jobs", status)["items"]:
         typer.echo(
             f"{item['id']}  {item['status']:<10} {item['kind']:<9} {item['scene']:<8} {item['frames_done']}/{item['frames_total']}"
         )
 
 
-def job(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+def job(job_id: str, server: Server = DEFAULT_SERVER, token: Token = None) -> None:
     """Show one job."""
-    _print(_call(server, "job", job_id))
+    _print(_call(server, token, "job", job_id))
 
 
-def cancel(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+def cancel(job_id: str, server: Server = DEFAULT_SERVER, token: Token = None) -> None:
     """Cancel a job."""
-    _print(_call(server, "cancel", job_id))
+    _print(_call(server, token, "cancel", job_id))
 
 
-def retry(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+def retry(job_id: str, server: Server = DEFAULT_SERVER, token: Token = None) -> None:
     """Retry a failed or canceled job's missing frames."""
-    _print(_call(server, "retry", job_id))
+    _print(_call(server, token, "retry", job_id))
 
 
-def delete(job_id: str, server: Server = DEFAULT_SERVER) -> None:
+def delete(job_id: str, server: Server = DEFAULT_SERVER, token: Token = None) -> None:
     """Delete a finished job: its files, events and the frames no other job shares."""
-    _call(server, "delete", job_id)
+    _call(server, token, "delete", job_id)
     typer.echo(f"deleted job {job_id}")
 
 
-def download(job_id: str, folder: Path, server: Server = DEFAULT_SERVER) -> None:
-    """Download a job's USD, keyframes, previews and frames."""
-    written = _call(server, "download", job_id, folder)
+def download(
+    job_id: str, folder: Path, server: Server = DEFAULT_SERVER, token: Token = None
+) -> None:
+    """Download a job's USD, keyframes, previews and frames (checked against their digests)."""
+    written = _call(server, token, "download", job_id, folder)
     typer.echo(f"downloaded {len(written)} files to {folder}")

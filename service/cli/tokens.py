@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from ..accounts import TokenStore
+from ..accounts import ANONYMOUS, TokenStore
 
 __all__ = ["token"]
 
@@ -65,3 +65,14 @@ def revoke(name: str, data_dir: DataDir = Path("data")) -> None:
         typer.echo(f"{name!r} has no token", err=True)
         raise typer.Exit(1)
     typer.echo(f"revoked {name}")
+
+
+@token.command("anonymous-secret")
+def anonymous_secret(data_dir: DataDir = Path("data")) -> None:
+    """The secret that signs the webhooks of jobs made with auth off (made on first use).
+
+    A named owner's secret is shown once, by `token create`.
+    """
+    store = _tokens(data_dir)
+    typer.echo(store.webhook_secret(ANONYMOUS))
+    store.close()

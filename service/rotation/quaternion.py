@@ -310,8 +310,10 @@ def matrix_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
 def quaternion_from_vectors(a: ArrayLike, b: ArrayLike) -> Array:
     """The shortest rotation taking unit vector ``a`` to unit vector ``b`` (once the arc).
 
-    ``normalize(1 + a·b, a × b)``: the half-way trick, exact for small arcs. For opposite
-    vectors, where the axis is undefined, it turns by π about an axis perpendicular to ``a``.
+    ``normalize(1 + a·b, a × b)``: the half-way trick, exact for small arcs. Near opposite
+    vectors ``1 + a·b`` cancels to nothing, so it is taken as ``|a × b|² / (1 − a·b)`` there,
+    which is the same number without the cancellation. For opposite vectors, where the axis
+    is undefined, it turns by π about an axis perpendicular to ``a``.
 
     Parameters
     ----------
@@ -322,7 +324,12 @@ def quaternion_from_vectors(a: ArrayLike, b: ArrayLike) -> Array:
     ndarray, shape (..., 4)
     """
     a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
-    q = np.concatenate([1.0 + np.sum(a * b, axis=-1, keepdims=True), np.cross(a, b)], axis=-1)
+    cos = np.sum(a * b, axis=-1, keepdims=True)
+    cross = np.cross(a, b)
+    sin2 = np.sum(cross * cross, axis=-1, keepdims=True)
+    w = 1.0 + cos
+    np.divide(sin2, 1.0 - cos, out=w, where=cos < 0.0)
+    q = np.concatenate([w, cross], axis=-1)
     norm = _vector_norm(q)
     opposite = norm < 1e-12
     if np.any(opposite):
