@@ -183,8 +183,13 @@ def test_quotas_and_the_request_rate_answer_429_with_retry_after(
         assert (
             dave.post("/v1/jobs", json={**SMALL, "turntable": {"frames": 100}}).status_code == 202
         )
+    # A drag of two samples: the requests come faster than the bucket refills.
+    quick = {
+        "viewport": {"width": 800, "height": 600},
+        "strokes": [{"samples": [[0.0, 400.0, 300.0], [0.1, 410.0, 300.0]]}],
+    }
     with as_(server, tokens["frank"]) as frank:
-        answers = [frank.post("/v1/keyframes", json=DRAG) for _ in range(100)]
+        answers = [frank.post("/v1/keyframes", json=quick) for _ in range(100)]
         limited = [a for a in answers if a.status_code == 429]
         assert answers[0].status_code == 200 and limited
         assert int(limited[0].headers["retry-after"]) >= 1
@@ -365,10 +370,10 @@ def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
     monkeypatch.setenv("ARCBALL_SERVER", server.url)
     with ArcballClient() as alice:
         job = alice.submit_turntable("gnomon", turntable={"frames": 2}, render=TINY)
-        assert alice.wait(job["id"])["status"] == "succeeded"
-        frames = alice._call("GET", f"/v1/jobs/{job['id']}/frames").json()
-        link, digest = frames[1]["links"]["exr"], frames[1]["exr"]
-        whole = alice._call("GET", link).content
+        assert alice.wait(job.id).status == "succeeded"
+        frame = alice.frames(job.id)[1]
+        link, digest = frame.links["exr"], frame.exr
+        whole = alice.fetch(link, tmp_path / "whole.exr", digest).read_bytes()
         target = tmp_path / "frame.exr"
         (tmp_path / ".frame.exr.partial").write_bytes(whole[:100])  # an earlier try stopped
         alice.fetch(link, target, digest)
@@ -378,9 +383,9 @@ def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
             alice.fetch(link, tmp_path / "frame.exr", digest)
         assert not (tmp_path / ".frame.exr.partial").exists()
     with ArcballClient(token=tokens["bob"]) as bob, pytest.raises(NotFound):
-        bob.job(job["id"])
+        bob.job(job.id)
     with ArcballClient(token=tokens["gina"]) as gina:
-        gina.cancel(gina.submit_turntable("die", turntable={"frames": 400}, render=TINY)["id"])
+        gina.cancel(gina.submit_turntable("die", turntable={"frames": 400}, render=TINY).id)
         with pytest.raises(RateLimited) as limited:
             gina.submit_turntable("die", turntable={"frames": 1}, render=TINY)
         assert limited.value.retry_after > 30  # too long to wait out: raised at once
@@ -398,4 +403,4 @@ def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
     assert unauthorized.returncode != 0 and len(unauthorized.stderr.strip().splitlines()) == 1
     assert "401" in unauthorized.stderr
     allowed = cli("jobs", "--token", tokens["alice"])
-    assert allowed.returncode == 0 and job["id"] in allowed.stdout
+    assert allowed.returncode == 0 and job.id in allowed.stdout

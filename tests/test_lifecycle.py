@@ -84,7 +84,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
             job = submit_and_wait_for_frames(client, body, 1)
             follower = threading.Thread(target=lambda: events.extend(sse_events(client, job["id"])))
             follower.start()
-            waited: list[dict[str, Any]] = []  # the Python client rides out the restart
+            waited: list[Any] = []  # the Python client rides out the restart
             waiter = threading.Thread(
                 target=lambda: waited.append(ArcballClient(server.url).wait(job["id"]))
             )
@@ -116,7 +116,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
             assert_complete(client, data, job["id"], 400)
             assert_complete(client, data, second["id"], 400)
             waiter.join(timeout=60)
-            assert waited and waited[0]["status"] == "succeeded"
+            assert waited and waited[0].status == "succeeded"
     finally:
         back.stop()
 

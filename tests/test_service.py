@@ -410,10 +410,10 @@ def test_python_client_and_cli_submit(server: Server, tmp_path: Path) -> None:
 
     with ArcballClient(server.url) as client:
         job = client.submit_turntable("gnomon", turntable={"frames": 2}, render=TINY)
-        kinds = [event.type for event in client.events(job["id"])]
+        kinds = [event.type for event in client.events(job.id)]
         assert kinds[0] == "status" and "progress" in kinds
-        assert client.job(job["id"])["status"] == "succeeded"
-        written = client.download(job["id"], tmp_path / "client")
+        assert client.job(job.id).status == "succeeded"
+        written = client.download(job.id, tmp_path / "client")
         assert {p.name for p in written} >= {
             "animation.usda",
             "keyframes.json",

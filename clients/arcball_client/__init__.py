@@ -3,17 +3,21 @@
 >>> from arcball_client import ArcballClient
 >>> with ArcballClient("http://127.0.0.1:8000") as client:           # doctest: +SKIP
 ...     job = client.submit_drag(drag, scene="gnomon", render={"width": 256, "height": 256})
-...     for event in client.events(job["id"]):
+...     for event in client.follow(job.id):
 ...         print(event.type, event.data)
-...     client.download(job["id"], "out/")
+...     client.download(job.id, "out/")
 
-The server and token default to ``ARCBALL_SERVER`` and ``ARCBALL_TOKEN``. Every failure is an
-:class:`ArcballError`: :class:`TransportError` when the service cannot be reached, or a
-:class:`ProblemError` (``NotFound``, ``Unauthorized``, ``Conflict``, ``RateLimited``,
-``LimitExceeded``) with the service's own words.
+:class:`AsyncArcballClient` has the same methods, awaited. The server and token default to
+``ARCBALL_SERVER`` and ``ARCBALL_TOKEN``. Answers are typed (:class:`Job`, :class:`Frame`,
+:class:`Batch`, :class:`Limits`, :class:`Usage`). Every failure is an :class:`ArcballError`:
+:class:`TransportError` when the service cannot be reached, or a :class:`ProblemError`
+(``NotFound``, ``Unauthorized``, ``Conflict``, ``RateLimited``, ``LimitExceeded``) with the
+service's own words.
 """
 
-from ._client import DEFAULT_SERVER, FINISHED, ArcballClient, Event
+from ._async import AsyncArcballClient
+from ._calls import DEFAULT_SERVER, FINISHED
+from ._client import ArcballClient
 from ._errors import (
     ArcballError,
     Conflict,
@@ -24,18 +28,26 @@ from ._errors import (
     TransportError,
     Unauthorized,
 )
+from ._models import Batch, Event, Frame, Job, JobPage, Limits, Usage
 
 __all__ = [
     "DEFAULT_SERVER",
     "FINISHED",
     "ArcballClient",
     "ArcballError",
+    "AsyncArcballClient",
+    "Batch",
     "Conflict",
     "Event",
+    "Frame",
+    "Job",
+    "JobPage",
     "LimitExceeded",
+    "Limits",
     "NotFound",
     "ProblemError",
     "RateLimited",
     "TransportError",
     "Unauthorized",
+    "Usage",
 ]

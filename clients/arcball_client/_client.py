@@ -3,39 +3,29 @@
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import json
-import os
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import httpx
 
-from ._errors import ArcballError, NotFound, TransportError, problem_error, retry_after
+from ._calls import (
+    FINISHED,
+    MAX_WAIT_S,
+    PREVIEWS,
+    Call,
+    EventLines,
+    checked,
+    connection,
+    resume_from,
+)
+from ._errors import NotFound, ProblemError, TransportError, problem_error, retry_after
+from ._models import Batch, Event, Frame, Job, JobPage, Limits, Usage
 
-__all__ = ["DEFAULT_SERVER", "FINISHED", "ArcballClient", "Event"]
+__all__ = ["ArcballClient"]
 
-#: The service ``make run`` starts; ``ARCBALL_SERVER`` overrides it.
-DEFAULT_SERVER = "http://127.0.0.1:8000"
-
-#: The longest ``Retry-After`` (seconds) the client waits out by itself on a 429 or 503.
-MAX_WAIT_S = 30.0
-
-
-@dataclass(frozen=True)
-class Event:
-    """One Server-Sent Event of a job: ``status``, ``activity``, ``progress``, ``frame-error``,
-    or ``shutdown`` when the service stops before the job ends."""
-
-    id: int
-    type: str
-    data: dict[str, Any]
-
-
-FINISHED = ("succeeded", "failed", "canceled")
+T = TypeVar("T")
 
 
 class ArcballClient:
@@ -44,13 +34,13 @@ class ArcballClient:
     Parameters
     ----------
     base_url : str, optional
-        Default: ``ARCBALL_SERVER``, else :data:`DEFAULT_SERVER`.
+        Default: ``ARCBALL_SERVER``, else ``http://127.0.0.1:8000``.
     token : str, optional
         A bearer token for a service run with ``--auth required``; default: ``ARCBALL_TOKEN``.
     timeout : float
         Seconds to wait for an answer.
     retries : int
-        Times a request refused with 429 or 503 is sent again, after its ``Retry-After``
+        Times a request refused with 429 or 503 is sent again after its ``Retry-After``
         (when that is at most 30 s).
     """
 
@@ -62,9 +52,7 @@ class ArcballClient:
         timeout: float = 60.0,
         retries: int = 3,
     ) -> None:
-        self.base_url = (base_url or os.environ.get("ARCBALL_SERVER") or DEFAULT_SERVER).rstrip("/")
-        token = token or os.environ.get("ARCBALL_TOKEN")
-        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        self.base_url, headers = connection(base_url, token)
         self.retries = retries
         self._http = httpx.Client(base_url=self.base_url, timeout=timeout, headers=headers)
 
@@ -77,11 +65,11 @@ class ArcballClient:
     def close(self) -> None:
         self._http.close()
 
-    def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        """The response to a request, once it succeeds; an :class:`ArcballError` otherwise."""
+    def _send(self, call: Call[T]) -> T:
+        """The answer to a call once it succeeds; an ``ArcballError`` otherwise."""
         for attempt in range(self.retries + 1):
             try:
-                response = self._http.request(method, path, **kwargs)
+                response = self._http.request(call.method, call.path, **call.arguments())
             except httpx.TransportError as exc:
                 raise TransportError(f"cannot reach {self.base_url}: {exc}") from exc
             wait = retry_after(response)
@@ -90,15 +78,8 @@ class ArcballClient:
                 continue
             if response.status_code >= 400:
                 raise problem_error(response)
-            return response
+            return call.read(response)
         raise AssertionError("unreachable")
-
-    def _submit(
-        self, path: str, body: Mapping[str, Any], idempotency_key: str | None
-    ) -> dict[str, Any]:
-        headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
-        result: dict[str, Any] = self._call("POST", path, json=dict(body), headers=headers).json()
-        return result
 
     def submit_drag(
         self,
@@ -107,11 +88,9 @@ class ArcballClient:
         *,
         idempotency_key: str | None = None,
         **settings: Any,
-    ) -> dict[str, Any]:
-        """Queue a drag-path job; ``settings`` are ``animation``, ``render``, ``priority``."""
-        return self._submit(
-            "/v1/jobs", {"drag": dict(drag), "scene": scene, **settings}, idempotency_key
-        )
+    ) -> Job:
+        """Queue a drag-path job; ``settings`` are ``animation``, ``render``, ``priority``, ``notify``."""
+        return self._send(Call.drag(drag, scene, idempotency_key, settings))
 
     def submit_turntable(
         self,
@@ -120,98 +99,49 @@ class ArcballClient:
         turntable: Mapping[str, Any] | None = None,
         idempotency_key: str | None = None,
         **settings: Any,
-    ) -> dict[str, Any]:
+    ) -> Job:
         """Queue a turntable job."""
-        return self._submit(
-            "/v1/jobs",
-            {"turntable": dict(turntable or {}), "scene": scene, **settings},
-            idempotency_key,
-        )
+        return self._send(Call.turntable(scene, turntable, idempotency_key, settings))
 
     def submit_batch(
         self, scenes: list[str], *, idempotency_key: str | None = None, **settings: Any
-    ) -> dict[str, Any]:
+    ) -> Batch:
         """Queue one turntable per scene and render setting (``renders=[...]``)."""
-        return self._submit("/v1/batches", {"scenes": scenes, **settings}, idempotency_key)
+        return self._send(Call.batch(scenes, idempotency_key, settings))
 
-    def job(self, job_id: str) -> dict[str, Any]:
-        result: dict[str, Any] = self._call("GET", f"/v1/jobs/{job_id}").json()
-        return result
+    def job(self, job_id: str) -> Job:
+        return self._send(Call.job(job_id))
 
-    def jobs(self, status: str | None = None, limit: int = 50, offset: int = 0) -> dict[str, Any]:
-        params: dict[str, Any] = {
-            "limit": limit,
-            "offset": offset,
-            **({"status": status} if status else {}),
-        }
-        result: dict[str, Any] = self._call("GET", "/v1/jobs", params=params).json()
-        return result
+    def jobs(self, status: str | None = None, limit: int = 50, offset: int = 0) -> JobPage:
+        return self._send(Call.jobs(status, limit, offset))
 
-    def cancel(self, job_id: str) -> dict[str, Any]:
-        result: dict[str, Any] = self._call("POST", f"/v1/jobs/{job_id}/cancel").json()
-        return result
+    def batch(self, batch_id: str) -> Batch:
+        return self._send(Call.get_batch(batch_id))
 
-    def retry(self, job_id: str) -> dict[str, Any]:
-        result: dict[str, Any] = self._call("POST", f"/v1/jobs/{job_id}/retry").json()
-        return result
+    def frames(self, job_id: str) -> list[Frame]:
+        return self._send(Call.frames(job_id))
+
+    def cancel(self, job_id: str) -> Job:
+        return self._send(Call.action(job_id, "cancel"))
+
+    def retry(self, job_id: str) -> Job:
+        return self._send(Call.action(job_id, "retry"))
+
+    def set_priority(self, job_id: str, priority: int) -> Job:
+        return self._send(Call.priority(job_id, priority))
 
     def delete(self, job_id: str) -> None:
         """Delete a finished job and the files only it used."""
-        self._call("DELETE", f"/v1/jobs/{job_id}")
+        self._send(Call.delete(job_id))
 
-    def events(self, job_id: str, last_event_id: int | None = None) -> Iterator[Event]:
-        """The job's events until it finishes; resumes after ``last_event_id``.
+    def limits(self) -> Limits:
+        return self._send(Call.limits())
 
-        When the service stops, the stream ends early with a ``shutdown`` event: follow on
-        from that event's id once the service is back.
-        """
-        headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
-        with self._stream(f"/v1/jobs/{job_id}/events", headers) as response:
-            fields: dict[str, str] = {}
-            for line in response.iter_lines():
-                if line:
-                    key, _, value = line.partition(": ")
-                    fields[key] = value
-                    continue
-                if fields:
-                    yield Event(
-                        int(fields["id"]),
-                        fields.get("event", "message"),
-                        json.loads(fields.get("data", "{}")),
-                    )
-                fields = {}
-
-    def follow(self, job_id: str, *, patience: float = 120.0) -> Iterator[Event]:
-        """The job's events until it finishes, riding out a restart of the service.
-
-        After a ``shutdown`` event or a lost connection, it reconnects from the last event
-        it saw, for up to ``patience`` seconds without one.
-        """
-        last: int | None = None
-        deadline = time.monotonic() + patience
-        while True:
-            try:
-                for event in self.events(job_id, last):
-                    last, deadline = event.id, time.monotonic() + patience
-                    if event.type != "shutdown":
-                        yield event
-                if self.job(job_id)["status"] in FINISHED:
-                    return
-            except (TransportError, httpx.TransportError):
-                if time.monotonic() > deadline:
-                    raise
-            time.sleep(1.0)
-
-    def wait(self, job_id: str) -> dict[str, Any]:
-        """Follow the job until it finishes (through restarts of the service); return it."""
-        for _ in self.follow(job_id):
-            pass
-        return self.job(job_id)
+    def usage(self) -> Usage:
+        return self._send(Call.usage())
 
     @contextlib.contextmanager
-    def _stream(
-        self, path: str, headers: Mapping[str, str] | None = None
-    ) -> Iterator[httpx.Response]:
+    def _stream(self, path: str, headers: Mapping[str, str]) -> Iterator[httpx.Response]:
         """A streamed answer whose status is checked first."""
         try:
             with self._http.stream("GET", path, headers=headers, timeout=None) as response:
@@ -222,12 +152,51 @@ class ArcballClient:
         except httpx.TransportError as exc:
             raise TransportError(f"cannot reach {self.base_url}: {exc}") from exc
 
+    def events(self, job_id: str, last_event_id: int | None = None) -> Iterator[Event]:
+        """The job's events until it finishes; resumes after ``last_event_id``.
+
+        When the service stops, the stream ends early with a ``shutdown`` event: follow on
+        from that event's id once the service is back (as :meth:`follow` does).
+        """
+        headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
+        lines = EventLines()
+        with self._stream(f"/v1/jobs/{job_id}/events", headers) as response:
+            for line in response.iter_lines():
+                if (event := lines.feed(line)) is not None:
+                    yield event
+
+    def follow(self, job_id: str, *, patience: float = 120.0) -> Iterator[Event]:
+        """The job's events until it finishes, riding out a restart of the service.
+
+        After a ``shutdown`` event or a lost connection, it reconnects with ``Last-Event-ID``
+        from the last event it saw, for up to ``patience`` seconds without one.
+        """
+        last: int | None = None
+        deadline = time.monotonic() + patience
+        while True:
+            try:
+                for event in self.events(job_id, last):
+                    last, deadline = event.id, time.monotonic() + patience
+                    if event.type != "shutdown":
+                        yield event
+                if self.job(job_id).status in FINISHED:
+                    return
+            except TransportError:
+                if time.monotonic() > deadline:
+                    raise
+            time.sleep(1.0)
+
+    def wait(self, job_id: str) -> Job:
+        """Follow the job until it finishes (through restarts of the service); return it."""
+        for _ in self.follow(job_id):
+            pass
+        return self.job(job_id)
+
     def fetch(self, path: str, target: Path, sha256: str | None = None) -> Path:
         """Download ``path`` to ``target``: under a temporary name, resumed with ``Range``
         where an earlier try stopped, checked against ``sha256`` when given, then renamed."""
         partial = target.with_name(f".{target.name}.partial")
-        have = partial.stat().st_size if partial.exists() else 0
-        headers = {"Range": f"bytes={have}-"} if have else {}
+        headers = resume_from(partial)
         try:
             with (
                 self._stream(path, headers) as response,
@@ -235,19 +204,10 @@ class ArcballClient:
             ):
                 for block in response.iter_bytes():
                     out.write(block)
-        except ArcballError as exc:
-            if have and getattr(exc, "status", None) == 416:  # it was all there already
-                pass
-            else:
+        except ProblemError as exc:
+            if not (headers and exc.status == 416):  # 416 after a resume: it was all there
                 raise
-        if sha256 is not None:
-            with partial.open("rb") as file:
-                got = hashlib.file_digest(file, "sha256").hexdigest()
-            if got != sha256:
-                partial.unlink()
-                raise ArcballError(f"{path}: the download's SHA-256 is {got}, not {sha256}")
-        partial.replace(target)
-        return target
+        return checked(partial, target, sha256, path)
 
     def download(self, job_id: str, folder: str | Path) -> list[Path]:
         """The USD, keyframes, previews and every rendered frame into ``folder``; frames are
@@ -255,13 +215,11 @@ class ArcballClient:
         folder = Path(folder)
         (folder / "frames").mkdir(parents=True, exist_ok=True)
         written = []
-        for name in ("animation.usda", "keyframes.json", "contact-sheet.png", "preview.gif"):
-            try:
+        for name in PREVIEWS:
+            with contextlib.suppress(NotFound):  # previews of a job that has not succeeded
                 written.append(self.fetch(f"/v1/jobs/{job_id}/{name}", folder / name))
-            except NotFound:  # previews of a job that has not succeeded
-                continue
-        for frame in self._call("GET", f"/v1/jobs/{job_id}/frames").json():
-            for kind, link in frame.get("links", {}).items():
-                target = folder / "frames" / f"frame.{frame['index']:04d}.{kind}"
-                written.append(self.fetch(link, target, frame.get(kind)))
+        for frame in self.frames(job_id):
+            for kind, link in frame.links.items():
+                target = folder / "frames" / f"frame.{frame.index:04d}.{kind}"
+                written.append(self.fetch(link, target, getattr(frame, kind)))
         return written

@@ -14,7 +14,7 @@ from fastapi import APIRouter, Query, Request, Response
 from fastapi import Path as PathParam
 from fastapi.responses import StreamingResponse
 
-from ..jobs.models import FramePublic
+from ..jobs.models import FrameListed, FramePublic
 from ..jobs.store import JobRow
 from ..storage import Store
 from .jobs import frame_public, frames_public
@@ -76,17 +76,15 @@ def preview(request: Request, job: Job, state: State, redirect: Redirect = False
     return _job_file(request, job, state, "preview.gif", redirect)
 
 
-@router.get("/frames")
-def frames(job: Job, state: State) -> list[dict[str, object]]:
+@router.get("/frames", response_model=list[FrameListed])
+def frames(job: Job, state: State) -> list[FrameListed]:
     """Every frame with its status and download links."""
     base = f"/v1/jobs/{job.id}/frames"
     return [
-        {
+        FrameListed(
             **f.model_dump(),
-            "links": {"exr": f"{base}/{f.index}.exr", "png": f"{base}/{f.index}.png"}
-            if f.exr
-            else {},
-        }
+            links={"exr": f"{base}/{f.index}.exr", "png": f"{base}/{f.index}.png"} if f.exr else {},
+        )
         for f in frames_public(job, state)
     ]
 

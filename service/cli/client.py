@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from arcball_client import DEFAULT_SERVER, ArcballClient, ArcballError
+from arcball_client import DEFAULT_SERVER, ArcballClient, ArcballError, Job
+from pydantic import BaseModel
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
 from .common import fail, read_text
@@ -25,11 +26,11 @@ Token = Annotated[
 ]
 
 
-def _print(data: Any) -> None:
-    typer.echo(json.dumps(data, indent=2))
+def _print(answer: BaseModel) -> None:
+    typer.echo(answer.model_dump_json(indent=2))
 
 
-def _follow(client: ArcballClient, job_id: str) -> dict[str, Any]:
+def _follow(client: ArcballClient, job_id: str) -> Job:
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
     ) as bar:
@@ -86,18 +87,18 @@ def submit(
             if not (wait or download_to):
                 _print(created)
                 return
-            finished = _follow(client, created["id"])
+            finished = _follow(client, created.id)
             if download_to is not None:
-                written = client.download(created["id"], download_to)
+                written = client.download(created.id, download_to)
                 typer.echo(f"downloaded {len(written)} files to {download_to}")
         except ArcballError as exc:
             fail(f"{server}: {exc}")
         except (OSError, json.JSONDecodeError) as exc:
             fail(str(exc))
     typer.echo(
-        f"job {finished['id']}: {finished['status']} ({finished['frames_done']}/{finished['frames_total']} frames)"
+        f"job {finished.id}: {finished.status} ({finished.frames_done}/{finished.frames_total} frames)"
     )
-    if finished["status"] != "succeeded":
+    if finished.status != "succeeded":
         raise typer.Exit(1)
 
 
@@ -118,9 +119,9 @@ def jobs(
     token: Token = None,
 ) -> None:
     """List jobs, newest first."""
-    for item in _call(server, token, "jobs", status)["items"]:
+    for item in _call(server, token, "jobs", status).items:
         typer.echo(
-            f"{item['id']}  {item['status']:<10} {item['kind']:<9} {item['scene']:<8} {item['frames_done']}/{item['frames_total']}"
+            f"{item.id}  {item.status:<10} {item.kind:<9} {item.scene:<8} {item.frames_done}/{item.frames_total}"
         )
 
 

@@ -212,6 +212,12 @@ class FramePublic(BaseModel):
     error: str | None = None
 
 
+class FrameListed(FramePublic):
+    """A frame as ``GET /v1/jobs/{id}/frames`` lists it: with its download links once rendered."""
+
+    links: dict[str, str]
+
+
 class JobBase(BaseModel):
     """A job's fields, as the store keeps them and the API shows them."""
 

@@ -1,0 +1,116 @@
+"""What the service answers with, as typed models.
+
+They mirror the service's OpenAPI schema (``JobPublic``, ``FrameListed``, ``BatchPublic``,
+``JobPage``, ``Limits``, ``UsagePublic``); a test compares the two so that they cannot drift.
+Fields the service adds later are ignored, so an older client keeps working.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict
+
+__all__ = ["Batch", "Event", "Frame", "Job", "JobPage", "Limits", "Usage"]
+
+JobStatus = Literal["queued", "running", "succeeded", "failed", "canceled"]
+
+
+class _Answer(BaseModel):
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+
+class Job(_Answer):
+    """A job and its progress (``GET /v1/jobs/{id}``)."""
+
+    id: str
+    owner: str
+    kind: Literal["drag", "turntable"]
+    status: JobStatus
+    cancel_requested: bool
+    scene: str
+    priority: int
+    frames_total: int
+    frames_done: int
+    activity: str
+    error: str | None
+    created_at: datetime
+    updated_at: datetime
+    finished_at: datetime | None = None
+    links: dict[str, str]
+
+    @property
+    def finished(self) -> bool:
+        return self.status in ("succeeded", "failed", "canceled")
+
+
+class Frame(_Answer):
+    """One frame of a job: its status, the digests of its files and their links."""
+
+    index: int
+    status: Literal["pending", "running", "done", "failed"]
+    attempts: int
+    exr: str | None = None
+    png: str | None = None
+    error: str | None = None
+    links: dict[str, str]
+
+
+class JobPage(_Answer):
+    items: list[Job]
+    total: int
+    limit: int
+    offset: int
+
+
+class Batch(_Answer):
+    id: str
+    status: JobStatus
+    frames_total: int
+    frames_done: int
+    jobs: list[Job]
+
+
+class Limits(_Answer):
+    """The limits the service holds every request to (``GET /v1/limits``)."""
+
+    max_body_bytes: int
+    max_samples: int
+    max_motion_samples: int
+    max_duration_s: float
+    max_fps: float
+    max_frames: int
+    max_pixels: int
+    max_spp: int
+    max_budget: int
+    max_queued: int
+    max_running: int
+    max_queued_per_owner: int | None = None
+    max_running_per_owner: int | None = None
+    max_frames_per_day: int | None = None
+    max_requests_per_minute: int | None = None
+    max_store_bytes: int | None = None
+
+
+class Usage(_Answer):
+    """The caller's jobs and frames against their quotas (``GET /v1/usage``)."""
+
+    owner: str
+    queued: int
+    running: int
+    frames_last_24h: int
+    max_queued_per_owner: int | None
+    max_running_per_owner: int | None
+    max_frames_per_day: int | None
+
+
+@dataclass(frozen=True)
+class Event:
+    """One Server-Sent Event of a job: ``status``, ``activity``, ``progress``, ``frame-error``,
+    ``webhook``, or ``shutdown`` when the service stops before the job ends."""
+
+    id: int
+    type: str
+    data: dict[str, Any]
