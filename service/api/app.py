@@ -95,7 +95,7 @@ def create_app(settings: Settings) -> FastAPI:
         try:
             yield
         finally:
-            # The running job goes back to the queue before the cluster goes away, so its
+            # Running jobs go back to the queue before the cluster goes away, so their
             # outstanding chunks end as canceled rather than as failed.
             runner.stop()
             notifier.stop()

@@ -110,8 +110,8 @@ def serve(
 ) -> None:
     """Run the HTTP service (FastAPI on uvicorn; OpenAPI docs at /docs).
 
-    SIGTERM or SIGINT stops it cleanly: no new jobs, the running one back in the queue with
-    its frames kept, open event streams closed with a final event, exit 0.
+    SIGTERM or SIGINT stops it cleanly: no new jobs, the running ones back in the queue with
+    their frames kept, open event streams closed with a final event, exit 0.
     """
     import uvicorn
 
