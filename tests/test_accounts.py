@@ -404,3 +404,29 @@ def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
     assert "401" in unauthorized.stderr
     allowed = cli("jobs", "--token", tokens["alice"])
     assert allowed.returncode == 0 and job.id in allowed.stdout
+
+
+@pytest.mark.parametrize(
+    "headers",
+    [
+        {"Authorization": "Bearer " + "a" * 10_000},
+        {"Authorization": "Bearer arc_" + "\u00e9" * 50},
+        {"Authorization": "Basic YWxpY2U6c2VjcmV0"},
+        {"Authorization": "Bearer"},
+        {"Authorization": "bearer arc_x arc_y"},
+        {"Cookie": "arcball_session=" + "b" * 4000},
+        {"Cookie": "arcball_session=arc_%00%ff"},
+    ],
+    ids=["10k token", "non-ASCII", "Basic", "no token", "two tokens", "huge cookie", "odd cookie"],
+)
+def test_hostile_credentials_get_401_at_once(
+    team: tuple[Server, dict[str, str]], headers: dict[str, str]
+) -> None:
+    server, _ = team
+    began = time.monotonic()
+    with httpx.Client(base_url=server.url, timeout=10) as client:
+        answer = client.get("/v1/jobs", headers={k: v.encode() for k, v in headers.items()})
+        assert answer.status_code == 401, answer.text
+        assert answer.headers["content-type"] == "application/problem+json"
+        assert client.get("/healthz").status_code == 200
+    assert time.monotonic() - began < 2
