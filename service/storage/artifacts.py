@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Iterable
 from pathlib import Path
-from typing import IO
 
 from .store import Store
 
@@ -42,9 +41,6 @@ class ContentStore:
         digest = digest or file_digest(source)
         self.store.put_file(source, self.key(digest))
         return digest
-
-    def open(self, digest: str) -> IO[bytes]:
-        return self.store.open(self.key(digest))
 
     def size(self, digest: str) -> int:
         """Bytes of one stored file; 0 if it is not there."""

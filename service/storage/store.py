@@ -168,11 +168,6 @@ class LocalStore(Store):
     def open(self, key: str) -> IO[bytes]:
         return self._path(key).open("rb")
 
-    def local_path(self, key: str) -> Path | None:
-        """The file itself, for a zero-copy download; None if it is not there."""
-        path = self._path(key)
-        return path if path.is_file() else None
-
     def size(self, key: str) -> int | None:
         try:
             return self._path(key).stat().st_size
