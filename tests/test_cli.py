@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import OpenImageIO as oiio
 import pytest
 
 from service.rotation import matrix_from_quaternion
@@ -105,3 +106,18 @@ def test_bad_input_exits_2_with_one_line(args: list[str], stdin: str | None, mes
 def test_version() -> None:
     result = cli("--version")
     assert result.returncode == 0 and result.stdout.startswith("arcball-render ")
+
+
+def test_render_to_a_noise_target_from_the_command_line(tmp_path: Path) -> None:
+    made = cli(
+        "turntable", "--scene", "die", "--frames", "2", "--width", "24", "--height", "24",
+        "--spp", "128", "--noise", "0.3", "-o", str(tmp_path / "out"),
+    )  # fmt: skip
+    assert made.returncode == 0, made.stderr
+    image = oiio.ImageInput.open(str(tmp_path / "out" / "frames" / "frame.0001.exr"))
+    spec = image.spec()
+    image.close()
+    assert 8 <= spec.get_int_attribute("arcball:spp") <= 128
+    assert spec.get_float_attribute("arcball:noise_target") == pytest.approx(0.3)
+    refused = cli("turntable", "--scene", "die", "--noise", "0", "-o", str(tmp_path / "bad"))
+    assert refused.returncode == 2 and "noise" in refused.stderr

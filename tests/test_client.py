@@ -103,7 +103,8 @@ def test_a_job_from_submission_to_download(
 ) -> None:
     server, token = served
     client = connect(server.url, token=token)
-    job = client.submit_turntable("gnomon", turntable={"frames": 3}, render=TINY)
+    to_target = {**TINY, "spp": 64, "noise": 0.5}  # each frame until its noise is 0.5
+    job = client.submit_turntable("gnomon", turntable={"frames": 3}, render=to_target)
     assert isinstance(job, Job) and job.owner == "sdk" and job.status == "queued"
     kinds = [event.type for event in client.follow(job.id)]
     assert kinds[0] == "status" and "progress" in kinds
@@ -111,6 +112,8 @@ def test_a_job_from_submission_to_download(
     assert done.status == "succeeded" and done.finished and done.frames_done == 3
     frames = client.frames(job.id)
     assert all(isinstance(f, Frame) and f.status == "done" and f.exr for f in frames)
+    assert all(f.spp and 8 <= f.spp <= 64 and f.noise is not None for f in frames)
+    assert all(f.noise <= 0.5 or f.spp == 64 for f in frames if f.noise is not None)
     written = client.download(job.id, tmp_path / "out")
     assert {p.name for p in written} >= {"animation.usda", "preview.gif", "frame.0002.exr"}
     assert not list((tmp_path / "out").rglob(".*.partial"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -486,3 +487,50 @@ def test_clamping_indirect_light_removes_fireflies(knot_stage: Usd.Stage) -> Non
         assert abs(frame.mean() / reference.mean() - 1.0) < 0.03  # a little bias, no more
     assert errors["clamped"] < 0.8 * errors["path"]
     assert errors["no caustics"] < 0.8 * errors["path"]
+
+
+@pytest.mark.parametrize("scene", ["knot", "globe"])
+def test_a_noise_target_is_reached_as_a_reference_measures_it(scene: str, tmp_path: Path) -> None:
+    written = write_animation(
+        turntable_animation(frames=2), resolve_scene(scene), tmp_path / "a.usda"
+    )
+    stage = Usd.Stage.Open(str(written.path))
+    size = {"width": 48, "height": 48}
+    reference = FrameRenderer(stage, RenderOptions(**size, spp=4096, pixel_filter="box"))
+    truth = reference.render(99).astype(np.float64)[..., :3]
+    target = 0.1
+    frame = FrameRenderer(stage, RenderOptions(**size, spp=4096, noise=target)).render_frame(0)
+    assert frame.noise is not None and frame.noise <= target
+    assert 8 <= frame.spp < 4096 and frame.spp % 8 == 0
+    error = rmse(frame.pixels[..., :3].astype(np.float64), truth) / float(truth.mean())
+    assert 0.8 <= error / target <= 1.2, (
+        f"{scene}: {frame.spp} spp, {error:.4f} against the reference"
+    )
+
+
+def test_a_time_budget_stops_a_frame(tilted_turntable: Path) -> None:
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    renderer = FrameRenderer(
+        stage, RenderOptions(width=32, height=32, spp=65536, time_budget_s=0.3)
+    )
+    renderer.render_frame(0)  # the first pass compiles
+    began = time.perf_counter()
+    frame = renderer.render_frame(1)
+    spent = time.perf_counter() - began
+    assert 8 <= frame.spp < 65536 and frame.noise is not None
+    assert 0.3 <= spent < 3.0
+
+
+def test_frames_rendered_to_a_target_say_so_in_their_exr(
+    tmp_path: Path, tilted_turntable: Path
+) -> None:
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    options = RenderOptions(width=32, height=32, spp=256, max_depth=3, noise=0.2)
+    result = render_animation(stage, tmp_path, options, [0, 1])
+    for frame in result.frames:
+        _, spec = read_exr(frame.path)
+        assert spec.get_int_attribute("arcball:spp") == frame.spp <= 256
+        assert spec.get_float_attribute("arcball:noise") == pytest.approx(frame.noise, rel=1e-6)
+        assert spec.get_float_attribute("arcball:noise_target") == pytest.approx(0.2)
+    with pytest.raises(ValueError, match="noise"):
+        RenderOptions(noise=0.0)

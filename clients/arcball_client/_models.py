@@ -55,6 +55,8 @@ class Frame(_Answer):
     exr: str | None = None
     png: str | None = None
     error: str | None = None
+    spp: int | None = None
+    noise: float | None = None
     links: dict[str, str]
 
 

@@ -307,6 +307,8 @@ def frame_public(frame: FrameRow) -> FramePublic:
         exr=frame.exr,
         png=frame.png,
         error=frame.error,
+        spp=frame.spp,
+        noise=frame.noise,
     )
 
 

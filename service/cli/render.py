@@ -52,6 +52,16 @@ Integrator = Annotated[
 ClampIndirect = Annotated[
     float, typer.Option(help="clamped_path: most light an indirect path may carry (0: off).")
 ]
+Noise = Annotated[
+    float | None,
+    typer.Option(
+        help="Render each frame until its estimated relative RMS error is this low "
+        "(--spp is then the most it may take), e.g. 0.02."
+    ),
+]
+TimeBudget = Annotated[
+    float | None, typer.Option(help="Or until a frame has rendered this many seconds.")
+]
 Caustics = Annotated[
     bool,
     typer.Option(
@@ -71,6 +81,8 @@ def _options(parameters: dict[str, Any]) -> RenderOptions:
             aovs=aovs,
             clamp_indirect=parameters["clamp_indirect"],
             caustics=parameters["caustics"],
+            noise=parameters["noise"],
+            time_budget_s=parameters["time_budget"],
             **{name: parameters[name] for name in names},
         )
     except ValueError as exc:
@@ -132,6 +144,8 @@ def render(
     integrator: Integrator = "clamped_path",
     clamp_indirect: ClampIndirect = 10.0,
     caustics: Caustics = True,
+    noise: Noise = None,
+    time_budget: TimeBudget = None,
 ) -> None:
     """Render a USD animation to EXR frames with Mitsuba 3 on the CPU."""
     options = _options(locals())
@@ -178,6 +192,8 @@ def turntable(
     integrator: Integrator = "clamped_path",
     clamp_indirect: ClampIndirect = 10.0,
     caustics: Caustics = True,
+    noise: Noise = None,
+    time_budget: TimeBudget = None,
 ) -> None:
     """Write a turntable of a scene as a USD animation and render it (OUT/animation.usda, OUT/frames/)."""
     options = None if usd_only else _options(locals())
@@ -217,6 +233,8 @@ def make(
     integrator: Integrator = "clamped_path",
     clamp_indirect: ClampIndirect = 10.0,
     caustics: Caustics = True,
+    noise: Noise = None,
+    time_budget: TimeBudget = None,
 ) -> None:
     """The whole main job: drag → keyframes → USD → EXR frames → previews (OUT/)."""
     options = _options(locals())

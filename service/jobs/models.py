@@ -104,6 +104,16 @@ class RenderSettings(_Strict):
     caustics: JsonBool = Field(
         True, description="Follow glossy reflections after a diffuse bounce (clamped_path)."
     )
+    noise: JsonFloat | None = Field(
+        None,
+        gt=0,
+        le=1,
+        description="Render each frame until its estimated relative RMS error is this low "
+        "(spp is then the most it may take); none: exactly spp samples.",
+    )
+    time_budget_s: JsonFloat | None = Field(
+        None, gt=0, le=600, description="Or until a frame has rendered this many seconds."
+    )
 
     def options(self) -> RenderOptions:
         return RenderOptions(
@@ -117,6 +127,8 @@ class RenderSettings(_Strict):
             integrator=self.integrator,
             clamp_indirect=self.clamp_indirect,
             caustics=self.caustics,
+            noise=self.noise,
+            time_budget_s=self.time_budget_s,
         )
 
 
@@ -210,6 +222,10 @@ class FramePublic(BaseModel):
     exr: str | None = Field(None, description="SHA-256 of the EXR file.")
     png: str | None = Field(None, description="SHA-256 of the sRGB PNG.")
     error: str | None = None
+    spp: int | None = Field(None, description="Samples per pixel it took, once rendered.")
+    noise: float | None = Field(
+        None, description="Its estimated relative RMS error (frames rendered to a target)."
+    )
 
 
 class FrameListed(FramePublic):

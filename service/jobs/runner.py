@@ -274,7 +274,13 @@ class JobRunner:
             return
         for frame in results:
             stored = StoredFrame(
-                frame["index"], frame["exr"], frame["png"], frame["thumb"], frame["sizes"]
+                frame["index"],
+                frame["exr"],
+                frame["png"],
+                frame["thumb"],
+                frame["sizes"],
+                frame["spp"],
+                frame["noise"],
             )
             self.store.frame_done(running.job.id, stored)
             failpoint("frame-recorded")

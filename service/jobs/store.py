@@ -33,7 +33,7 @@ __all__ = [
     "request_digest",
 ]
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS batches (
@@ -80,6 +80,8 @@ CREATE TABLE IF NOT EXISTS frames (
     png TEXT,
     thumb TEXT,
     error TEXT,
+    spp INTEGER,
+    noise REAL,
     PRIMARY KEY (job_id, idx)
 );
 CREATE INDEX IF NOT EXISTS frames_exr ON frames (exr);
@@ -141,17 +143,22 @@ class FrameRow:
     png: str | None
     thumb: str | None
     error: str | None
+    spp: int | None = None
+    noise: float | None = None
 
 
 @dataclass(frozen=True)
 class StoredFrame:
-    """A rendered frame's artifacts: digest → size in bytes, and which is which."""
+    """A rendered frame's artifacts (digest → size in bytes, and which is which), the samples
+    it took and its estimated noise."""
 
     index: int
     exr: str
     png: str | None
     thumb: str | None
     sizes: dict[str, int]
+    spp: int | None = None
+    noise: float | None = None
 
 
 @dataclass(frozen=True)
@@ -482,6 +489,8 @@ class JobStore:
                 r["png"],
                 r["thumb"],
                 r["error"],
+                r["spp"],
+                r["noise"],
             )
             for r in rows
         ]
@@ -513,9 +522,9 @@ class JobStore:
                 list(frame.sizes.items()),
             )
             changed = db.execute(
-                "UPDATE frames SET status = 'done', exr = ?, png = ?, thumb = ?, error = NULL"
-                " WHERE job_id = ? AND idx = ? AND status != 'done'",
-                (frame.exr, frame.png, frame.thumb, job_id, frame.index),
+                "UPDATE frames SET status = 'done', exr = ?, png = ?, thumb = ?, spp = ?,"
+                " noise = ?, error = NULL WHERE job_id = ? AND idx = ? AND status != 'done'",
+                (frame.exr, frame.png, frame.thumb, frame.spp, frame.noise, job_id, frame.index),
             ).rowcount
             row = db.execute(
                 "UPDATE jobs SET frames_done = frames_done + ?, updated_at = ? WHERE id = ?"

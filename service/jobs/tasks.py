@@ -105,6 +105,8 @@ def render_chunk(
                     **{name: digests.get(name) for name in ("exr", "png", "thumb")},
                     "sizes": {digests[n]: path.stat().st_size for n, path in paths.items()},
                     "seconds": frame.render_seconds,
+                    "spp": frame.spp,
+                    "noise": frame.noise,
                 }
             )
         worker.log_event(FRAMES_STORING, {"job": job_id, "digests": sorted(files)})

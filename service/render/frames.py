@@ -25,6 +25,7 @@ from ..rotation.quaternion import Array
 from ..usd import read_animation
 from ..usd.geometry import transform_normals, transform_points
 from .denoise import denoise
+from .noise import PASS_SPP, relative_noise
 from .options import RENDERED_AOVS, RenderOptions
 from .output import srgb_preview, thumbnail, write_exr, write_png, write_previews
 from .translate import Translation, translate_stage
@@ -35,6 +36,7 @@ __all__ = [
     "FrameRenderer",
     "FrameResult",
     "RenderResult",
+    "Rendered",
     "frame_count",
     "frame_path",
     "render_animation",
@@ -58,6 +60,29 @@ def frame_path(folder: Path, index: int, suffix: str = ".exr") -> Path:
 THUMBNAIL_SUFFIX = ".thumb.png"
 
 
+def _pass_seed(index: int, number: int) -> int:
+    """A 32-bit seed for pass ``number`` of frame ``index``, through MurmurHash3's finaliser.
+
+    Seeds a fixed step apart (``a·index + b·pass``) gave passes whose noise was correlated,
+    so that their average converged more slowly than its estimate said.
+    """
+    h = (index * 0x9E3779B1 + number * 0x85EBCA77 + 0x165667B1) & 0xFFFFFFFF
+    for shift, multiplier in ((16, 0x85EBCA6B), (13, 0xC2B2AE35)):
+        h ^= h >> shift
+        h = (h * multiplier) & 0xFFFFFFFF
+    return h ^ (h >> 16)
+
+
+@dataclass(frozen=True)
+class Rendered:
+    """A frame's pixels, the samples they took, and their estimated relative RMS error (None
+    when a fixed sample count was asked for)."""
+
+    pixels: Image
+    spp: int
+    noise: float | None
+
+
 @dataclass(frozen=True)
 class FrameResult:
     """One written frame."""
@@ -67,6 +92,8 @@ class FrameResult:
     path: Path
     orientation: tuple[float, float, float, float]
     render_seconds: float
+    spp: int
+    noise: float | None = None
 
 
 @dataclass(frozen=True)
@@ -128,21 +155,53 @@ class FrameRenderer:
         self.params.update()
 
     def render(self, index: int) -> Image:
-        """Render with frame ``index``'s seed; returns (H, W, 4 + AOV channels) float32.
+        """Render ``spp`` samples with frame ``index``'s seed; returns (H, W, 4 + AOV channels)
+        float32."""
+        return self._render_pass(index, self.options.spp)
 
-        The AOVs come from a pass of their own with the same seed, hence the same primary
-        rays and the same coverage as the beauty pass.
-        """
+    def _render_pass(self, seed: int, spp: int) -> Image:
+        """``spp`` samples with ``seed``. The AOVs come from a pass of their own with the same
+        seed, hence the same primary rays and the same coverage as the beauty pass."""
         import drjit as dr
 
         mi = self.mi
-        seed = dr.opaque(mi.UInt32, index) if self.variant.startswith(("llvm", "cuda")) else index
-        scene, spp = self.translation.scene, self.options.spp
-        beauty = np.asarray(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
+        opaque = dr.opaque(mi.UInt32, seed) if self.variant.startswith(("llvm", "cuda")) else seed
+        scene = self.translation.scene
+        beauty = np.asarray(mi.render(scene, spp=spp, seed=opaque), dtype=np.float32)
         if self.translation.aov_integrator is None:
             return beauty
-        aovs = mi.render(scene, spp=spp, seed=seed, integrator=self.translation.aov_integrator)
+        aovs = mi.render(scene, spp=spp, seed=opaque, integrator=self.translation.aov_integrator)
         return np.concatenate([beauty, np.asarray(aovs, dtype=np.float32)], axis=-1)
+
+    def render_frame(self, index: int) -> Rendered:
+        """Frame ``index`` as the options ask: ``spp`` samples, or passes of
+        :data:`~service.render.noise.PASS_SPP` until the noise target, the time budget or
+        ``spp`` is reached, whichever comes first."""
+        options = self.options
+        if not options.adaptive:
+            return Rendered(self.render(index), options.spp, None)
+        per_pass = max(1, min(PASS_SPP, options.spp // 2))
+        began = time.perf_counter()
+        halves = [np.zeros(0), np.zeros(0)]
+        passes = 0
+        while True:
+            seed = _pass_seed(index, passes)
+            pixels = self._render_pass(seed, per_pass).astype(np.float64)
+            half = passes % 2
+            halves[half] = pixels if passes < 2 else halves[half] + pixels
+            passes += 1
+            if half == 0:
+                continue
+            pairs = passes // 2
+            noise = relative_noise(halves[0][..., :3] / pairs, halves[1][..., :3] / pairs)
+            spent = time.perf_counter() - began
+            if (
+                (options.noise is not None and noise <= options.noise)
+                or (options.time_budget_s is not None and spent >= options.time_budget_s)
+                or (passes + 2) * per_pass > options.spp
+            ):
+                frame = ((halves[0] + halves[1]) / passes).astype(np.float32)
+                return Rendered(frame, passes * per_pass, noise)
 
 
 def rendered_aov(pixels: Image, options: RenderOptions, name: str) -> Image:
@@ -258,7 +317,6 @@ def render_animation(
     animation = read_animation(stage, [start + i for i in indices])
     camera = renderer.translation.camera
     static_metadata: dict[str, Any] = {
-        "arcball:spp": options.spp,
         "arcball:renderer": f"Mitsuba {renderer.mi.__version__}",
         "arcball:variant": renderer.variant,
         "arcball:integrator": options.integrator,
@@ -268,6 +326,7 @@ def render_animation(
         # The animation's time, not the render's: the same frame gives the same bytes, so a
         # frame rendered twice (a worker lost mid-chunk) is stored once by its hash.
         "DateTime": _authored_at(stage),
+        **({"arcball:noise_target": options.noise} if options.noise is not None else {}),
     }
     results: list[FrameResult] = []
     with contextlib.ExitStack() as stack:
@@ -284,7 +343,8 @@ def render_animation(
             transforms = {path: m[n] for path, m in animation.transforms.items()}
             began = time.perf_counter()
             renderer.move(transforms)
-            pixels = renderer.render(index)
+            rendered = renderer.render_frame(index)
+            pixels = rendered.pixels
             if options.denoise:
                 albedo, normal = (rendered_aov(pixels, options, a) for a in ("albedo", "normal"))
                 pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
@@ -295,6 +355,8 @@ def render_animation(
                 "arcball:frame": index,
                 "arcball:time": float(index / renderer.fps),
                 "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
+                "arcball:spp": rendered.spp,
+                **({"arcball:noise": rendered.noise} if rendered.noise is not None else {}),
             }
             path = frame_path(folder, index)
             exr = exr_pixels(pixels, options, camera.to_world)
@@ -309,7 +371,17 @@ def render_animation(
                     small = thumbnail(image)
                     writer.submit(write_png, frame_path(thumbs, index, THUMBNAIL_SUFFIX), small)
             writer.caught_up()
-            results.append(FrameResult(index, index / renderer.fps, path, orientation, seconds))
+            results.append(
+                FrameResult(
+                    index,
+                    index / renderer.fps,
+                    path,
+                    orientation,
+                    seconds,
+                    rendered.spp,
+                    rendered.noise,
+                )
+            )
             if progress is not None:
                 progress(n + 1, len(indices))
         writer.close()

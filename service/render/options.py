@@ -58,6 +58,11 @@ class RenderOptions:
     integrator: str = "clamped_path"
     clamp_indirect: float = 10.0
     caustics: bool = True
+    #: Render each frame in passes until its estimated relative RMS error is this low (then
+    #: ``spp`` is the most a frame may take); None: exactly ``spp`` samples.
+    noise: float | None = None
+    #: Or until a frame has rendered this many seconds (with or without a noise target).
+    time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -76,6 +81,12 @@ class RenderOptions:
             raise ValueError(
                 f"clamp_indirect must be 0 (off) or positive, got {self.clamp_indirect}"
             )
+        if self.noise is not None and not 0.0 < self.noise <= 1.0:
+            raise ValueError(f"noise must be above 0 and at most 1, got {self.noise}")
+        if self.time_budget_s is not None and not 0.0 < self.time_budget_s <= 3600.0:
+            raise ValueError(
+                f"time_budget_s must be above 0 and at most 3600, got {self.time_budget_s}"
+            )
         if self.pixel_filter not in ("gaussian", "box"):
             raise ValueError(f"pixel_filter must be gaussian or box, got {self.pixel_filter!r}")
         unknown = [a for a in self.aovs if a not in AOVS]
@@ -91,9 +102,16 @@ class RenderOptions:
         return tuple(dict.fromkeys(wanted))
 
     @property
+    def adaptive(self) -> bool:
+        """Whether frames render in passes to a noise target or a time budget."""
+        return self.noise is not None or self.time_budget_s is not None
+
+    @property
     def reconstruction_filter(self) -> str:
-        """OIDN needs uncorrelated pixels: denoising always uses a box filter."""
-        return "box" if self.denoise else self.pixel_filter
+        """A box filter where pixels must stay uncorrelated: for OIDN, and for passes, whose
+        average would otherwise carry each pass's own normalisation of the splatted weights
+        (a bias that more passes do not remove)."""
+        return "box" if self.denoise or self.adaptive else self.pixel_filter
 
     def channel_names(self) -> list[str]:
         """The EXR's channels: RGBA, then each asked-for AOV's."""
