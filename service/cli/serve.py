@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import enum
-import ipaddress
 import signal
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Annotated, NoReturn
 
 import typer
 
+from ..jobs.webhooks import is_loopback
 from .common import LimitsOption, read_limits
 
 __all__ = ["Auth", "serve"]
@@ -27,13 +27,6 @@ def _refuse(message: str) -> NoReturn:
     """One line on stderr and exit status 2: a setting the service cannot start with."""
     typer.echo(f"arcball-render serve: {message}", err=True)
     raise typer.Exit(2)
-
-
-def _loopback(host: str) -> bool:
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return host == "localhost"
 
 
 def serve(
@@ -119,8 +112,8 @@ def serve(
     from ..storage import StoreError
 
     chosen = read_limits(limits)
-    required = (auth or (Auth.off if _loopback(host) else Auth.required)) is Auth.required
-    if not required and not _loopback(host) and not insecure:
+    required = (auth or (Auth.off if is_loopback(host) else Auth.required)) is Auth.required
+    if not required and not is_loopback(host) and not insecure:
         _refuse(
             f"{host} is not a loopback address: anyone who reaches it could use the service. "
             "Serve with --auth required (and tokens from `arcball-render token create`), or "

@@ -30,7 +30,7 @@ import httpx
 from .models import JobCreate, JobStatus
 from .store import JobRow, JobStore
 
-__all__ = ["Notifier", "sign", "target_problem"]
+__all__ = ["Notifier", "is_loopback", "sign", "target_problem"]
 
 log = logging.getLogger(__name__)
 
@@ -42,9 +42,10 @@ def sign(secret: str, body: bytes) -> str:
     return "sha256=" + hmac.new(secret.encode(), body, hashlib.sha256).hexdigest()
 
 
-def _loopback(host: str) -> bool:
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (a name or an address, IPv6 in brackets or not) is this machine."""
     try:
-        return ipaddress.ip_address(host).is_loopback
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
         return host == "localhost"
 
@@ -56,7 +57,7 @@ def target_problem(url: str, allowed_hosts: Sequence[str]) -> str | None:
     if parts.scheme not in ("http", "https") or not parts.hostname:
         return f"{url!r} is not an http:// or https:// URL"
     host = parts.hostname.lower()
-    if not (_loopback(host) or host in {h.lower() for h in allowed_hosts}):
+    if not (is_loopback(host) or host in {h.lower() for h in allowed_hosts}):
         allowed = ", ".join(["loopback", *allowed_hosts])
         return f"the service may notify these hosts only: {allowed} (serve --webhook-host adds one)"
     return None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import tempfile
 import uuid
 from abc import ABC, abstractmethod
 from collections.abc import Iterator, Sequence
@@ -86,12 +87,10 @@ class Store(ABC):
 
     def put_bytes(self, key: str, data: bytes) -> None:
         """Store ``data`` at ``key``."""
-        scratch = Path(os.environ.get("TMPDIR", "/tmp")) / f"arcball-{uuid.uuid4().hex}"
-        try:
-            scratch.write_bytes(data)
-            self.put_file(scratch, key)
-        finally:
-            scratch.unlink(missing_ok=True)
+        with tempfile.NamedTemporaryFile(prefix="arcball-") as scratch:
+            scratch.write(data)
+            scratch.flush()
+            self.put_file(Path(scratch.name), key)
 
     def put_tree(self, folder: Path, prefix: str) -> dict[str, str]:
         """Store every file under ``folder`` at ``prefix/RELATIVE``; returns relative → key."""
