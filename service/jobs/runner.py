@@ -272,6 +272,10 @@ class JobRunner:
             running.failures.append(f"frames {chunk}: {error}")
             self.store.frame_failed(running.job.id, chunk, error)
             return
+        finally:
+            # Forgotten at once: a result the scheduler still holds is computed again if its
+            # worker dies, and that second run would store files that nobody records.
+            future.release()
         for frame in results:
             stored = StoredFrame(
                 frame["index"],

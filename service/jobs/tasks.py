@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from distributed import get_worker
+from distributed.utils import sync
 from pxr import Sdf, Usd
 
 from ..render import THUMBNAIL_SUFFIX, FrameRenderer, RenderOptions, frame_path, render_animation
@@ -29,8 +30,9 @@ __all__ = ["CACHE_BYTES_ENV", "CHUNK_STARTED", "FRAMES_STORING", "render_chunk"]
 #: The runner counts attempts from these, so a retry on another worker counts too.
 CHUNK_STARTED = "arcball-chunk-started"
 
-#: Sent before a chunk stores its files, ``{"job", "digests"}``: if the worker dies before
-#: its result arrives, the runner still knows what it may have left in the store.
+#: Sent before a chunk stores its files, ``{"job", "digests"}``, and acknowledged by the
+#: scheduler: if the worker dies before its result arrives, the runner still knows what it
+#: may have left in the store.
 FRAMES_STORING = "arcball-frames-storing"
 
 #: Bytes of job inputs a worker keeps between chunks (default 2 GiB).
@@ -109,7 +111,10 @@ def render_chunk(
                     "noise": frame.noise,
                 }
             )
-        worker.log_event(FRAMES_STORING, {"job": job_id, "digests": sorted(files)})
+        # Said to the scheduler, and answered, before any file exists: a worker's own event
+        # queue may still hold the message when it is killed after storing.
+        announcement = {"job": job_id, "digests": sorted(files)}
+        sync(worker.loop, worker.scheduler.log_event, topic=FRAMES_STORING, msg=announcement)
         content = JobArtifacts(store).frames
         for digest, path in files.items():
             content.put(path, digest)
