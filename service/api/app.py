@@ -13,11 +13,12 @@ from fastapi.middleware.cors import CORSMiddleware
 from .. import __version__
 from ..accounts import RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
+from ..jobs.assets import AssetLibrary
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from ..jobs.webhooks import Notifier
-from . import batches, catalog, files, jobs, session
+from . import assets, batches, catalog, files, jobs, session
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
 from .settings import Settings
@@ -77,6 +78,7 @@ def create_app(settings: Settings) -> FastAPI:
         )
         tokens = TokenStore(settings.data_dir / "jobs.sqlite3")
         notifier = Notifier(store, tokens.webhook_secret)
+        library = AssetLibrary(store, artifacts.store, settings.data_dir / "asset-cache")
         runner = JobRunner(
             store,
             artifacts,
@@ -84,12 +86,15 @@ def create_app(settings: Settings) -> FastAPI:
             client,
             settings.limits,
             retention,
+            library,
             settings.retries,
             notifier.job_ended,
         )
         rate = settings.limits.max_requests_per_minute
         limiter = RateLimiter(rate) if rate else None
-        app.state.arcball = AppState(settings, store, artifacts, runner, retention, tokens, limiter)
+        app.state.arcball = AppState(
+            settings, store, artifacts, runner, retention, tokens, library, limiter
+        )
         notifier.start()
         runner.start()
         try:
@@ -110,7 +115,11 @@ def create_app(settings: Settings) -> FastAPI:
     )
     install_problem_handlers(app)
     install_openapi(app)
-    app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
+    app.add_middleware(
+        BodyLimit,
+        max_bytes=settings.limits.max_body_bytes,
+        streamed={assets.UPLOAD_PATH: "POST"},
+    )
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,
@@ -123,7 +132,7 @@ def create_app(settings: Settings) -> FastAPI:
         app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)
     app.include_router(catalog.health)
     app.include_router(session.router)
-    for module in (catalog, jobs, batches, files):
+    for module in (catalog, jobs, batches, files, assets):
         app.include_router(
             module.router, dependencies=[Depends(authenticate)], responses=problems(401)
         )

@@ -6,10 +6,17 @@ from typing import Annotated
 
 from fastapi import APIRouter, Response
 
-from ..jobs.admission import AdmissionError, admit_job
+from ..jobs.admission import AdmissionError
 from ..jobs.models import BatchCreate, BatchPublic, JobKind, JobStatus
 from ..jobs.store import JobRow, NewJob, request_digest
-from .jobs import IdempotencyKey, check_capacity_for, check_notify, job_public, reused_key
+from .jobs import (
+    IdempotencyKey,
+    admit,
+    check_capacity_for,
+    check_notify,
+    job_public,
+    reused_key,
+)
 from .problems import Problem, problems
 from .schema import json_body, request_body
 from .state import Caller, RateLimited, State
@@ -63,7 +70,7 @@ def submit_batch(
         jobs, costs = request.jobs(), []
         for index, job in enumerate(jobs):
             try:
-                costs.append(admit_job(job, state.settings.limits))
+                costs.append(admit(state, owner, job))
             except AdmissionError as exc:
                 raise _in_batch(exc, request, index) from None
         check_capacity_for(state, owner, [cost.frames for cost in costs])

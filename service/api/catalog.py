@@ -26,13 +26,13 @@ from ..motion import (
     animation_from_plan,
 )
 from ..rotation import check_sequence
-from ..usd import shipped_scenes
+from ..usd import Scene, shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
 from .problems import Problem, problems
 from .schema import json_body, request_body
 from .state import Caller, RateLimited, State
 
-__all__ = ["health", "router"]
+__all__ = ["PreviewMeshPublic", "health", "preview_document", "router"]
 
 #: Open to all, with auth or without: whether the service is up.
 health = APIRouter()
@@ -148,13 +148,13 @@ class PreviewMeshPublic(BaseModel):
     source_triangles: int
 
 
-@lru_cache(maxsize=32)
-def _preview_public(name: str, max_triangles: int) -> PreviewMeshPublic:
-    mesh = preview_mesh(shipped_scenes()[name], max_triangles)
+def preview_document(scene: Scene, label: str, max_triangles: int) -> PreviewMeshPublic:
+    """The preview-mesh answer for ``scene``, named ``label`` (a scene's name, ``asset:ID``)."""
+    mesh = preview_mesh(scene, max_triangles)
     camera = mesh.camera
     light = mesh.light_direction
     return PreviewMeshPublic(
-        scene=name,
+        scene=label,
         light_direction=None if light is None else tuple(light.tolist()),
         camera=PreviewCamera(
             position=tuple(camera.to_world[:3, 3].tolist()),
@@ -176,6 +176,11 @@ def _preview_public(name: str, max_triangles: int) -> PreviewMeshPublic:
         triangles=mesh.triangles,
         source_triangles=mesh.source_triangles,
     )
+
+
+@lru_cache(maxsize=32)
+def _preview_public(name: str, max_triangles: int) -> PreviewMeshPublic:
+    return preview_document(shipped_scenes()[name], name, max_triangles)
 
 
 @router.get("/v1/scenes/{name}/preview-mesh", tags=["scenes"], responses=problems(404, 422))

@@ -14,7 +14,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..accounts import check_quota
 from ..accounts.quotas import DAY
-from ..jobs.admission import AdmissionError, admit_job, check_capacity
+from ..jobs.admission import AdmissionError, JobCost, admit_job, check_capacity
+from ..jobs.assets import asset_id_of
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus, Notify
 from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
 from ..jobs.webhooks import target_problem
@@ -63,6 +64,15 @@ def reused_key() -> Problem:
         "Idempotency-Key: this key was used with a different request body",
         errors=[{"path": "Idempotency-Key", "message": "reused with a different body"}],
     )
+
+
+def admit(state: AppState, owner: str, request: JobCreate) -> JobCost:
+    """Price a job, once an uploaded model it names is known to be the owner's."""
+    asset_id = asset_id_of(request.scene)
+    if asset_id is not None and state.assets.get(asset_id, owner) is None:
+        message = f"no asset {asset_id}: upload the model first (POST /v1/assets)"
+        raise AdmissionError([("scene", message)])
+    return admit_job(request, state.settings.limits)
 
 
 def check_notify(state: AppState, notify: Notify | None) -> None:
@@ -121,7 +131,8 @@ def submit_job(
     response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> JobPublic:
-    """Queue a render job: a drag path (``drag``) or a turntable, on a shipped scene.
+    """Queue a render job: a drag path (``drag``) or a turntable, on a shipped scene or an
+    uploaded model (``asset:ID``).
 
     The job is priced first (frames, pixels × spp × frames, a drag's duration with its
     spins) and refused with 422 naming the field when over a limit in ``/v1/limits``.
@@ -131,7 +142,7 @@ def submit_job(
     found = state.store.by_idempotency_key(idempotency_key, owner) if idempotency_key else None
     if found is None:
         check_notify(state, request.notify)
-        cost = admit_job(request, state.settings.limits)
+        cost = admit(state, owner, request)
         check_capacity_for(state, owner, [cost.frames])
         job, created = state.store.create(
             request.model_dump(mode="json"),

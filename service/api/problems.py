@@ -55,9 +55,11 @@ class ProblemDocument(BaseModel):
 _MEANINGS = {
     400: "The request is malformed (a Range header, for instance).",
     401: "No token, or one unknown or revoked (with --auth required); see WWW-Authenticate.",
-    404: "No such job, batch, scene or frame.",
-    409: "The job is not in a state that allows this.",
-    413: "The request body is larger than max_body_bytes.",
+    404: "No such job, batch, scene, asset or frame.",
+    409: "The job is not in a state that allows this (or the asset is in use).",
+    413: "The request body is larger than max_body_bytes (an upload: max_upload_bytes), or "
+    "an upload unpacks past a limit.",
+    415: "An upload in a format this service does not read.",
     416: "The Range is outside the file.",
     422: "A value is invalid or over a limit; errors name each field.",
     429: "Over a quota or the request rate of the caller; see Retry-After.",
@@ -190,14 +192,23 @@ def install_problem_handlers(app: FastAPI) -> None:
 
 class BodyLimit:
     """Refuse request bodies over ``max_bytes`` with 413: by ``Content-Length`` at once, and by
-    counting what arrives (chunked bodies declare no length), before the app sees any of it."""
+    counting what arrives (chunked bodies declare no length), before the app sees any of it.
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    The routes in ``streamed`` (path → method) read their own bodies as they arrive, to a
+    file and under their own limit (uploads), so they pass through unbuffered.
+    """
+
+    def __init__(
+        self, app: ASGIApp, max_bytes: int, streamed: dict[str, str] | None = None
+    ) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.streamed = streamed or {}
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
+        if scope["type"] != "http" or (
+            self.streamed.get(scope.get("path", "")) == scope.get("method")
+        ):
             await self.app(scope, receive, send)
             return
         declared = dict(scope.get("headers", [])).get(b"content-length")

@@ -10,6 +10,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from ..accounts import ANONYMOUS, Principal, RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
+from ..jobs.assets import AssetLibrary
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobRow, JobStore
@@ -36,6 +37,7 @@ class AppState:
     runner: JobRunner
     retention: Retention
     tokens: TokenStore
+    assets: AssetLibrary
     limiter: RateLimiter | None = None
 
     @property

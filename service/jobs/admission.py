@@ -20,6 +20,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..assets import IngestLimits
 from ..motion import (
     DEFAULT_MAX_SAMPLES,
     MAX_FPS,
@@ -86,6 +87,33 @@ class Limits(BaseModel):
     max_store_bytes: int | None = Field(
         None, ge=0, description="Bytes of stored frames past which new jobs are refused (507)."
     )
+    max_upload_bytes: int = Field(
+        IngestLimits.max_bytes, ge=1024, description="An asset upload as sent (413 past it)."
+    )
+    max_upload_files: int = Field(IngestLimits.max_files, ge=1, description="Members of a zip.")
+    max_upload_unpacked_bytes: int = Field(
+        IngestLimits.max_unpacked_bytes, ge=1024, description="A zip's members once inflated."
+    )
+    max_upload_ratio: float = Field(
+        IngestLimits.max_ratio, ge=1, description="How much one zip member may inflate."
+    )
+    max_texture_pixels: int = Field(
+        IngestLimits.max_texture_pixels, ge=1, description="Pixels of one texture of an upload."
+    )
+    max_asset_triangles: int = Field(
+        IngestLimits.max_triangles, ge=1, description="Triangles of an uploaded model."
+    )
+
+    def ingest_limits(self) -> IngestLimits:
+        """The limits an upload is held to."""
+        return IngestLimits(
+            max_bytes=self.max_upload_bytes,
+            max_files=self.max_upload_files,
+            max_unpacked_bytes=self.max_upload_unpacked_bytes,
+            max_ratio=self.max_upload_ratio,
+            max_texture_pixels=self.max_texture_pixels,
+            max_triangles=self.max_asset_triangles,
+        )
 
 
 class AdmissionError(ValueError):
@@ -248,7 +276,8 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     AdmissionError
     """
     scenes = shipped_scenes()
-    if request.scene not in scenes:
+    # An upload's name is checked against its owner's assets where the owner is known.
+    if not request.scene.startswith("asset:") and request.scene not in scenes:
         message = f"unknown scene {request.scene!r}: use one of {', '.join(scenes)}"
         raise AdmissionError([("scene", message)])
     if request.drag is not None:

@@ -65,8 +65,18 @@ class JobKind(StrEnum):
 #: bounds them at 300.
 MAX_TURNTABLE_DEGREES = 36_000.0
 
-#: A shipped scene's name (``GET /v1/scenes`` lists them).
-SceneName = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")]
+#: A shipped scene's name (``GET /v1/scenes`` lists them), or ``asset:ID`` for an upload.
+SceneName = Annotated[
+    str,
+    Field(
+        min_length=1,
+        max_length=70,
+        pattern=r"^([A-Za-z0-9_-]{1,64}|asset:[0-9a-f]{64})$",
+        description="A shipped scene's name, or asset:ID for a model uploaded to /v1/assets.",
+    ),
+]
+Pivot = Literal["center", "origin"]
+_PIVOT = "What an uploaded model turns about: its bounding-box centre, or its own origin."
 
 
 class _Strict(BaseModel):
@@ -167,11 +177,12 @@ class Notify(_Strict):
 
 
 class JobCreate(_Strict):
-    """A render job: a drag path or a turntable, on a shipped scene."""
+    """A render job: a drag path or a turntable, on a shipped scene or an uploaded model."""
 
     drag: DragPath | None = Field(None, description="A drag path (docs/conventions.md).")
     turntable: TurntableSpec | None = None
     scene: SceneName
+    pivot: Pivot = Field("center", description=_PIVOT)
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
     render: RenderSettings = Field(default_factory=RenderSettings)
     priority: JsonInt = Field(50, ge=0, le=100, description="Higher runs first.")
@@ -192,6 +203,7 @@ class BatchCreate(_Strict):
     """Many turntables at once: every scene with every render setting."""
 
     scenes: list[SceneName] = Field(min_length=1, max_length=50)
+    pivot: Pivot = Field("center", description=_PIVOT)
     turntable: TurntableSpec = Field(default_factory=TurntableSpec)
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
     renders: list[RenderSettings] = Field(
@@ -205,6 +217,7 @@ class BatchCreate(_Strict):
             JobCreate(
                 turntable=self.turntable,
                 scene=scene,
+                pivot=self.pivot,
                 animation=self.animation,
                 render=render,
                 priority=self.priority,

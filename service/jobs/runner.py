@@ -36,6 +36,7 @@ from ..storage import StoreSpec
 from ..usd import resolve_scene, write_animation
 from .admission import Limits, admit_job_drag
 from .artifacts import JobArtifacts, JobInputs
+from .assets import AssetLibrary, asset_id_of
 from .chunks import chunk_frames, frame_seconds
 from .failpoints import failpoint
 from .models import FrameStatus, JobCreate, JobStatus
@@ -69,6 +70,8 @@ class _Running:
     failures: list[str] = field(default_factory=list)
     # Digests its chunks said they were storing: what a chunk run twice may leave behind.
     stored: set[str] = field(default_factory=set)
+    # Whether the renderer's report (what it could not translate) is in the job's log yet.
+    reported: bool = False
 
     @property
     def rank(self) -> tuple[int, int, str]:
@@ -106,6 +109,7 @@ class JobRunner:
         client: Client,
         limits: Limits,
         retention: Retention,
+        assets: AssetLibrary,
         retries: int = 2,
         on_end: Callable[[JobRow, JobCreate, JobStatus, str | None], None] | None = None,
     ) -> None:
@@ -116,6 +120,7 @@ class JobRunner:
         self.client = client
         self.limits = limits
         self.retention = retention
+        self.assets = assets
         self.retries = retries
         self.on_end = on_end
         self._running: dict[str, _Running] = {}
@@ -276,7 +281,10 @@ class JobRunner:
             # Forgotten at once: a result the scheduler still holds is computed again if its
             # worker dies, and that second run would store files that nobody records.
             future.release()
-        for frame in results:
+        if results["report"] and not running.reported:
+            running.reported = True
+            self.store.log_event(running.job.id, "warning", {"renderer": results["report"]})
+        for frame in results["frames"]:
             stored = StoredFrame(
                 frame["index"],
                 frame["exr"],
@@ -330,10 +338,14 @@ class JobRunner:
                 json.dumps(animation_document(animation)), encoding="utf-8"
             )
             failpoint("keyframes-written")
+            asset_id = asset_id_of(request.scene)
             write_animation(
                 animation,
-                resolve_scene(request.scene),
+                resolve_scene(request.scene)
+                if asset_id is None
+                else self.assets.scene(asset_id, job.owner),
                 folder / "animation.usda",
+                pivot=request.pivot,
                 provenance={"job": job.id},
             )
             failpoint("usd-written")

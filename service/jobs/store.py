@@ -23,6 +23,7 @@ from .migrations import migrate
 from .models import FrameStatus, JobBase, JobKind, JobStatus
 
 __all__ = [
+    "AssetRow",
     "EventRow",
     "FrameRow",
     "JobRow",
@@ -101,6 +102,16 @@ CREATE TRIGGER IF NOT EXISTS artifact_stored AFTER INSERT ON artifacts
     BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
 CREATE TRIGGER IF NOT EXISTS artifact_removed AFTER DELETE ON artifacts
     BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
+-- Uploaded models, one row per owner: the same bytes from two owners are one package.
+CREATE TABLE IF NOT EXISTS assets (
+    id TEXT NOT NULL,
+    owner TEXT NOT NULL,
+    name TEXT NOT NULL,
+    document TEXT NOT NULL,
+    created_at TEXT NOT NULL,
+    PRIMARY KEY (owner, id)
+);
+CREATE INDEX IF NOT EXISTS assets_id ON assets (id);
 CREATE TABLE IF NOT EXISTS events (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     seq INTEGER NOT NULL,
@@ -180,6 +191,27 @@ class Usage:
     running: int
     frames: int
     oldest: datetime | None  # the first job in the window, for when it frees up
+
+
+@dataclass(frozen=True)
+class AssetRow:
+    """An uploaded model as one owner holds it; ``document`` is what ingesting it found."""
+
+    id: str
+    owner: str
+    name: str
+    document: dict[str, Any]
+    created_at: datetime
+
+
+def _asset_row(row: sqlite3.Row) -> AssetRow:
+    return AssetRow(
+        row["id"],
+        row["owner"],
+        row["name"],
+        json.loads(row["document"]),
+        datetime.fromisoformat(row["created_at"]),
+    )
 
 
 @dataclass(frozen=True)
@@ -718,3 +750,67 @@ class JobStore:
             orphans = self.unreferenced(digests)
             db.executemany("DELETE FROM artifacts WHERE digest = ?", [(d,) for d in orphans])
         return orphans
+
+    # Assets
+
+    def add_asset(self, asset_id: str, owner: str, name: str, document: dict[str, Any]) -> AssetRow:
+        """Record an owner's asset; the same package uploaded again keeps its first record."""
+        with self._transaction() as db:
+            db.execute(
+                "INSERT OR IGNORE INTO assets (id, owner, name, document, created_at)"
+                " VALUES (?, ?, ?, ?, ?)",
+                (asset_id, owner, name, json.dumps(document), _now()),
+            )
+        found = self.asset(asset_id, owner)
+        assert found is not None
+        return found
+
+    def asset(self, asset_id: str, owner: str | None) -> AssetRow | None:
+        """An owner's asset; ``owner`` None: anyone's (the first recorded)."""
+        where, args = (
+            ("id = ?", [asset_id])
+            if owner is None
+            else (
+                "id = ? AND owner = ?",
+                [asset_id, owner],
+            )
+        )
+        with self._lock:
+            row = self._db.execute(
+                f"SELECT * FROM assets WHERE {where} ORDER BY created_at LIMIT 1", args
+            ).fetchone()
+        return None if row is None else _asset_row(row)
+
+    def assets(self, owner: str | None, limit: int, offset: int) -> tuple[list[AssetRow], int]:
+        """An owner's assets (``None``: everyone's), newest first, and how many there are."""
+        where, args = ("", []) if owner is None else ("WHERE owner = ?", [owner])
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT * FROM assets {where} ORDER BY created_at DESC, id LIMIT ? OFFSET ?",
+                [*args, limit, offset],
+            ).fetchall()
+            total = self._db.execute(f"SELECT COUNT(*) FROM assets {where}", args).fetchone()[0]
+        return [_asset_row(r) for r in rows], int(total)
+
+    def delete_asset(self, asset_id: str, owner: str) -> tuple[int, bool]:
+        """Forget an owner's asset unless a queued or running job of theirs uses it.
+
+        Returns
+        -------
+        users : int
+            Unfinished jobs that use it (nothing was deleted when this is not 0).
+        last : bool
+            Whether no owner holds the package any more, so its files may go.
+        """
+        unfinished = [s.value for s in JobStatus if not s.finished]
+        with self._transaction() as db:
+            users = db.execute(
+                "SELECT COUNT(*) FROM jobs WHERE owner = ? AND scene = ? AND status IN"
+                f" ({', '.join('?' * len(unfinished))})",
+                [owner, f"asset:{asset_id}", *unfinished],
+            ).fetchone()[0]
+            if users:
+                return int(users), False
+            db.execute("DELETE FROM assets WHERE id = ? AND owner = ?", (asset_id, owner))
+            left = db.execute("SELECT COUNT(*) FROM assets WHERE id = ?", (asset_id,)).fetchone()
+        return 0, left[0] == 0

@@ -71,7 +71,7 @@ def render_chunk(
     indices: list[int],
     options: dict[str, Any],
     spec: StoreSpec,
-) -> list[dict[str, Any]]:
+) -> dict[str, Any]:
     """Render frames ``indices`` of a job; store each EXR, PNG and thumbnail by content.
 
     Frames are deterministic up to the last bits of a pixel, so a chunk run twice stores
@@ -79,9 +79,10 @@ def render_chunk(
 
     Returns
     -------
-    list of dict
-        ``{"index", "exr", "png", "thumb", "sizes", "seconds"}`` per frame: digests and their
-        sizes in bytes; the bytes themselves are in the store.
+    dict
+        ``"frames"``: ``{"index", "exr", "png", "thumb", "sizes", "seconds"}`` per frame
+        (digests and their sizes in bytes; the bytes themselves are in the store);
+        ``"report"``: what the renderer could not translate, a line each.
     """
     worker = get_worker()
     worker.log_event(CHUNK_STARTED, {"job": job_id, "frames": indices})
@@ -118,6 +119,6 @@ def render_chunk(
         content = JobArtifacts(store).frames
         for digest, path in files.items():
             content.put(path, digest)
-        return frames
+        return {"frames": frames, "report": list(result.report)}
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -14,7 +14,7 @@ from .frames import (
 )
 from .options import AOVS, MAX_SIZE, MAX_SPP, RenderOptions, parse_frame_range
 from .output import write_previews
-from .translate import Translation, translate_stage
+from .translate import Translation, translate_stage, translation_report
 from .variant import DEFAULT_VARIANT, FALLBACK_VARIANT, select_variant
 
 __all__ = [
@@ -35,5 +35,6 @@ __all__ = [
     "render_animation",
     "select_variant",
     "translate_stage",
+    "translation_report",
     "write_previews",
 ]

@@ -31,7 +31,7 @@ from ..usd.geometry import (
 from .integrators import CLAMPED_PATH, register_integrators
 from .options import RENDERED_AOVS, RenderOptions
 
-__all__ = ["MovingMesh", "Translation", "translate_stage"]
+__all__ = ["MovingMesh", "Translation", "translate_stage", "translation_report"]
 
 _SUPPORTED_LIGHTS = (
     UsdLux.DistantLight,
@@ -303,7 +303,7 @@ def translate_stage(
     lights: dict[str, Any] = {}
     world_geometry: list[Array] = []
     triangles = 0
-    for prim in stage.Traverse():
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
         imageable = UsdGeom.Imageable(prim)
         if imageable and imageable.ComputeVisibility(start) == UsdGeom.Tokens.invisible:
             continue
@@ -359,3 +359,17 @@ def translate_stage(
         report=report,
         triangles=triangles,
     )
+
+
+def translation_report(stage: Usd.Stage) -> list[str]:
+    """What the renderer skips or changes in ``stage``: the report of a tiny translation.
+
+    Uses the process's Mitsuba variant, or ``scalar_rgb`` (which needs no LLVM) when none is
+    set yet.
+    """
+    import mitsuba as mi
+
+    if mi.variant() is None:
+        mi.set_variant("scalar_rgb")
+    options = RenderOptions(width=8, height=8, spp=1, integrator="path")
+    return translate_stage(stage, options).report

@@ -4,7 +4,15 @@ Sits above :mod:`service.motion`; knows nothing of rendering or HTTP.
 """
 
 from .reader import StageAnimation, animated_prims, read_animation
-from .scenes import SCENES_DIR, Scene, SceneError, copy_scene, resolve_scene, shipped_scenes
+from .scenes import (
+    PIVOT_OP,
+    SCENES_DIR,
+    Scene,
+    SceneError,
+    copy_scene,
+    resolve_scene,
+    shipped_scenes,
+)
 from .validation import ValidationProblem, validate_stage, validation_errors
 from .writer import (
     FORMATS,
@@ -19,6 +27,7 @@ from .writer import (
 __all__ = [
     "FORMATS",
     "NEAR_GIMBAL_LOCK_DEG",
+    "PIVOT_OP",
     "ROTATION_OPS",
     "SCENES_DIR",
     "Scene",

@@ -191,7 +191,7 @@ def preview_mesh(scene: Scene, max_triangles: int = DEFAULT_PREVIEW_TRIANGLES) -
     cache = UsdGeom.XformCache(code)
     model_path = scene.model().GetPath()
     found: list[tuple[Usd.Prim, MeshArrays]] = []
-    for prim in stage.Traverse():
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
         if not prim.IsA(UsdGeom.Gprim):
             continue
         if UsdGeom.Imageable(prim).ComputeVisibility(code) == UsdGeom.Tokens.invisible:

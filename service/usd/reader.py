@@ -36,7 +36,7 @@ def animated_prims(stage: Usd.Stage) -> list[Usd.Prim]:
     """
     moving: list[Usd.Prim] = []
     moving_paths: set[str] = set()
-    for prim in stage.Traverse():
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
         if not prim.IsA(UsdGeom.Xformable):
             continue
         parent = str(prim.GetParent().GetPath())

@@ -14,6 +14,7 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdUtils
 from ..rotation.quaternion import Array
 
 __all__ = [
+    "PIVOT_OP",
     "SCENES_DIR",
     "Scene",
     "SceneError",
@@ -26,6 +27,11 @@ __all__ = [
 SCENES_DIR = Path(
     os.environ.get("ARCBALL_SCENES_DIR", Path(__file__).resolve().parents[2] / "scenes")
 )
+
+
+#: The translate op an uploaded model's wrapper centres it with; zeroed to turn it about its
+#: own origin.
+PIVOT_OP = "xformOp:translate:pivot"
 
 
 class SceneError(ValueError):
@@ -76,7 +82,7 @@ class Scene:
     def triangle_count(self) -> int:
         """Triangles of the model's meshes once their polygons are fanned."""
         total = 0
-        for prim in Usd.PrimRange(self.model()):
+        for prim in Usd.PrimRange(self.model(), Usd.TraverseInstanceProxies()):
             if prim.IsA(UsdGeom.Mesh):
                 counts = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get()
                 if counts is not None:

@@ -29,7 +29,7 @@ from ..motion import MAX_KEY_STEP_DEG, Animation
 from ..rotation import angle_between, euler_curve_from_quaternions, slerp
 from ..rotation.euler import SEQUENCES
 from ..rotation.quaternion import Array
-from .scenes import Scene, copy_scene
+from .scenes import PIVOT_OP, Scene, copy_scene
 
 __all__ = [
     "FORMATS",
@@ -193,8 +193,24 @@ def _default_lights(stage: Usd.Stage, parent: str) -> None:
     sky.CreateIntensityAttr(0.4)
 
 
-def _user_environment(stage: Usd.Stage, scene: Scene, asset: str, model_root: str) -> list[str]:
-    """Cameras and lights of a user's file, moved out of the turning object, or defaults."""
+def _pivot_at_origin(stage: Usd.Stage, scene: Scene) -> Array:
+    """Zero the model's pivot op (an uploaded model's); return how far that moved it."""
+    attribute = scene.model().GetAttribute(PIVOT_OP)
+    value = attribute.Get() if attribute else None
+    if value is None:
+        return np.zeros(3)
+    model = stage.GetPrimAtPath("/World/Object/Model")
+    model.CreateAttribute(PIVOT_OP, Sdf.ValueTypeNames.Double3).Set(Gf.Vec3d(0.0, 0.0, 0.0))
+    return -np.asarray(value, dtype=float)
+
+
+def _user_environment(
+    stage: Usd.Stage, scene: Scene, asset: str, model_root: str, shift: Array
+) -> list[str]:
+    """Cameras and lights of a user's file, moved out of the turning object, or defaults.
+
+    ``shift`` is how far the model was moved from where its file puts it (its pivot).
+    """
     environment = "/World/Environment"
     UsdGeom.Xform.Define(stage, environment)
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
@@ -209,9 +225,11 @@ def _user_environment(stage: Usd.Stage, scene: Scene, asset: str, model_root: st
         moved.GetReferences().AddReference(asset, prim.GetPath())
         xformable = UsdGeom.Xformable(moved)
         xformable.ClearXformOpOrder()
-        xformable.AddTransformOp().Set(cache.GetLocalToWorldTransform(prim))
+        moved_by = Gf.Matrix4d().SetTranslate(Gf.Vec3d(*shift.tolist()))
+        xformable.AddTransformOp().Set(cache.GetLocalToWorldTransform(prim) * moved_by)
     if not scene.cameras():
-        _framing_camera(stage, f"{environment}/Camera", *scene.bounds())
+        lower, upper = scene.bounds()
+        _framing_camera(stage, f"{environment}/Camera", lower + shift, upper + shift)
         notes.append("added a camera framing the model")
     if not scene.lights():
         _default_lights(stage, environment)
@@ -225,6 +243,7 @@ def write_animation(
     output: str | os.PathLike[str],
     *,
     rotation_op: str = "orient",
+    pivot: str = "center",
     provenance: Mapping[str, Any] | None = None,
 ) -> WrittenAnimation:
     """Write ``animation`` on ``scene`` as a USD stage at ``output`` (``.usda`` or ``.usdc``).
@@ -240,6 +259,9 @@ def write_animation(
         Its suffix picks the format.
     rotation_op : str
         ``"orient"`` (quaternion keys) or ``"euler-XYZ"`` … (one Euler sample per frame).
+    pivot : str
+        ``"center"``: an uploaded model turns about its bounding-box centre, as its wrapper
+        layer places it; ``"origin"``: about its own origin. Shipped scenes turn as made.
     provenance : mapping, optional
         Extra entries for ``customLayerData["arcball"]``, e.g. ``drag_sha256``.
 
@@ -292,7 +314,8 @@ def write_animation(
             environment = stage.DefinePrim("/World/Environment")
             environment.GetReferences().AddReference(asset, Sdf.Path(scene.environment_prim))
         else:
-            notes += _user_environment(stage, scene, asset, model_root)
+            shift = _pivot_at_origin(stage, scene) if pivot == "origin" else np.zeros(3)
+            notes += _user_environment(stage, scene, asset, model_root, shift)
         stage.GetRootLayer().customLayerData = {
             "arcball": {
                 "version": __version__,

@@ -1,0 +1,28 @@
+"""Uploaded models: formats to USD (trimesh), the sandbox, normalisation to Y-up metres.
+
+Above :mod:`service.usd` (it writes and reads layers through it), below the jobs and the
+API; it knows no HTTP and no Dask. An upload becomes a *package*: a folder holding the
+wrapper layer ``asset.usda`` and only the files it reaches, named by the SHA-256 of those
+files.
+"""
+
+from .formats import CONTENT_TYPES, FORMATS, format_of
+from .ingest import IngestedAsset, ingest, package_digest
+from .limits import AssetError, IngestLimits
+from .normalise import ASSET_PRIM, PIVOT_OP, WRAPPER, asset_scene, units_matrix
+
+__all__ = [
+    "ASSET_PRIM",
+    "CONTENT_TYPES",
+    "FORMATS",
+    "PIVOT_OP",
+    "WRAPPER",
+    "AssetError",
+    "IngestLimits",
+    "IngestedAsset",
+    "asset_scene",
+    "format_of",
+    "ingest",
+    "package_digest",
+    "units_matrix",
+]

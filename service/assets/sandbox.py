@@ -1,0 +1,216 @@
+"""The sandbox: every path an uploaded USD layer names must stay inside its package.
+
+Each layer is opened on its own (``Sdf.Layer``, which reads that one file) and its asset
+paths are checked before any layer they name is opened, so a hostile layer never makes the
+server read a file outside the upload. The paths come from Sdf's specs, where each has a
+place to name in an error, and from ``UsdUtils.ModifyAssetPaths``, USD's own walk over
+everything asset-valued (value clips and metadata included), which catches what the first
+misses.
+"""
+
+from __future__ import annotations
+
+import posixpath
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pxr import Sdf, Tf, UsdUtils
+
+from .limits import AssetError
+
+__all__ = ["Package", "check_package", "package_path"]
+
+_LAYER_SUFFIXES = (".usd", ".usda", ".usdc")
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+@dataclass
+class Package:
+    """What a root layer reaches inside its package, by path relative to the package.
+
+    Attributes
+    ----------
+    layers : list of str
+        The root layer first.
+    files : list of str
+        Other files named by asset-valued attributes (textures).
+    missing : list of str
+        Warnings for asset-valued attributes whose file is not in the package.
+    time_sampled : bool
+        Whether any layer holds time samples.
+    """
+
+    layers: list[str] = field(default_factory=list)
+    files: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    time_sampled: bool = False
+
+
+def _list_items(proxy: Sdf.ListProxy_SdfReferenceTypePolicy) -> Iterator[str]:
+    for items in (
+        proxy.explicitItems,
+        proxy.prependedItems,
+        proxy.appendedItems,
+        proxy.addedItems,
+        proxy.orderedItems,
+        proxy.deletedItems,
+    ):
+        for item in items:
+            if item.assetPath:
+                yield item.assetPath
+
+
+def _asset_values(value: object) -> Iterator[str]:
+    if isinstance(value, Sdf.AssetPath):
+        if value.path:
+            yield value.path
+    elif isinstance(value, Sdf.AssetPathArray | list | tuple):
+        for item in value:
+            yield from _asset_values(item)
+
+
+def _located_paths(layer: Sdf.Layer) -> Iterator[tuple[str, str, bool]]:
+    """``(where, asset path, names a layer)`` for the layer's sublayers, arcs and attributes."""
+    for sublayer in layer.subLayerPaths:
+        yield "subLayers", sublayer, True
+    found: list[tuple[str, str, bool]] = []
+
+    def visit(path: Sdf.Path) -> None:
+        if path.IsPrimPath() or path.IsPrimVariantSelectionPath():
+            prim = layer.GetPrimAtPath(path)
+            if prim is None:
+                return
+            found.extend((f"{path} references", p, True) for p in _list_items(prim.referenceList))
+            found.extend((f"{path} payload", p, True) for p in _list_items(prim.payloadList))
+        elif path.IsPropertyPath():
+            attribute = layer.GetAttributeAtPath(path)
+            if attribute is None:
+                return
+            where = f"{path.GetPrimPath()}.{path.name}"
+            found.extend((where, p, False) for p in _asset_values(attribute.default))
+            for time in layer.ListTimeSamplesForPath(path):
+                found.extend(
+                    (f"{where} at time {time:g}", p, False)
+                    for p in _asset_values(layer.QueryTimeSample(path, time))
+                )
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    yield from found
+
+
+def _every_path(layer: Sdf.Layer) -> list[str]:
+    seen: list[str] = []
+
+    def keep(path: str) -> str:
+        seen.append(path)
+        return path
+
+    UsdUtils.ModifyAssetPaths(layer, keep)
+    return seen
+
+
+def package_path(layer_dir: str, asset_path: str) -> str | None:
+    """The path relative to the package that ``asset_path`` names from ``layer_dir``, or None.
+
+    None for whatever could leave the package: an absolute path, a URL or other scheme, a
+    package-relative ``[…]`` path, ``..`` past the top, backslashes.
+    """
+    if (
+        not asset_path
+        or asset_path.startswith(("/", "\\"))
+        or _SCHEME.match(asset_path)
+        or "[" in asset_path
+        or "\\" in asset_path
+        or "\x00" in asset_path
+    ):
+        return None
+    relative = posixpath.normpath(posixpath.join(layer_dir, asset_path))
+    if relative == ".." or relative.startswith("../"):
+        return None
+    return relative
+
+
+def _open(package: Path, relative: str) -> Sdf.Layer:
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(str(package / relative))
+    except Tf.ErrorException as exc:
+        message = str(exc).strip().splitlines()[-1] if str(exc).strip() else "unreadable"
+        raise AssetError(f"layer {relative}: not a readable USD layer ({message})") from None
+    if layer is None:
+        raise AssetError(f"layer {relative}: not a readable USD layer")
+    return layer
+
+
+def check_package(package: Path, root: str) -> Package:
+    """Walk the layers that ``root`` reaches in ``package`` and refuse any path out of it.
+
+    Parameters
+    ----------
+    package : Path
+        The folder the upload was unpacked into.
+    root : str
+        The root layer, relative to ``package``.
+
+    Returns
+    -------
+    Package
+
+    Raises
+    ------
+    AssetError
+        ``layer L: WHERE: @PATH@ points outside the upload`` for the first path that leaves
+        the package (absolute, ``..``, a URL, another package); a layer that is not in the
+        upload or does not read.
+    """
+    found = Package()
+    queue, seen_files = [root], set()
+    while queue:
+        relative = queue.pop(0)
+        if relative in found.layers:
+            continue
+        found.layers.append(relative)
+        layer = _open(package, relative)
+        layer_dir = posixpath.dirname(relative)
+        located = list(_located_paths(layer))
+        named = {path for _, path, _ in located}
+        located += [
+            ("metadata", p, p.endswith(_LAYER_SUFFIXES))
+            for p in _every_path(layer)
+            if p not in named
+        ]
+        if layer.ListAllTimeSamples():
+            found.time_sampled = True
+        for where, asset_path, is_layer in located:
+            target = package_path(layer_dir, asset_path)
+            if target is None:
+                raise AssetError(
+                    f"layer {relative}: {where}: @{asset_path}@ points outside the upload"
+                )
+            exists = (package / target).is_file()
+            if target.endswith(".usdz"):
+                raise AssetError(
+                    f"layer {relative}: {where}: @{asset_path}@ is a USDZ inside the upload; "
+                    "unpack it into the zip instead"
+                )
+            if is_layer and not target.endswith(_LAYER_SUFFIXES):
+                raise AssetError(
+                    f"layer {relative}: {where}: @{asset_path}@ is not a USD layer "
+                    "(only .usd, .usda and .usdc may be composed)"
+                )
+            if is_layer:
+                if not exists:
+                    raise AssetError(
+                        f"layer {relative}: {where}: @{asset_path}@ is not in the upload"
+                    )
+                queue.append(target)
+            elif not exists:
+                found.missing.append(
+                    f"layer {relative}: {where}: @{asset_path}@ is not in the upload; "
+                    "rendered without it"
+                )
+            elif target not in seen_files:
+                seen_files.add(target)
+                found.files.append(target)
+    return found

@@ -1,0 +1,103 @@
+"""Uploaded models kept for their owners: packages in the store, records in the job state.
+
+``assets/ID/…`` in the store holds a package (:mod:`service.assets`), named by its content;
+the job state records which owner holds which. A job on ``asset:ID`` copies the package
+into its own folder when it is prepared, so a finished job never needs the asset again.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+from ..assets import IngestedAsset, asset_scene
+from ..storage import InputCache, Store
+from ..storage.artifacts import file_digest
+from ..usd import Scene, SceneError
+from .store import AssetRow, JobStore
+
+__all__ = ["ASSET_PREFIX", "AssetLibrary", "asset_id_of"]
+
+#: How a job names an uploaded model: ``asset:`` and the asset's id.
+ASSET_PREFIX = "asset:"
+_ID = re.compile(r"^[0-9a-f]{64}$")
+# Packages the server keeps unpacked for previews and for preparing jobs.
+_CACHE_BYTES = 1 << 30
+
+
+def asset_id_of(scene: str) -> str | None:
+    """The asset id in a scene name ``asset:ID``, or None for a shipped scene's name."""
+    if not scene.startswith(ASSET_PREFIX):
+        return None
+    return scene.removeprefix(ASSET_PREFIX)
+
+
+def _document(asset: IngestedAsset, source_bytes: int) -> dict[str, Any]:
+    files = {relative: file_digest(asset.folder / relative) for relative in asset.files}
+    return {
+        "format": asset.format,
+        "source_bytes": source_bytes,
+        "bytes": sum((asset.folder / r).stat().st_size for r in asset.files),
+        "triangles": asset.triangles,
+        "bounds": {"min": asset.lower.tolist(), "max": asset.upper.tolist()},
+        "center": asset.center.tolist(),
+        "up_axis": asset.up_axis,
+        "meters_per_unit": asset.meters_per_unit,
+        "warnings": asset.warnings,
+        "validation": asset.validation,
+        "files": files,
+    }
+
+
+class AssetLibrary:
+    """Owners' uploaded models: stored, listed, unpacked for use, deleted."""
+
+    def __init__(self, jobs: JobStore, store: Store, cache_dir: Path) -> None:
+        self.jobs = jobs
+        self.store = store
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        self.cache = InputCache(cache_dir, _CACHE_BYTES)
+
+    @staticmethod
+    def key(asset_id: str, relative: str = "") -> str:
+        return f"assets/{asset_id}/{relative}".rstrip("/")
+
+    def add(self, asset: IngestedAsset, owner: str, name: str, source_bytes: int) -> AssetRow:
+        """Store the package (once for all owners) and record it as ``owner``'s."""
+        if self.jobs.asset(asset.id, None) is None:
+            self.store.put_tree(asset.folder, self.key(asset.id))
+        return self.jobs.add_asset(asset.id, owner, name, _document(asset, source_bytes))
+
+    def get(self, asset_id: str, owner: str | None) -> AssetRow | None:
+        """``owner``'s asset (None: anyone's); None for a malformed id too."""
+        return self.jobs.asset(asset_id, owner) if _ID.match(asset_id) else None
+
+    def package(self, row: AssetRow) -> Path:
+        """The unpacked package, fetched from the store unless the cache holds it."""
+        files: dict[str, str] = row.document["files"]
+        keys = {relative: self.key(row.id, relative) for relative in files}
+        return self.cache.fetch(self.store, keys, files)
+
+    def scene(self, asset_id: str, owner: str) -> Scene:
+        """The scene a job on ``asset:ID`` renders.
+
+        Raises
+        ------
+        SceneError
+            When the owner holds no such asset (it was deleted).
+        """
+        row = self.get(asset_id, owner)
+        if row is None:
+            raise SceneError(f"no asset {asset_id!r}: it was deleted")
+        return asset_scene(self.package(row), f"asset-{asset_id[:12]}")
+
+    def delete(self, asset_id: str, owner: str) -> int:
+        """Forget ``owner``'s asset, and its files once no owner holds it.
+
+        Returns the number of unfinished jobs that use it: nothing is deleted unless it is 0.
+        """
+        users, last = self.jobs.delete_asset(asset_id, owner)
+        if last:
+            self.store.remove_tree(self.key(asset_id))
+        return users
