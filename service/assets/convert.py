@@ -34,6 +34,7 @@ class _PackageResolver(trimesh.resolvers.Resolver):
         self.package = package
         self.start = start
         self.refused: list[str] = []
+        self.read: set[str] = set()
 
     def get(self, key: str) -> bytes:
         relative = package_path(self.start, unquote(key.strip()))
@@ -41,6 +42,7 @@ class _PackageResolver(trimesh.resolvers.Resolver):
         if path is None or not path.is_file():
             self.refused.append(key)
             raise FileNotFoundError(key)
+        self.read.add(str(relative))
         return path.read_bytes()
 
     def write(self, name: str, data: Any) -> None:
@@ -53,7 +55,9 @@ class _PackageResolver(trimesh.resolvers.Resolver):
         return []
 
 
-def _load(package: Path, relative: str, fmt: str, limits: IngestLimits) -> trimesh.Scene:
+def _load(
+    package: Path, relative: str, fmt: str, limits: IngestLimits
+) -> tuple[trimesh.Scene, set[str]]:
     resolver = _PackageResolver(package, posixpath.dirname(relative))
     # PIL refuses images past twice this many pixels before decoding them (a glTF's own
     # images never pass through the resolver, so the header check cannot see them).
@@ -69,7 +73,7 @@ def _load(package: Path, relative: str, fmt: str, limits: IngestLimits) -> trime
     for key in resolver.refused:
         if package_path(resolver.start, unquote(key.strip())) is None:
             raise AssetError(f"{relative}: {key!r} points outside the upload")
-    return scene
+    return scene, {relative, *resolver.read}
 
 
 def _name(raw: str, taken: set[str], fallback: str) -> str:
@@ -195,7 +199,7 @@ def _mesh(stage: Usd.Stage, path: str, geometry: trimesh.Trimesh, materials: _Ma
 
 def mesh_to_usd(
     package: Path, relative: str, fmt: str, limits: IngestLimits
-) -> tuple[str, list[str]]:
+) -> tuple[str, set[str], list[str]]:
     """Convert the mesh file ``relative`` in ``package`` to a USD layer written beside it.
 
     Each node of the file's scene graph becomes a ``Mesh`` under ``/Root`` with its node's
@@ -205,6 +209,8 @@ def mesh_to_usd(
     -------
     layer : str
         The written layer, relative to ``package``.
+    sources : set of str
+        The files it was made from (the mesh, its MTL, buffers and textures).
     warnings : list of str
         What was dropped or changed.
 
@@ -214,7 +220,7 @@ def mesh_to_usd(
         A file trimesh cannot read, one that names files outside the package, no faces,
         vertices that are not finite, or more triangles than ``limits.max_triangles``.
     """
-    scene = _load(package, relative, fmt, limits)
+    scene, sources = _load(package, relative, fmt, limits)
     placed: list[tuple[str, np.ndarray, trimesh.Trimesh]] = []
     for node in scene.graph.nodes_geometry:
         matrix, geometry_name = scene.graph[node]
@@ -249,4 +255,4 @@ def mesh_to_usd(
             xform.AddTransformOp().Set(Gf.Matrix4d(transform.T.tolist()))
         _mesh(stage, f"{path}/Mesh", geometry, materials)
     stage.GetRootLayer().Save()
-    return MODEL_LAYER, warnings
+    return MODEL_LAYER, sources, warnings

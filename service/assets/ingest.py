@@ -213,8 +213,9 @@ def ingest(
     if root_format in ("usd", "usda", "usdc") and root != f"source.{fmt}":
         check_format(folder / root, root_format, root)
     warnings: list[str] = []
+    converted: set[str] = set()
     if root_format in MESH_FORMATS:
-        root, warnings = mesh_to_usd(folder, root, root_format, limits)
+        root, converted, warnings = mesh_to_usd(folder, root, root_format, limits)
     package = check_package(folder, root)
     warnings += package.missing
     warnings += _check_images(folder, package.files, limits)
@@ -230,7 +231,7 @@ def ingest(
     triangles = _check_geometry(scene.stage, scene.model(), limits)
     warnings += _renderer_report(scene, workdir)
     keep = {WRAPPER, *package.layers, *package.files}
-    dropped = [d for d in _prune(folder, keep) if d != f"source.{fmt}"]
+    dropped = [d for d in _prune(folder, keep) if d not in converted]
     if dropped:
         listed = ", ".join(dropped[:5]) + (
             f" and {len(dropped) - 5} more" if len(dropped) > 5 else ""

@@ -125,6 +125,8 @@ def write_wrapper(
         raise AssetError(f"layer {root}: no prim in it to render")
     if up != "Y" or scale != 1.0:
         warnings.append(f"converted from {up} up and {scale:g} m per unit to Y up in metres")
+    if meters_per_unit is None and not source.HasAuthoredMetadata(UsdGeom.Tokens.metersPerUnit):
+        warnings.append("metersPerUnit is not set: read as USD's fallback, centimetres")
     if time_sampled:
         warnings.append("time samples in the file are ignored: the drag or turntable moves it")
     if any(p.IsA(UsdGeom.PointInstancer) for p in source.Traverse()):

@@ -1,0 +1,209 @@
+"""Uploaded models through the real server: every format to frames, normalisation, lifecycle."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from scipy.ndimage import distance_transform_edt
+
+from tests.helpers import Server, wait_for
+from tests.modelfiles import COLORS, FILES
+
+# Uploads over 2 MiB are refused: the tests of that limit need not send much.
+UPLOAD_LIMIT = 2 * 1024 * 1024
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    folder = tmp_path_factory.mktemp("assets")
+    limits = folder / "limits.json"
+    limits.write_text(json.dumps({"max_upload_bytes": UPLOAD_LIMIT}))
+    running = Server(folder / "data", "--workers", "1", "--limits", str(limits)).start()
+    yield running
+    running.stop()
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("models")
+    return {name: build(folder / name) for name, build in FILES.items()}
+
+
+def upload(client: httpx.Client, path: Path, **params: Any) -> httpx.Response:
+    return client.post(
+        "/v1/assets",
+        content=path.read_bytes(),
+        params={"name": path.name, **params},
+        headers={"Content-Type": "application/octet-stream"},
+    )
+
+
+def render_first_frame(client: httpx.Client, scene: str, size: int, **job: Any) -> np.ndarray:
+    """Frame 0 (the model at rest) of a one-frame turntable, as RGBA, shape (size, size, 4)."""
+    body = {
+        "scene": scene,
+        "turntable": {"frames": 1},
+        "render": {"width": size, "height": size, "spp": 4},
+        **job,
+    }
+    response = client.post("/v1/jobs", json=body)
+    assert response.status_code == 202, response.text
+    job_id = response.json()["id"]
+    finished = wait_for(client, job_id, ("succeeded", "failed"))
+    assert finished["status"] == "succeeded", finished["error"]
+    exr = client.get(f"/v1/jobs/{job_id}/frames/0.exr")
+    assert exr.status_code == 200
+    with tempfile.NamedTemporaryFile(suffix=".exr") as file:
+        file.write(exr.content)
+        file.flush()
+        pixels = oiio.ImageBuf(file.name).get_pixels(oiio.FLOAT)
+    return np.asarray(pixels)
+
+
+def assert_framed(rgba: np.ndarray, tolerance_px: float = 3.0) -> np.ndarray:
+    """The model is in view, whole, its box centred; returns the covered pixels' mask."""
+    covered = rgba[..., 3] > 0.5
+    size = covered.shape[0]
+    assert covered.mean() > 0.02, "the model is not in the frame"
+    edges = np.concatenate([covered[0], covered[-1], covered[:, 0], covered[:, -1]])
+    assert not edges.any(), "the model is clipped by the frame's edge"
+    rows, cols = np.nonzero(covered)
+    middle = (size - 1) / 2
+    assert abs((cols.min() + cols.max()) / 2 - middle) <= tolerance_px
+    assert abs((rows.min() + rows.max()) / 2 - middle) <= tolerance_px
+    return covered
+
+
+@pytest.mark.parametrize("name", list(FILES))
+def test_every_format_goes_from_upload_to_preview_to_frames(
+    server: Server, models: dict[str, Path], name: str
+) -> None:
+    with server.client() as client:
+        response = upload(client, models[name])
+        assert response.status_code in (200, 201), response.text
+        asset = response.json()
+        assert response.headers["Location"] == f"/v1/assets/{asset['id']}"
+        assert asset["scene"] == f"asset:{asset['id']}"
+        assert asset["triangles"] == 24
+        # Every file holds the same L: 0.5 × 0.6 × 0.2 m once normalised.
+        size = np.subtract(asset["bounds"]["max"], asset["bounds"]["min"])
+        np.testing.assert_allclose(size, [0.5, 0.6, 0.2], atol=1e-5)
+        preview = client.get(asset["links"]["preview_mesh"])
+        assert preview.status_code == 200
+        assert preview.json()["scene"] == asset["scene"]
+        assert sum(len(p["triangles"]) for p in preview.json()["parts"]) // 3 >= 12
+        rgba = render_first_frame(client, asset["scene"], 64)
+    covered = assert_framed(rgba)
+    color = rgba[covered][:, :3].mean(axis=0)
+    channel = COLORS[name]
+    if channel is None:
+        assert color.max() < 1.3 * color.min(), f"{name}: {color} is not grey"
+    else:
+        others = np.delete(color, channel)
+        assert color[channel] > 1.5 * others.max(), f"{name}: {color} lost its base colour"
+
+
+def test_a_zup_centimetre_model_renders_as_the_same_model_in_yup_metres(
+    server: Server, models: dict[str, Path]
+) -> None:
+    with server.client() as client:
+        zup = upload(client, models["zup-cm.zip"]).json()
+        yup = upload(client, models["yup.zip"]).json()
+        assert (zup["up_axis"], zup["meters_per_unit"]) == ("Z", 0.01)
+        np.testing.assert_allclose(zup["bounds"]["min"], yup["bounds"]["min"], atol=1e-5)
+        np.testing.assert_allclose(zup["bounds"]["max"], yup["bounds"]["max"], atol=1e-5)
+        masks = [assert_framed(render_first_frame(client, a["scene"], 128)) for a in (zup, yup)]
+    for mask, other in (masks, masks[::-1]):
+        # Each pixel of one silhouette lies within 2 px of the other.
+        assert distance_transform_edt(~other)[mask].max() <= 2.0
+
+
+def test_pivot_origin_turns_the_model_about_its_own_origin(
+    server: Server, models: dict[str, Path]
+) -> None:
+    with server.client() as client:
+        asset = upload(client, models["textured.glb"]).json()
+        rgba = render_first_frame(client, asset["scene"], 64, pivot="origin")
+    covered = rgba[..., 3] > 0.5
+    rows, cols = np.nonzero(covered)
+    # The L sits at +x, +y of its origin, which the camera now looks at.
+    assert cols.mean() > 36 and rows.mean() < 28
+
+
+def test_the_same_bytes_give_the_same_asset_and_the_lifecycle_holds(
+    server: Server, models: dict[str, Path]
+) -> None:
+    with server.client() as client:
+        first = upload(client, models["part.stl"])
+        again = upload(client, models["part.stl"])
+        assert again.status_code == 200
+        assert again.json()["id"] == first.json()["id"]
+        asset = again.json()
+        listed = client.get("/v1/assets").json()
+        assert asset["id"] in [a["id"] for a in listed["items"]]
+        assert client.get(f"/v1/assets/{asset['id']}").json() == asset
+        # A job that is still running holds the asset.
+        busy = client.post(
+            "/v1/jobs",
+            json={
+                "scene": asset["scene"],
+                "turntable": {"frames": 200},
+                "render": {"width": 64, "height": 64, "spp": 16},
+            },
+        ).json()
+        while client.get(f"/v1/jobs/{busy['id']}").json()["frames_total"] == 0:
+            time.sleep(0.1)  # prepared: it has copied the model
+        held = client.delete(f"/v1/assets/{asset['id']}")
+        assert held.status_code == 409
+        assert "use it" in held.json()["detail"]
+        client.post(f"/v1/jobs/{busy['id']}/cancel")
+        wait_for(client, busy["id"], ("canceled", "succeeded", "failed"))
+        assert client.delete(f"/v1/assets/{asset['id']}").status_code == 204
+        assert client.get(f"/v1/assets/{asset['id']}").status_code == 404
+        gone = client.post("/v1/jobs", json={"scene": asset["scene"], "turntable": {"frames": 1}})
+        assert gone.status_code == 422
+        assert "no asset" in gone.text and "scene" in gone.text
+        # The finished job keeps its own copy of the model.
+        assert client.get(f"/v1/jobs/{busy['id']}/animation.usda").status_code == 200
+
+
+def test_multipart_uploads_and_content_types_name_the_format(
+    server: Server, models: dict[str, Path]
+) -> None:
+    glb = models["textured.glb"].read_bytes()
+    with server.client() as client:
+        known = upload(client, models["textured.glb"]).json()
+        client.delete(f"/v1/assets/{known['id']}")  # so that the form's name is recorded
+        form = client.post("/v1/assets", files={"file": ("model.glb", glb, "model/gltf-binary")})
+        typed = client.post(
+            "/v1/assets", content=glb, headers={"Content-Type": "model/gltf-binary"}
+        )
+        unnamed = client.post(
+            "/v1/assets", content=glb, headers={"Content-Type": "application/octet-stream"}
+        )
+    assert form.status_code == 201, form.text
+    assert form.json()["name"] == "model.glb"
+    assert typed.json()["id"] == form.json()["id"]
+    assert unnamed.status_code == 415
+    assert "cannot tell its format" in unnamed.json()["detail"]
+
+
+def test_uploads_and_assets_are_documented_in_openapi(server: Server) -> None:
+    with server.client() as client:
+        schema = client.get("/openapi.json").json()
+    post = schema["paths"]["/v1/assets"]["post"]
+    assert {"model/gltf-binary", "multipart/form-data", "application/octet-stream"} <= set(
+        post["requestBody"]["content"]
+    )
+    assert {"201", "413", "415", "422"} <= set(post["responses"])
+    assert "/v1/assets/{asset_id}/preview-mesh" in schema["paths"]
+    assert "409" in schema["paths"]["/v1/assets/{asset_id}"]["delete"]["responses"]
