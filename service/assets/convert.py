@@ -64,16 +64,22 @@ def _load(
     Image.MAX_IMAGE_PIXELS = limits.max_texture_pixels // 2
     try:
         with (package / relative).open("rb") as file:
-            scene = trimesh.load_scene(file, file_type=fmt, resolver=resolver)
+            # Unprocessed, so that trimesh keeps what it would quietly repair (NaN points).
+            scene = trimesh.load_scene(file, file_type=fmt, resolver=resolver, process=False)
     except Image.DecompressionBombError as exc:
         raise AssetError(f"{relative}: an image is too large ({exc})", 413) from None
     except Exception as exc:  # trimesh raises whatever its parsers raise on a bad file
+        _refuse_outside(relative, resolver)
         reason = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
         raise AssetError(f"{relative}: cannot be read as {fmt.upper()} ({reason})") from None
+    _refuse_outside(relative, resolver)
+    return scene, {relative, *resolver.read}
+
+
+def _refuse_outside(relative: str, resolver: _PackageResolver) -> None:
     for key in resolver.refused:
         if package_path(resolver.start, unquote(key.strip())) is None:
             raise AssetError(f"{relative}: {key!r} points outside the upload")
-    return scene, {relative, *resolver.read}
 
 
 def _name(raw: str, taken: set[str], fallback: str) -> str:

@@ -26,7 +26,7 @@ from ..usd import Scene, validate_stage, write_animation
 from ..usd.geometry import gprim_arrays
 from .archive import unpack
 from .convert import mesh_to_usd
-from .formats import FORMATS, MESH_FORMATS, USD_FORMATS, check_format
+from .formats import FORMATS, MESH_FORMATS, check_format
 from .limits import AssetError, IngestLimits
 from .normalise import WRAPPER, asset_scene, write_wrapper
 from .sandbox import check_package
@@ -85,7 +85,8 @@ def _root_of(members: list[str], fmt: str) -> str:
         if not members or Path(members[0]).suffix.lower() not in (".usd", ".usda", ".usdc"):
             raise AssetError("the USDZ package does not begin with a USD layer")
         return members[0]
-    for formats in (USD_FORMATS, MESH_FORMATS):
+    # A usdz inside a zip is no root: the sandbox refuses what references one.
+    for formats in (("usd", "usda", "usdc"), MESH_FORMATS):
         models = [m for m in members if Path(m).suffix.lower().lstrip(".") in formats]
         if not models:
             continue
@@ -101,16 +102,14 @@ def _root_of(members: list[str], fmt: str) -> str:
     raise AssetError(f"the zip holds no model file ({kinds})")
 
 
-def _check_images(folder: Path, files: list[str], limits: IngestLimits) -> list[str]:
-    """Refuse images whose header asks for too many pixels; warn about unreadable ones."""
-    warnings = []
+def _check_images(folder: Path, files: list[str], limits: IngestLimits) -> None:
+    """Refuse images that do not read, or whose header asks for too many pixels."""
     for relative in files:
         if Path(relative).suffix.lower() not in _IMAGE_SUFFIXES:
             continue
         image = oiio.ImageInput.open(str(folder / relative))
         if image is None:
-            warnings.append(f"texture {relative}: not a readable image ({oiio.geterror()})")
-            continue
+            raise AssetError(f"texture {relative}: not a readable image ({oiio.geterror()})")
         spec = image.spec()
         image.close()
         pixels = spec.width * spec.height * max(spec.depth, 1)
@@ -120,7 +119,6 @@ def _check_images(folder: Path, files: list[str], limits: IngestLimits) -> list[
                 f"of {limits.max_texture_pixels}",
                 413,
             )
-    return warnings
 
 
 def _check_geometry(stage: Usd.Stage, model: Usd.Prim, limits: IngestLimits) -> int:
@@ -218,7 +216,7 @@ def ingest(
         root, converted, warnings = mesh_to_usd(folder, root, root_format, limits)
     package = check_package(folder, root)
     warnings += package.missing
-    warnings += _check_images(folder, package.files, limits)
+    _check_images(folder, package.files, limits)
     normalised = write_wrapper(
         folder,
         root,

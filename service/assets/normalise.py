@@ -94,7 +94,7 @@ def _bounds(stage: Usd.Stage) -> tuple[Array, Array]:
     )
     box = cache.ComputeWorldBound(stage.GetPrimAtPath(ASSET_PRIM)).ComputeAlignedRange()
     if box.IsEmpty():
-        raise AssetError("the model has no extent: nothing to frame")
+        raise AssetError("no geometry in it: nothing to render")
     lower, upper = np.array(box.GetMin()), np.array(box.GetMax())
     if not (np.isfinite(lower).all() and np.isfinite(upper).all()):
         raise AssetError("the model's bounds are not finite (NaN or infinite points)")

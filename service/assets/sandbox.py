@@ -132,11 +132,19 @@ def package_path(layer_dir: str, asset_path: str) -> str | None:
     return relative
 
 
+def _parse_error(exc: Tf.ErrorException, package: Path) -> str:
+    """USD's message without its source location, and with paths relative to the package."""
+    text = " ".join(str(exc).split())
+    # "Error in 'Function' at line N in file F : 'the message'" — keep the message.
+    message = text.split(" : ", 1)[-1].strip("'\" ")
+    return message.replace(f"{package}/", "")[:300] or "unreadable"
+
+
 def _open(package: Path, relative: str) -> Sdf.Layer:
     try:
         layer = Sdf.Layer.OpenAsAnonymous(str(package / relative))
     except Tf.ErrorException as exc:
-        message = str(exc).strip().splitlines()[-1] if str(exc).strip() else "unreadable"
+        message = _parse_error(exc, package)
         raise AssetError(f"layer {relative}: not a readable USD layer ({message})") from None
     if layer is None:
         raise AssetError(f"layer {relative}: not a readable USD layer")
