@@ -43,9 +43,8 @@ def member_names(archive: zipfile.ZipFile, limits: IngestLimits) -> list[zipfile
     files, total, seen = [], 0, set()
     for info in members:
         name = _safe_name(info.filename)
-        kind = stat.S_IFMT(info.external_attr >> 16)  # 0 where the archiver wrote no type
-        if kind and kind not in (stat.S_IFREG, stat.S_IFDIR):
-            mode = info.external_attr >> 16
+        mode = stat.S_IFMT(info.external_attr >> 16)  # 0 where the archiver wrote no type
+        if mode and mode not in (stat.S_IFREG, stat.S_IFDIR):
             kind = "a symbolic link" if stat.S_ISLNK(mode) else "not a regular file"
             raise AssetError(f"archive member {info.filename!r}: {kind}")
         if info.is_dir():
