@@ -13,9 +13,10 @@ import httpx
 import numpy as np
 import OpenImageIO as oiio
 import pytest
+from arcball_client import ArcballClient
 from scipy.ndimage import distance_transform_edt
 
-from tests.helpers import Server, wait_for
+from tests.helpers import Server, cli, wait_for
 from tests.modelfiles import COLORS, FILES
 
 # Uploads over 2 MiB are refused: the tests of that limit need not send much.
@@ -207,3 +208,42 @@ def test_uploads_and_assets_are_documented_in_openapi(server: Server) -> None:
     assert {"201", "413", "415", "422"} <= set(post["responses"])
     assert "/v1/assets/{asset_id}/preview-mesh" in schema["paths"]
     assert "409" in schema["paths"]["/v1/assets/{asset_id}"]["delete"]["responses"]
+
+
+def test_the_client_and_the_cli_upload_and_render_a_model(
+    server: Server, models: dict[str, Path]
+) -> None:
+    with ArcballClient(server.url) as client:
+        asset = client.upload_asset(models["colored.ply"], up_axis="Z", meters_per_unit=0.5)
+        # Read as Z up in half metres: the L's 0.6 m height (its y) now lies along −z, halved.
+        size = np.subtract(asset.bounds.max, asset.bounds.min)
+        np.testing.assert_allclose(size, [0.25, 0.1, 0.3], atol=1e-5)
+        assert asset.id in [a.id for a in client.assets().items]
+    uploaded = cli("upload", str(models["part.stl"]), "--server", server.url)
+    assert uploaded.returncode == 0, uploaded.stderr
+    assert json.loads(uploaded.stdout)["scene"].startswith("asset:")
+    assert "STL carries no units" in uploaded.stderr
+    submitted = cli(
+        "submit",
+        "--model",
+        str(models["textured.glb"]),
+        "--turntable",
+        "2",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--spp",
+        "2",
+        "--wait",
+        "--server",
+        server.url,
+    )
+    assert submitted.returncode == 0, submitted.stderr
+    assert "uploaded textured.glb as asset:" in submitted.stderr
+    assert "succeeded (2/2 frames)" in submitted.stdout
+    listed = cli("assets", "--server", server.url)
+    assert listed.stdout.count("asset:") >= 2
+    refused = cli("upload", str(models["textured.glb"]), "--up-axis", "X", "--server", server.url)
+    assert refused.returncode != 0
+    assert "up_axis" in refused.stderr

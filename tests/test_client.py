@@ -14,6 +14,8 @@ from typing import Any
 import pytest
 from arcball_client import (
     ArcballClient,
+    Asset,
+    AssetPage,
     AsyncArcballClient,
     Batch,
     Conflict,
@@ -170,6 +172,8 @@ def test_the_models_match_the_services_schema() -> None:
         (Batch, "BatchPublic"),
         (Limits, "Limits"),
         (Usage, "UsagePublic"),
+        (Asset, "AssetPublic"),
+        (AssetPage, "AssetPage"),
     ]
 
     def kinds(schema: dict[str, Any]) -> set[str]:

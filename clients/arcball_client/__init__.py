@@ -9,7 +9,7 @@
 
 :class:`AsyncArcballClient` has the same methods, awaited. The server and token default to
 ``ARCBALL_SERVER`` and ``ARCBALL_TOKEN``. Answers are typed (:class:`Job`, :class:`Frame`,
-:class:`Batch`, :class:`Limits`, :class:`Usage`). Every failure is an :class:`ArcballError`:
+:class:`Batch`, :class:`Asset`, :class:`Limits`, :class:`Usage`). Every failure is an :class:`ArcballError`:
 :class:`TransportError` when the service cannot be reached, or a :class:`ProblemError`
 (``NotFound``, ``Unauthorized``, ``Conflict``, ``RateLimited``, ``LimitExceeded``) with the
 service's own words.
@@ -28,13 +28,15 @@ from ._errors import (
     TransportError,
     Unauthorized,
 )
-from ._models import Batch, Event, Frame, Job, JobPage, Limits, Usage
+from ._models import Asset, AssetPage, Batch, Event, Frame, Job, JobPage, Limits, Usage
 
 __all__ = [
     "DEFAULT_SERVER",
     "FINISHED",
     "ArcballClient",
     "ArcballError",
+    "Asset",
+    "AssetPage",
     "AsyncArcballClient",
     "Batch",
     "Conflict",

@@ -22,7 +22,7 @@ from ._calls import (
     resume_from,
 )
 from ._errors import NotFound, ProblemError, TransportError, problem_error, retry_after
-from ._models import Batch, Event, Frame, Job, JobPage, Limits, Usage
+from ._models import Asset, AssetPage, Batch, Event, Frame, Job, JobPage, Limits, Usage
 
 __all__ = ["AsyncArcballClient"]
 
@@ -134,6 +134,28 @@ class AsyncArcballClient:
     async def delete(self, job_id: str) -> None:
         """Delete a finished job and the files only it used."""
         await self._send(Call.delete(job_id))
+
+    async def upload_asset(
+        self,
+        path: str | Path,
+        *,
+        up_axis: str | None = None,
+        meters_per_unit: float | None = None,
+    ) -> Asset:
+        """Upload a model file (USD, USDZ, a zip, glTF, OBJ, STL, PLY); jobs name it by
+        ``asset.scene``. ``up_axis`` and ``meters_per_unit`` override the file's own."""
+        options = {"up_axis": up_axis, "meters_per_unit": meters_per_unit}
+        return await self._send(Call.upload(path, options))
+
+    async def asset(self, asset_id: str) -> Asset:
+        return await self._send(Call.asset(asset_id))
+
+    async def assets(self, limit: int = 50, offset: int = 0) -> AssetPage:
+        return await self._send(Call.assets(limit, offset))
+
+    async def delete_asset(self, asset_id: str) -> None:
+        """Delete an uploaded model (refused while a queued or running job uses it)."""
+        await self._send(Call.delete_asset(asset_id))
 
     async def limits(self) -> Limits:
         return await self._send(Call.limits())

@@ -16,7 +16,7 @@ import httpx
 from pydantic import TypeAdapter
 
 from ._errors import ArcballError
-from ._models import Batch, Event, Frame, Job, JobPage, Limits, Usage
+from ._models import Asset, AssetPage, Batch, Event, Frame, Job, JobPage, Limits, Usage
 
 __all__ = [
     "DEFAULT_SERVER",
@@ -66,9 +66,12 @@ class Call(Generic[T]):
     body: Any = None
     params: dict[str, Any] = field(default_factory=dict)
     headers: dict[str, str] = field(default_factory=dict)
+    content: bytes | None = None
 
     def arguments(self) -> dict[str, Any]:
         extra: dict[str, Any] = {"params": self.params, "headers": self.headers}
+        if self.content is not None:
+            return {**extra, "content": self.content}
         return extra if self.body is None else {**extra, "json": self.body}
 
     # The routes
@@ -128,6 +131,34 @@ class Call(Generic[T]):
     @staticmethod
     def delete(job_id: str) -> Call[None]:
         return Call("DELETE", f"/v1/jobs/{job_id}", lambda response: None)
+
+    @staticmethod
+    def upload(path: str | os.PathLike[str], options: Mapping[str, Any]) -> Call[Asset]:
+        """The file as the body, its format named by its file name."""
+        source = Path(path)
+        params = {"name": source.name, **{k: v for k, v in options.items() if v is not None}}
+        headers = {"Content-Type": "application/octet-stream"}
+        return Call(
+            "POST",
+            "/v1/assets",
+            _model(Asset),
+            params=params,
+            headers=headers,
+            content=source.read_bytes(),
+        )
+
+    @staticmethod
+    def asset(asset_id: str) -> Call[Asset]:
+        return Call("GET", f"/v1/assets/{asset_id}", _model(Asset))
+
+    @staticmethod
+    def assets(limit: int, offset: int) -> Call[AssetPage]:
+        params = {"limit": limit, "offset": offset}
+        return Call("GET", "/v1/assets", _model(AssetPage), params=params)
+
+    @staticmethod
+    def delete_asset(asset_id: str) -> Call[None]:
+        return Call("DELETE", f"/v1/assets/{asset_id}", lambda response: None)
 
     @staticmethod
     def limits() -> Call[Limits]:

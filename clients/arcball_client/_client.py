@@ -21,7 +21,7 @@ from ._calls import (
     resume_from,
 )
 from ._errors import NotFound, ProblemError, TransportError, problem_error, retry_after
-from ._models import Batch, Event, Frame, Job, JobPage, Limits, Usage
+from ._models import Asset, AssetPage, Batch, Event, Frame, Job, JobPage, Limits, Usage
 
 __all__ = ["ArcballClient"]
 
@@ -133,6 +133,28 @@ class ArcballClient:
     def delete(self, job_id: str) -> None:
         """Delete a finished job and the files only it used."""
         self._send(Call.delete(job_id))
+
+    def upload_asset(
+        self,
+        path: str | Path,
+        *,
+        up_axis: str | None = None,
+        meters_per_unit: float | None = None,
+    ) -> Asset:
+        """Upload a model file (USD, USDZ, a zip, glTF, OBJ, STL, PLY); jobs name it by
+        ``asset.scene``. ``up_axis`` and ``meters_per_unit`` override the file's own."""
+        options = {"up_axis": up_axis, "meters_per_unit": meters_per_unit}
+        return self._send(Call.upload(path, options))
+
+    def asset(self, asset_id: str) -> Asset:
+        return self._send(Call.asset(asset_id))
+
+    def assets(self, limit: int = 50, offset: int = 0) -> AssetPage:
+        return self._send(Call.assets(limit, offset))
+
+    def delete_asset(self, asset_id: str) -> None:
+        """Delete an uploaded model (refused while a queued or running job uses it)."""
+        self._send(Call.delete_asset(asset_id))
 
     def limits(self) -> Limits:
         return self._send(Call.limits())

@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict
 
-__all__ = ["Batch", "Event", "Frame", "Job", "JobPage", "Limits", "Usage"]
+__all__ = ["Asset", "AssetPage", "Batch", "Event", "Frame", "Job", "JobPage", "Limits", "Usage"]
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "canceled"]
 
@@ -94,6 +94,44 @@ class Limits(_Answer):
     max_frames_per_day: int | None = None
     max_requests_per_minute: int | None = None
     max_store_bytes: int | None = None
+    max_upload_bytes: int
+    max_upload_files: int
+    max_upload_unpacked_bytes: int
+    max_upload_ratio: float
+    max_texture_pixels: int
+    max_asset_triangles: int
+
+
+class AssetBounds(_Answer):
+    min: tuple[float, float, float]
+    max: tuple[float, float, float]
+
+
+class Asset(_Answer):
+    """An uploaded model (``GET /v1/assets/{id}``); jobs name it by :attr:`scene`."""
+
+    id: str
+    scene: str
+    name: str
+    format: str
+    bytes: int
+    source_bytes: int
+    triangles: int
+    bounds: AssetBounds
+    center: tuple[float, float, float]
+    up_axis: Literal["Y", "Z"]
+    meters_per_unit: float
+    warnings: list[str]
+    validation: list[str]
+    created_at: datetime
+    links: dict[str, str]
+
+
+class AssetPage(_Answer):
+    items: list[Asset]
+    total: int
+    limit: int
+    offset: int
 
 
 class Usage(_Answer):

@@ -13,7 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
 from .common import fail, read_text
 
-__all__ = ["cancel", "delete", "download", "job", "jobs", "retry", "submit"]
+__all__ = ["assets", "cancel", "delete", "download", "job", "jobs", "retry", "submit", "upload"]
 
 Server = Annotated[
     str, typer.Option("--server", envvar="ARCBALL_SERVER", help="The service's base URL.")
@@ -23,6 +23,15 @@ Token = Annotated[
     typer.Option(
         "--token", envvar="ARCBALL_TOKEN", help="A bearer token (a service with --auth required)."
     ),
+]
+
+
+UpAxis = Annotated[
+    str | None, typer.Option("--up-axis", help="Y or Z: override the file's up axis.")
+]
+MetersPerUnit = Annotated[
+    float | None,
+    typer.Option(help="Override the file's units (OBJ, STL and PLY carry none: metres)."),
 ]
 
 
@@ -55,7 +64,13 @@ def submit(
         Path | None, typer.Argument(help="Drag-path JSON (omit with --turntable).")
     ] = None,
     server: Server = DEFAULT_SERVER,
-    scene: Annotated[str, typer.Option(help="A shipped scene.")] = "gnomon",
+    scene: Annotated[
+        str, typer.Option(help="A shipped scene, or asset:ID for an uploaded model.")
+    ] = "gnomon",
+    model: Annotated[
+        Path | None,
+        typer.Option(help="Upload this model file first and render it (instead of --scene)."),
+    ] = None,
     turntable: Annotated[
         int | None, typer.Option(help="Submit a turntable of this many frames instead.")
     ] = None,
@@ -69,11 +84,17 @@ def submit(
         Path | None, typer.Option("--download", help="Download the results here (implies --wait).")
     ] = None,
     token: Token = None,
+    up_axis: UpAxis = None,
+    meters_per_unit: MetersPerUnit = None,
 ) -> None:
     """Submit a drag path (or a turntable) to a running service."""
     render = {"width": width, "height": height, "spp": spp, "denoise": denoise}
     with ArcballClient(server, token=token) as client:
         try:
+            if model is not None:
+                asset = client.upload_asset(model, up_axis=up_axis, meters_per_unit=meters_per_unit)
+                typer.echo(f"uploaded {model.name} as {asset.scene}", err=True)
+                scene = asset.scene
             if turntable is not None:
                 created = client.submit_turntable(
                     scene, turntable={"frames": turntable}, render=render, priority=priority
@@ -102,15 +123,37 @@ def submit(
         raise typer.Exit(1)
 
 
-def _call(server: str, token: str | None, action: str, *args: Any) -> Any:
+def _call(server: str, token: str | None, action: str, *args: Any, **options: Any) -> Any:
     """One call of the client; whatever fails is one line and a non-zero exit."""
     with ArcballClient(server, token=token) as client:
         try:
-            return getattr(client, action)(*args)
+            return getattr(client, action)(*args, **options)
         except ArcballError as exc:
             fail(f"{server}: {exc}")
         except OSError as exc:
             fail(str(exc))
+
+
+def upload(
+    file: Annotated[Path, typer.Argument(help="USD, USDZ, a zip, glTF, OBJ, STL or PLY.")],
+    server: Server = DEFAULT_SERVER,
+    token: Token = None,
+    up_axis: UpAxis = None,
+    meters_per_unit: MetersPerUnit = None,
+) -> None:
+    """Upload a model; jobs render it as --scene asset:ID."""
+    asset = _call(
+        server, token, "upload_asset", file, up_axis=up_axis, meters_per_unit=meters_per_unit
+    )
+    for warning in asset.warnings:
+        typer.echo(f"warning: {warning}", err=True)
+    _print(asset)
+
+
+def assets(server: Server = DEFAULT_SERVER, token: Token = None) -> None:
+    """List uploaded models, newest first."""
+    for item in _call(server, token, "assets").items:
+        typer.echo(f"{item.scene}  {item.format:<5} {item.triangles:>9} triangles  {item.name}")
 
 
 def jobs(

@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from .. import __version__
-from .client import cancel, delete, download, job, jobs, retry, submit
+from .client import assets, cancel, delete, download, job, jobs, retry, submit, upload
 from .keyframes import keyframes
 from .render import make, render, turntable
 from .serve import serve
@@ -39,6 +39,8 @@ for command in (
     retry,
     delete,
     download,
+    upload,
+    assets,
 ):
     app.command()(command)
 app.add_typer(token)
