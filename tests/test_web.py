@@ -7,6 +7,7 @@ test`` installs it). Every check reads what a person would see or download, plus
 
 from __future__ import annotations
 
+import base64
 import json
 import time
 from collections.abc import Iterator
@@ -28,6 +29,7 @@ from service.rotation import (
 )
 
 from .helpers import Server, cli, launch_chromium
+from .modelfiles import write_glb
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +127,7 @@ def test_page_and_its_files_are_served(server: Server, page: Page) -> None:
     script = httpx.get(server.url + "/web/app.js")
     assert script.status_code == 200 and "javascript" in script.headers["content-type"]
     assert httpx.get(server.url + "/web/nothing.js").status_code == 404
-    scenes = page.locator("#scene option").all_text_contents()
+    scenes = page.locator("#shipped option").all_text_contents()
     assert sorted(scenes) == ["die", "globe", "gnomon", "knot"]
     assert np.allclose(orientation(page), [1, 0, 0, 0])
     assert page.locator("#render").is_disabled()  # nothing recorded yet
@@ -255,6 +257,56 @@ def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> No
     assert links.count() == 5
     for href in links.evaluate_all("links => links.map(a => a.href)"):
         assert httpx.get(href).status_code == 200, href
+
+
+def drop_file(page: Page, path: Path, mime: str) -> None:
+    """Drop ``path`` on the canvas as a person drags a file from their desktop."""
+    transfer = page.evaluate_handle(
+        """([name, mime, data]) => {
+            const bytes = Uint8Array.from(atob(data), (c) => c.charCodeAt(0));
+            const transfer = new DataTransfer();
+            transfer.items.add(new File([bytes], name, { type: mime }));
+            return transfer;
+        }""",
+        [path.name, mime, base64.b64encode(path.read_bytes()).decode()],
+    )
+    page.dispatch_event("#frame", "dragover", {"dataTransfer": transfer})
+    page.dispatch_event("#frame", "drop", {"dataTransfer": transfer})
+
+
+def test_a_dropped_glb_is_uploaded_previewed_recorded_and_rendered(
+    server: Server, page: Page, tmp_path: Path
+) -> None:
+    glb = write_glb(tmp_path / "my model.glb")
+    before = canvas_pixels(page, tmp_path / "before.png")
+    drop_file(page, glb, "model/gltf-binary")
+    page.wait_for_selector("#view[data-scene^='asset:']", timeout=30_000)
+    scene = page.locator("#view").get_attribute("data-scene") or ""
+    assert page.locator("#scene").input_value() == scene
+    assert page.locator("#uploaded option").all_text_contents() == ["my model.glb"]
+    assert "24 triangles" in page.locator("#upload-status").inner_text()
+    # The preview shows the green model, not the gnomon.
+    after = canvas_pixels(page, tmp_path / "after.png")
+    green = (after[..., 1] > after[..., 0] + 0.1) & (after[..., 1] > after[..., 2] + 0.1)
+    assert green.mean() > 0.01 and not np.allclose(before, after)
+    page.select_option("#size", "160x120")
+    page.fill("#spp", "1")
+    page.fill("#fps", "6")
+    drag(page, line((-80, 10), (80, -10), steps=20), pause_ms=15)
+    assert page.locator("#scene").is_disabled() and page.locator("#model-file").is_disabled()
+    page.click("#render")
+    page.wait_for_selector("#results:not([hidden])", timeout=120_000)
+    page.wait_for_function("document.querySelector('#flip-image').naturalWidth === 160")
+    job = httpx.get(server.url + "/v1/jobs").json()["items"][0]
+    assert job["scene"] == scene and job["status"] == "succeeded"
+    # A file that is no model is refused in the service's words, and the page goes on.
+    page.click("#clear")
+    text = tmp_path / "notes.glb"
+    text.write_text("just some notes")
+    drop_file(page, text, "model/gltf-binary")
+    page.wait_for_selector("#error:not([hidden])")
+    assert "notes.glb: not a glTF 2.0 binary" in page.locator("#error").inner_text()
+    assert page.locator("#view").get_attribute("data-scene") == scene
 
 
 def test_errors_from_the_service_are_shown_in_words(page: Page) -> None:

@@ -72,8 +72,60 @@ export async function requestJSON(path, what, options = {}, signedIn = false) {
 
 export const listScenes = () => requestJSON("v1/scenes", "Listing the scenes");
 
+export const listAssets = () => requestJSON("v1/assets?limit=200", "Listing your models");
+
+const ASSET = "asset:";
+
+/** @param {string} scene a shipped scene's name, or asset:ID */
 export const previewMesh = (scene) =>
-  requestJSON(`v1/scenes/${encodeURIComponent(scene)}/preview-mesh`, `Loading scene ${scene}`);
+  scene.startsWith(ASSET)
+    ? requestJSON(`v1/assets/${scene.slice(ASSET.length)}/preview-mesh`, "Loading your model")
+    : requestJSON(`v1/scenes/${encodeURIComponent(scene)}/preview-mesh`, `Loading scene ${scene}`);
+
+/**
+ * One request of an upload, with its progress (fetch reports none for what it sends).
+ * @param {File} file
+ * @param {(fraction: number) => void} onProgress
+ * @returns {Promise<{status: number, statusText: string, body: any}>}
+ */
+function sendFile(file, onProgress) {
+  return new Promise((resolve, reject) => {
+    const request = new XMLHttpRequest();
+    request.open("POST", `v1/assets?name=${encodeURIComponent(file.name)}`);
+    request.setRequestHeader("Content-Type", "application/octet-stream");
+    request.setRequestHeader("Accept", "application/json");
+    request.setRequestHeader("X-Arcball-Session", "1");
+    request.upload.onprogress = (event) => event.lengthComputable && onProgress(event.loaded / event.total);
+    request.upload.onload = () => onProgress(1);
+    request.onerror = () => reject(new ServiceError(`Uploading ${file.name}: cannot reach the service`));
+    request.onload = () => {
+      let body = null;
+      try {
+        body = JSON.parse(request.responseText);
+      } catch {
+        // Not JSON: the status line tells what there is to tell.
+      }
+      resolve({ status: request.status, statusText: request.statusText, body });
+    };
+    request.send(file);
+  });
+}
+
+/**
+ * Upload a model file; its asset document once the service has checked it.
+ * @param {File} file
+ * @param {(fraction: number) => void} onProgress from 0 to 1 as the bytes go
+ */
+export async function uploadAsset(file, onProgress) {
+  let answer = await sendFile(file, onProgress);
+  if (answer.status === 401) {
+    await signIn();
+    answer = await sendFile(file, onProgress);
+  }
+  if (answer.status >= 200 && answer.status < 300) return answer.body;
+  const detail = typeof answer.body?.detail === "string" ? answer.body.detail : `${answer.status} ${answer.statusText}`;
+  throw new ServiceError(`Uploading ${file.name}: ${detail}`, { status: answer.status, errors: answer.body?.errors ?? [] });
+}
 
 export const submitJob = (job) =>
   requestJSON("v1/jobs", "Submitting the render", { method: "POST", body: JSON.stringify(job) });

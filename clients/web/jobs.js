@@ -1,0 +1,129 @@
+// @ts-check
+// The render panel: the recording sent to the service as a job, followed to its end.
+
+import { updateRecordingControls } from "./controls.js";
+import { button, clearError, element, input, progress, select, showError } from "./dom.js";
+import { showResults, stopFlipbook } from "./flipbook.js";
+import { recorder, state } from "./page.js";
+import * as service from "./service.js";
+
+/** @type {(() => void) | null} */
+let stopFollowing = null;
+
+function renderRequest() {
+  const [width, height] = select("size").value.split("x").map(Number);
+  return {
+    drag: recorder.drag,
+    scene: select("scene").value,
+    animation: { fps: Number(input("fps").value) },
+    render: { width, height, spp: Number(input("spp").value), denoise: input("denoise").checked },
+  };
+}
+
+/** @param {string} text */
+function setJobStatus(text) {
+  element("job-status").textContent = text;
+}
+
+function endJob() {
+  stopFollowing?.();
+  stopFollowing = null;
+  state.job = null;
+  button("cancel").hidden = true;
+  updateRecordingControls();
+}
+
+/**
+ * @param {{id: string}} job
+ * @param {number} done
+ * @param {number} total
+ */
+function showProgress(job, done, total) {
+  progress("progress").max = total;
+  progress("progress").value = done;
+  if (done) setJobStatus(`Job ${job.id}: rendered ${done} of ${total} frames.`);
+}
+
+/**
+ * When the event stream is gone for good (the browser gave up on it), ask once a second.
+ * @param {any} job
+ */
+function pollJob(job) {
+  stopFollowing?.();
+  const timer = setInterval(async () => {
+    try {
+      const now = await service.getJob(job.id);
+      showProgress(job, now.frames_done, now.frames_total);
+      if (now.status !== "queued" && now.status !== "running") jobStatus(job, now);
+    } catch (error) {
+      showError(error);
+    }
+  }, 1000);
+  stopFollowing = () => clearInterval(timer);
+}
+
+/**
+ * @param {any} job
+ * @param {{status: string, error?: string | null}} data
+ */
+async function jobStatus(job, data) {
+  if (data.status === "running") setJobStatus(`Job ${job.id}: running.`);
+  if (data.status === "succeeded") {
+    endJob();
+    setJobStatus(`Job ${job.id}: done.`);
+    try {
+      showResults(job, await service.jobFrames(job.id), Number(input("fps").value));
+    } catch (error) {
+      showError(error);
+    }
+  } else if (data.status === "failed") {
+    endJob();
+    setJobStatus(`Job ${job.id}: failed.`);
+    showError(new Error(`The render failed: ${data.error ?? "no reason given"} (log: ${job.links.log})`));
+  } else if (data.status === "canceled") {
+    endJob();
+    setJobStatus(`Job ${job.id}: cancelled.`);
+  }
+}
+
+async function submit() {
+  clearError();
+  stopFlipbook();
+  element("results").hidden = true;
+  let job;
+  try {
+    job = await service.submitJob(renderRequest());
+  } catch (error) {
+    showError(error);
+    return;
+  }
+  state.job = job;
+  updateRecordingControls();
+  button("cancel").hidden = false;
+  progress("progress").hidden = false;
+  showProgress(job, 0, job.frames_total);
+  setJobStatus(`Job ${job.id}: queued, ${job.frames_total} frames.`);
+  stopFollowing = service.followJob(job, {
+    activity: (data) => setJobStatus(`Job ${job.id}: ${data.activity}.`),
+    progress: (data) => showProgress(job, data.frames_done, data.frames_total),
+    frameError: (data) =>
+      setJobStatus(`Job ${job.id}: frames ${data.frames.join(", ")} failed (${data.error}); retrying.`),
+    status: (data) => jobStatus(job, data),
+    shutdown: () => setJobStatus(`Job ${job.id}: the service is restarting; the job goes on when it is back.`),
+    lost: (closed) => closed && pollJob(job),
+  });
+}
+
+async function cancel() {
+  if (!state.job) return;
+  try {
+    await service.cancelJob(state.job.id);
+  } catch (error) {
+    showError(error);
+  }
+}
+
+export function installJobs() {
+  button("render").addEventListener("click", submit);
+  button("cancel").addEventListener("click", cancel);
+}
