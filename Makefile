@@ -13,6 +13,7 @@ STAMP  := $(VENV)/.installed
 # The browser tests drive Debian's Chromium (Playwright cannot download its own here).
 CHROMIUM ?= /usr/bin/chromium
 NODE ?= $(shell command -v node || echo /usr/bin/node)
+NPM ?= $(shell command -v npm || echo /usr/bin/npm)
 
 setup: $(STAMP) $(LIBLLVM)
 test-setup: setup $(CHROMIUM) $(NODE)
@@ -42,10 +43,23 @@ $(STAMP): pyproject.toml | $(BIN)/python
 run: setup
 	$(BIN)/arcball-render serve --host 127.0.0.1 --port 8000 --data-dir data
 
-lint: setup
+# The page's JavaScript is checked as the Python is: eslint, and tsc over its JSDoc types.
+WEB := clients/web
+WEB_TOOLS := $(WEB)/node_modules/.installed
+$(NPM):
+	$(SUDO) apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq npm
+
+$(WEB_TOOLS): $(WEB)/package.json | $(NODE) $(NPM)
+	cd $(WEB) && npm install --no-audit --no-fund --silent
+	touch $@
+
+lint: setup $(WEB_TOOLS)
 	$(BIN)/ruff check service tests benchmarks examples scenes clients docs
 	$(BIN)/ruff format --check service tests benchmarks examples scenes clients docs
 	$(BIN)/mypy
+	$(WEB)/node_modules/.bin/eslint --config $(WEB)/eslint.config.js $(WEB) tests/js
+	$(WEB)/node_modules/.bin/tsc -p $(WEB)/jsconfig.json
 
 pytest: test-setup
 	CHROMIUM=$(CHROMIUM) $(BIN)/pytest
@@ -67,4 +81,4 @@ bench: test-setup
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis $(WEB)/node_modules

@@ -127,6 +127,9 @@ def test_page_and_its_files_are_served(server: Server, page: Page) -> None:
     script = httpx.get(server.url + "/web/app.js")
     assert script.status_code == 200 and "javascript" in script.headers["content-type"]
     assert httpx.get(server.url + "/web/nothing.js").status_code == 404
+    # The page's own files only: not its dev tools.
+    for tooling in ("node_modules/eslint/package.json", "package.json", "eslint.config.js"):
+        assert httpx.get(f"{server.url}/web/{tooling}").status_code == 404, tooling
     scenes = page.locator("#shipped option").all_text_contents()
     assert sorted(scenes) == ["die", "globe", "gnomon", "knot"]
     assert np.allclose(orientation(page), [1, 0, 0, 0])

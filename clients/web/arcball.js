@@ -1,3 +1,4 @@
+// @ts-check
 // The arcball (Shoemake, 1992) exactly as the Python core computes it (service/rotation and
 // service/motion/orientations.py), so that what the page shows while a person drags is what the
 // service renders. Quaternions are [w, x, y, z] and rotate column vectors (docs/conventions.md).
@@ -123,7 +124,13 @@ export function makeSignContinuous(qs) {
 
 // ---- the ball ----
 
-/** Screen pixels (y down) to ball coordinates (y up, unit radius). */
+/**
+ * Screen pixels (y down) to ball coordinates (y up, unit radius).
+ * @param {number[]} point [x, y]
+ * @param {number[]} center
+ * @param {number} radius
+ * @returns {number[]}
+ */
 export const ballCoordinates = ([x, y], center, radius) => [
   (x - center[0]) / radius,
   (center[1] - y) / radius,
@@ -242,8 +249,19 @@ export function strokeRotation(xy, options) {
 
 /** Turning at `speed` rad/s about a world `axis` from `start`, slowing to rest. */
 export class Spin {
+  /**
+   * @param {number} startTime seconds
+   * @param {number[]} start the orientation at startTime, [w, x, y, z]
+   * @param {number[]} axis unit vector, world space
+   * @param {number} speed rad/s at startTime
+   * @param {number} deceleration rad/s²
+   */
   constructor(startTime, start, axis, speed, deceleration) {
-    Object.assign(this, { startTime, start, axis, speed, deceleration });
+    this.startTime = startTime;
+    this.start = start;
+    this.axis = axis;
+    this.speed = speed;
+    this.deceleration = deceleration;
   }
 
   get stopTime() {
@@ -271,6 +289,7 @@ export class Spin {
 /**
  * The spin a stroke leaves behind, or null when it has none or was released at rest.
  * `times`, `xy` and `orientations` (world space) are the stroke's samples.
+ * @returns {Spin | null}
  */
 export function spinAfterRelease(times, xy, orientations, spin) {
   if (!spin || times.length < 2) return null;

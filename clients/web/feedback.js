@@ -1,3 +1,4 @@
+// @ts-check
 // Shoemake's feedback over the preview: the rim of the ball, the arcs of the constraint axes
 // (the chosen one bright), and the arc of the current drag from the press point. Everything is
 // drawn in the ball's own picture: a point (x, y, z) on the unit ball sits at

@@ -1,3 +1,4 @@
+// @ts-check
 // A flat-shaded preview of a scene on a 2D canvas, seen through the scene's own camera.
 // The mesh comes from GET /v1/scenes/{name}/preview-mesh: world-space parts at rest, the model's
 // parts turning about the world origin (as the USD animation's /World/Object does). No WebGL:
@@ -54,7 +55,9 @@ export class ScenePreview {
   /** @param {HTMLCanvasElement} canvas */
   constructor(canvas) {
     this.canvas = canvas;
-    this.context = canvas.getContext("2d");
+    const context = canvas.getContext("2d");
+    if (context === null) throw new Error("this browser draws no 2D canvas");
+    this.context = context;
     this.mesh = null;
   }
 

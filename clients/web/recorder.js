@@ -1,3 +1,4 @@
+// @ts-check
 // Recording: pointer samples become a drag path (docs/conventions.md), stroke by stroke, and
 // the orientation the object has now, computed from that same drag path with the functions the
 // service's math mirrors, so the preview turns exactly as the render will.
@@ -15,13 +16,17 @@ export class DragRecorder {
 
   /** Forget the recording; the object goes back to its initial orientation. */
   clear() {
-    this.drag = null; // the drag path being recorded, as JSON
+    /** @type {any} the drag path being recorded, as JSON */
+    this.drag = null;
     this.origin = 0; // performance.now() of the first sample, in ms
-    this.stroke = null; // the stroke under way, or null
+    /** @type {any} the stroke under way, or null */
+    this.stroke = null;
     this.orientation = IDENTITY.slice(); // world space, where the last stroke left the object
     this.pressOrientation = IDENTITY.slice();
+    /** @type {import("./arcball.js").Spin | null} */
     this.spin = null;
-    this.motion = null; // the stroke under way: see strokeMotion (its points feed the feedback)
+    /** @type {any} the stroke under way: see strokeMotion (its points feed the feedback) */
+    this.motion = null;
   }
 
   get isEmpty() {
@@ -67,7 +72,7 @@ export class DragRecorder {
       this.origin = timeMs;
     }
     const t = this.#time(timeMs);
-    if (this.spin !== null) {
+    if (this.spin) {
       this.orientation = this.spin.at(t); // the press catches a spinning object where it is
       this.spin = null;
     }
@@ -103,12 +108,12 @@ export class DragRecorder {
 
   /** The object's world-space orientation at `timeMs` (performance.now() clock). */
   orientationAt(timeMs) {
-    if (this.spin !== null) return this.spin.at((timeMs - this.origin) / 1000);
+    if (this.spin) return this.spin.at((timeMs - this.origin) / 1000);
     return this.orientation;
   }
 
   /** Whether the object is still turning on its own at `timeMs`. */
   spinningAt(timeMs) {
-    return this.spin !== null && (timeMs - this.origin) / 1000 < this.spin.stopTime;
+    return this.spin ? (timeMs - this.origin) / 1000 < this.spin.stopTime : false;
   }
 }

@@ -1,8 +1,13 @@
+// @ts-check
 // The page's only way to the service: its public HTTP API, relative to the page's address.
 // Every failure becomes a ServiceError whose message a person can read: the service's own
 // problem+json detail where there is one, otherwise what went wrong on the way.
 
 export class ServiceError extends Error {
+  /**
+   * @param {string} message
+   * @param {{status?: number | null, errors?: object[]}} [details]
+   */
   constructor(message, { status = null, errors = [] } = {}) {
     super(message);
     this.name = "ServiceError";
@@ -29,6 +34,7 @@ async function problemMessage(response, what) {
 // that cookie also carries the event stream and the frames. Changes made under the cookie
 // say so with a header, which no other site's page may send.
 const SESSION_HEADER = { "X-Arcball-Session": "1" };
+/** @type {Promise<void> | null} */
 let signingIn = null;
 
 function signIn() {

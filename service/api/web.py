@@ -7,11 +7,13 @@ out its files. ``ARCBALL_WEB_DIR`` points elsewhere (a packaged install, a devel
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from fastapi import APIRouter, FastAPI
 from fastapi.responses import FileResponse
-from fastapi.staticfiles import StaticFiles
+
+from .problems import Problem
 
 __all__ = ["WEB_DIR", "mount_web"]
 
@@ -21,6 +23,10 @@ WEB_DIR = Path(
 )
 
 router = APIRouter(include_in_schema=False)
+# The page's own modules and styles, at the top of its folder; not its dev tools
+# (node_modules/, the linters' configuration).
+_PAGE_FILE = re.compile(r"^[a-z][a-z0-9_-]*\.(js|css|png|svg)$")
+_TOOLING = {"eslint.config.js"}
 
 
 @router.get("/")
@@ -29,9 +35,16 @@ def index() -> FileResponse:
     return FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-cache"})
 
 
+@router.get("/web/{name}")
+def page_file(name: str) -> FileResponse:
+    """One of the page's modules or styles."""
+    path = WEB_DIR / name
+    if not _PAGE_FILE.match(name) or name in _TOOLING or not path.is_file():
+        raise Problem(404, f"no page file {name!r}")
+    return FileResponse(path, headers={"Cache-Control": "no-cache"})
+
+
 def mount_web(app: FastAPI) -> None:
     """Serve the page at ``/`` and its files under ``/web``, when they are there."""
-    if not (WEB_DIR / "index.html").is_file():
-        return
-    app.include_router(router)
-    app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")
+    if (WEB_DIR / "index.html").is_file():
+        app.include_router(router)
