@@ -1,8 +1,8 @@
 """Mesh formats (glTF, OBJ, STL, PLY) read by trimesh and written once as a USD layer.
 
 The layer is Y-up and in metres, as glTF is by definition. OBJ, STL and PLY carry no units
-or up axis: they are read as metres, Y up, unless the upload says otherwise (the wrapper
-layer corrects them, :mod:`service.assets.normalise`). Each material becomes a
+or up axis: they are written as they are, and the wrapper layer corrects them when the upload
+says what they are (:mod:`service.assets.normalise`). Each material becomes a
 ``UsdPreviewSurface`` with its base colour (or base colour texture), metallic and roughness.
 """
 
@@ -245,8 +245,6 @@ def mesh_to_usd(
         if not np.isfinite(geometry.vertices).all():
             raise AssetError(f"{relative}: mesh {node!r} has vertices that are not finite (NaN)")
     warnings: list[str] = []
-    if fmt in ("obj", "stl", "ply"):
-        warnings.append(f"{fmt.upper()} carries no units: read as metres, Y up")
     stage = Usd.Stage.CreateNew(str(package / MODEL_LAYER))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)

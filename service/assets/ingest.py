@@ -35,6 +35,7 @@ __all__ = ["IngestedAsset", "ingest", "package_digest"]
 
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff", ".hdr", ".tga", ".bmp")
 _MAX_FINDINGS = 50
+_UNITLESS = ("obj", "stl", "ply")
 
 
 @dataclass(frozen=True)
@@ -214,6 +215,11 @@ def ingest(
     converted: set[str] = set()
     if root_format in MESH_FORMATS:
         root, converted, warnings = mesh_to_usd(folder, root, root_format, limits)
+        if root_format in _UNITLESS and up_axis is None and meters_per_unit is None:
+            warnings.append(
+                f"{root_format.upper()} carries no units: read as metres, Y up "
+                "(say otherwise with up_axis and meters_per_unit)"
+            )
     package = check_package(folder, root)
     warnings += package.missing
     _check_images(folder, package.files, limits)
