@@ -21,6 +21,7 @@ from service.accounts import RateLimiter, TokenStore, check_quota
 from service.accounts.quotas import QuotaError
 
 from .helpers import DRAG, Server, cli, wait_for
+from .modelfiles import write_stl
 
 TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
 SMALL = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
@@ -136,6 +137,31 @@ def test_a_users_jobs_are_theirs_alone_and_an_admin_sees_all(
         assert admin.get(base).status_code == 200
         owners = {j["owner"] for j in admin.get("/v1/jobs").json()["items"]}
         assert {"alice", "bob"} <= owners
+
+
+def test_a_users_models_are_theirs_alone(
+    team: tuple[Server, dict[str, str]], tmp_path: Path
+) -> None:
+    server, tokens = team
+    stl = write_stl(tmp_path / "part.stl").read_bytes()
+    upload = {"content": stl, "params": {"name": "part.stl"}}
+    with as_(server, tokens["erin"]) as erin, as_(server, tokens["frank"]) as frank:
+        assert frank.post("/v1/assets", **upload).status_code == 201
+        asset = erin.post("/v1/assets", **upload).json()
+        # The same bytes: one package, one record for each owner.
+        assert frank.get(f"/v1/assets/{asset['id']}").status_code == 200
+        assert frank.delete(f"/v1/assets/{asset['id']}").status_code == 204
+        for path in (f"/v1/assets/{asset['id']}", f"/v1/assets/{asset['id']}/preview-mesh"):
+            assert frank.get(path).status_code == 404, path
+            assert erin.get(path).status_code == 200, path
+        assert frank.delete(f"/v1/assets/{asset['id']}").status_code == 404
+        assert frank.get("/v1/assets").json()["total"] == 0
+        used = frank.post("/v1/jobs", json={**SMALL, "scene": asset["scene"]})
+        assert used.status_code == 422 and "no asset" in used.json()["detail"]
+        mine = erin.post("/v1/jobs", json={**SMALL, "scene": asset["scene"]}).json()
+        assert wait_for(erin, mine["id"], ("succeeded", "failed"))["status"] == "succeeded"
+    with as_(server, tokens["root"]) as admin:
+        assert admin.get(f"/v1/assets/{asset['id']}").status_code == 200
 
 
 def test_a_revoked_token_is_refused_at_once(team: tuple[Server, dict[str, str]]) -> None:

@@ -177,6 +177,25 @@ def test_the_same_bytes_give_the_same_asset_and_the_lifecycle_holds(
         assert client.get(f"/v1/jobs/{busy['id']}/animation.usda").status_code == 200
 
 
+def test_a_batch_turns_shipped_scenes_and_uploads_together(
+    server: Server, models: dict[str, Path]
+) -> None:
+    with server.client() as client:
+        asset = upload(client, models["sublayer.zip"]).json()
+        body = {
+            "scenes": ["die", asset["scene"]],
+            "turntable": {"frames": 2},
+            "renders": [{"width": 24, "height": 24, "spp": 1}],
+        }
+        batch = client.post("/v1/batches", json=body).json()
+        for job in batch["jobs"]:
+            assert wait_for(client, job["id"], ("succeeded", "failed"))["status"] == "succeeded"
+        assert [j["scene"] for j in batch["jobs"]] == body["scenes"]
+        unknown = client.post("/v1/batches", json={**body, "scenes": ["die", "asset:" + "e" * 64]})
+    assert unknown.status_code == 422
+    assert "scenes[1]" in unknown.text
+
+
 def test_multipart_uploads_and_content_types_name_the_format(
     server: Server, models: dict[str, Path]
 ) -> None:
@@ -247,3 +266,16 @@ def test_the_client_and_the_cli_upload_and_render_a_model(
     refused = cli("upload", str(models["textured.glb"]), "--up-axis", "X", "--server", server.url)
     assert refused.returncode != 0
     assert "up_axis" in refused.stderr
+
+
+def test_the_units_matrix_is_a_scaled_quarter_turn_about_x() -> None:
+    """Two representations agree: the wrapper's matrix and scipy's rotation of −90° about X."""
+    from scipy.spatial.transform import Rotation
+
+    from service.assets import units_matrix
+
+    matrix = units_matrix("Z", 0.01)
+    expected = 0.01 * Rotation.from_euler("x", -90, degrees=True).as_matrix()
+    np.testing.assert_allclose(matrix[:3, :3], expected, atol=1e-15)
+    np.testing.assert_allclose(matrix[:3, 3], 0.0)
+    np.testing.assert_allclose(units_matrix("Y", 2.0), np.diag([2.0, 2.0, 2.0, 1.0]))

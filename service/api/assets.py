@@ -24,7 +24,7 @@ from pydantic import BaseModel, Field
 from starlette.datastructures import UploadFile
 from starlette.formparsers import MultiPartException, MultiPartParser
 
-from ..assets import CONTENT_TYPES, AssetError, asset_scene, format_of, ingest
+from ..assets import CONTENT_TYPES, AssetError, as_rendered, asset_scene, format_of, ingest
 from ..jobs.assets import ASSET_PREFIX
 from ..jobs.store import AssetRow
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES
@@ -260,9 +260,10 @@ def get_asset(state: State, caller: Caller, asset_id: str) -> AssetPublic:
 
 @lru_cache(maxsize=16)
 def _preview(asset_id: str, package: Path, max_triangles: int) -> PreviewMeshPublic:
-    # The package is named by its content: one id always previews the same.
-    scene = asset_scene(package, f"asset-{asset_id[:12]}")
-    return preview_document(scene, f"{ASSET_PREFIX}{asset_id}", max_triangles)
+    # The package is named by its content: one id always previews the same. The preview is of
+    # the model as a job renders it, with the camera and lights a job adds.
+    with as_rendered(asset_scene(package, f"asset-{asset_id[:12]}")) as scene:
+        return preview_document(scene, f"{ASSET_PREFIX}{asset_id}", max_triangles)
 
 
 @router.get(

@@ -9,17 +9,18 @@ files.
 from .formats import CONTENT_TYPES, FORMATS, format_of
 from .ingest import IngestedAsset, ingest, package_digest
 from .limits import AssetError, IngestLimits
-from .normalise import ASSET_PRIM, PIVOT_OP, WRAPPER, asset_scene, units_matrix
+from .normalise import ASSET_PRIM, WRAPPER, asset_scene, units_matrix
+from .probe import as_rendered
 
 __all__ = [
     "ASSET_PRIM",
     "CONTENT_TYPES",
     "FORMATS",
-    "PIVOT_OP",
     "WRAPPER",
     "AssetError",
     "IngestLimits",
     "IngestedAsset",
+    "as_rendered",
     "asset_scene",
     "format_of",
     "ingest",

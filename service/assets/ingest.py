@@ -18,17 +18,17 @@ import numpy as np
 import OpenImageIO as oiio
 from pxr import Usd, UsdGeom
 
-from ..motion import turntable_animation
 from ..render import translation_report
 from ..rotation.quaternion import Array
 from ..storage.artifacts import file_digest
-from ..usd import Scene, validate_stage, write_animation
+from ..usd import Scene, validate_stage
 from ..usd.geometry import gprim_arrays
 from .archive import unpack
 from .convert import mesh_to_usd
 from .formats import FORMATS, MESH_FORMATS, check_format
 from .limits import AssetError, IngestLimits
 from .normalise import WRAPPER, asset_scene, write_wrapper
+from .probe import as_rendered
 from .sandbox import check_package
 
 __all__ = ["IngestedAsset", "ingest", "package_digest"]
@@ -143,15 +143,10 @@ def _check_geometry(stage: Usd.Stage, model: Usd.Prim, limits: IngestLimits) -> 
     return triangles
 
 
-def _renderer_report(scene: Scene, workdir: Path) -> list[str]:
+def _renderer_report(scene: Scene) -> list[str]:
     """What the renderer skips in the model, seen as a job renders it (camera, lights added)."""
-    probe = workdir / "probe"
-    written = write_animation(turntable_animation(frames=1), scene, probe / "animation.usda")
-    try:
-        stage = Usd.Stage.Open(str(written.path))
-        return [f"renderer: {line}" for line in translation_report(stage)]
-    finally:
-        shutil.rmtree(probe, ignore_errors=True)
+    with as_rendered(scene) as rendered:
+        return [f"renderer: {line}" for line in translation_report(rendered.stage)]
 
 
 def _prune(folder: Path, keep: set[str]) -> list[str]:
@@ -233,7 +228,7 @@ def ingest(
     warnings += normalised.warnings
     scene = asset_scene(folder, "asset")
     triangles = _check_geometry(scene.stage, scene.model(), limits)
-    warnings += _renderer_report(scene, workdir)
+    warnings += _renderer_report(scene)
     keep = {WRAPPER, *package.layers, *package.files}
     dropped = [d for d in _prune(folder, keep) if d not in converted]
     if dropped:

@@ -25,7 +25,6 @@ from .limits import AssetError
 
 __all__ = [
     "ASSET_PRIM",
-    "PIVOT_OP",
     "WRAPPER",
     "Normalised",
     "asset_scene",
@@ -136,7 +135,7 @@ def write_wrapper(
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     asset = UsdGeom.Xform.Define(stage, ASSET_PRIM)
     stage.SetDefaultPrim(asset.GetPrim())
-    pivot = asset.AddTranslateOp(opSuffix="pivot")  # named PIVOT_OP
+    pivot = asset.AddTranslateOp(opSuffix=PIVOT_OP.rsplit(":", 1)[-1])
     pivot.Set(Gf.Vec3d(0.0, 0.0, 0.0))
     asset.AddTransformOp(opSuffix="units").Set(Gf.Matrix4d(units_matrix(up, scale).T.tolist()))
     offset = Sdf.LayerOffset(_HOLD_OFFSET if time_sampled else 0.0)
