@@ -108,24 +108,31 @@ def _zip(path: Path, members: dict[str, bytes]) -> Path:
     return path
 
 
+def _stage(path: Path, up: str = UsdGeom.Tokens.y, meters_per_unit: float = 1.0) -> Usd.Stage:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, up)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+    return stage
+
+
+def _zip_with_red_texture(path: Path, stage: Usd.Stage) -> Path:
+    """The stage's saved layer as ``model.usda`` and the texture it names, zipped."""
+    stage.GetRootLayer().Save()
+    layer = Path(stage.GetRootLayer().realPath).read_bytes()
+    return _zip(path, {"model.usda": layer, "tex/red.png": _png((220, 40, 30))})
+
+
 def write_yup_usd_zip(path: Path) -> Path:
     """The L authored as the project works: Y up, metres, one mesh, a red texture."""
     shape = l_shape()
-    folder = path.parent / f"{path.stem}-src"
-    folder.mkdir()
-    stage = Usd.Stage.CreateNew(str(folder / "model.usda"))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage = _stage(path.parent / f"{path.stem}-src" / "model.usda")
     root = UsdGeom.Xform.Define(stage, "/Model")
     stage.SetDefaultPrim(root.GetPrim())
     _textured_mesh(
         stage, "/Model/L", shape.vertices, shape.faces, _planar_uv(shape.vertices), "./tex/red.png"
     )
-    stage.GetRootLayer().Save()
-    return _zip(
-        path,
-        {"model.usda": (folder / "model.usda").read_bytes(), "tex/red.png": _png((220, 40, 30))},
-    )
+    return _zip_with_red_texture(path, stage)
 
 
 def write_zup_cm_usd_zip(path: Path) -> Path:
@@ -139,11 +146,7 @@ def write_zup_cm_usd_zip(path: Path) -> Path:
     in_file = 100.0 * np.stack([x, -z, y], axis=1)
     offset = np.array([3.0, -4.0, 1.0])
     local = (in_file - 2.0 * offset) / 10.0
-    folder = path.parent / f"{path.stem}-src"
-    folder.mkdir()
-    stage = Usd.Stage.CreateNew(str(folder / "model.usda"))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage = _stage(path.parent / f"{path.stem}-src" / "model.usda", UsdGeom.Tokens.z, 0.01)
     outer = UsdGeom.Xform.Define(stage, "/Model")
     outer.AddScaleOp().Set(Gf.Vec3f(2.0, 2.0, 2.0))
     stage.SetDefaultPrim(outer.GetPrim())
@@ -158,11 +161,7 @@ def write_zup_cm_usd_zip(path: Path) -> Path:
         _planar_uv(shape.vertices),
         "./tex/red.png",
     )
-    stage.GetRootLayer().Save()
-    return _zip(
-        path,
-        {"model.usda": (folder / "model.usda").read_bytes(), "tex/red.png": _png((220, 40, 30))},
-    )
+    return _zip_with_red_texture(path, stage)
 
 
 def write_glb(path: Path) -> Path:
@@ -217,11 +216,9 @@ def write_sublayer_zip(path: Path) -> Path:
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(shape.faces.astype(np.int32).ravel()))
     mesh.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(0.1, 0.15, 0.8)]))
     geometry.GetRootLayer().Save()
-    root = Usd.Stage.CreateNew(str(folder / "root.usda"))
+    root = _stage(folder / "root.usda")
     root.GetRootLayer().subLayerPaths.append("./layers/geometry.usda")
     root.SetDefaultPrim(root.GetPrimAtPath("/Model"))
-    UsdGeom.SetStageUpAxis(root, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(root, 1.0)
     root.GetRootLayer().Save()
     return _zip(
         path,
@@ -239,9 +236,7 @@ def write_usdz(path: Path) -> Path:
     folder = path.parent / f"{path.stem}-src"
     (folder / "tex").mkdir(parents=True)
     (folder / "tex" / "green.png").write_bytes(_png((30, 200, 40)))
-    stage = Usd.Stage.CreateNew(str(folder / "model.usdc"))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage = _stage(folder / "model.usdc")
     root = UsdGeom.Xform.Define(stage, "/Model")
     stage.SetDefaultPrim(root.GetPrim())
     _textured_mesh(
