@@ -48,7 +48,7 @@ def make_token(data: Path, name: str, *options: str) -> str:
 def team(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dict[str, str]]]:
     root = tmp_path_factory.mktemp("team")
     data = root / "data"
-    names = ("alice", "bob", "dave", "erin", "frank", "gina")
+    names = ("alice", "bob", "dave", "erin", "frank", "gina", "hana", "ivan")
     tokens = {name: make_token(data, name) for name in names}
     tokens["root"] = make_token(data, "root", "--admin")
     (root / "limits.json").write_text(json.dumps(LIMITS))
@@ -145,21 +145,21 @@ def test_a_users_models_are_theirs_alone(
     server, tokens = team
     stl = write_stl(tmp_path / "part.stl").read_bytes()
     upload = {"content": stl, "params": {"name": "part.stl"}}
-    with as_(server, tokens["erin"]) as erin, as_(server, tokens["frank"]) as frank:
-        assert frank.post("/v1/assets", **upload).status_code == 201
-        asset = erin.post("/v1/assets", **upload).json()
+    with as_(server, tokens["hana"]) as hana, as_(server, tokens["ivan"]) as ivan:
+        assert ivan.post("/v1/assets", **upload).status_code == 201
+        asset = hana.post("/v1/assets", **upload).json()
         # The same bytes: one package, one record for each owner.
-        assert frank.get(f"/v1/assets/{asset['id']}").status_code == 200
-        assert frank.delete(f"/v1/assets/{asset['id']}").status_code == 204
+        assert ivan.get(f"/v1/assets/{asset['id']}").status_code == 200
+        assert ivan.delete(f"/v1/assets/{asset['id']}").status_code == 204
         for path in (f"/v1/assets/{asset['id']}", f"/v1/assets/{asset['id']}/preview-mesh"):
-            assert frank.get(path).status_code == 404, path
-            assert erin.get(path).status_code == 200, path
-        assert frank.delete(f"/v1/assets/{asset['id']}").status_code == 404
-        assert frank.get("/v1/assets").json()["total"] == 0
-        used = frank.post("/v1/jobs", json={**SMALL, "scene": asset["scene"]})
+            assert ivan.get(path).status_code == 404, path
+            assert hana.get(path).status_code == 200, path
+        assert ivan.delete(f"/v1/assets/{asset['id']}").status_code == 404
+        assert ivan.get("/v1/assets").json()["total"] == 0
+        used = ivan.post("/v1/jobs", json={**SMALL, "scene": asset["scene"]})
         assert used.status_code == 422 and "no asset" in used.json()["detail"]
-        mine = erin.post("/v1/jobs", json={**SMALL, "scene": asset["scene"]}).json()
-        assert wait_for(erin, mine["id"], ("succeeded", "failed"))["status"] == "succeeded"
+        mine = hana.post("/v1/jobs", json={**SMALL, "scene": asset["scene"]}).json()
+        assert wait_for(hana, mine["id"], ("succeeded", "failed"))["status"] == "succeeded"
     with as_(server, tokens["root"]) as admin:
         assert admin.get(f"/v1/assets/{asset['id']}").status_code == 200
 

@@ -13,6 +13,7 @@ import shutil
 import threading
 import uuid
 from collections.abc import AsyncGenerator
+from dataclasses import dataclass
 from datetime import datetime
 from functools import lru_cache, partial
 from pathlib import Path
@@ -95,6 +96,14 @@ def asset_public(row: AssetRow) -> AssetPublic:
     )
 
 
+@dataclass(frozen=True)
+class _Upload:
+    path: Path
+    name: str
+    media_type: str | None
+    size: int
+
+
 def _upload_body() -> dict[str, Any]:
     binary = {"schema": {"type": "string", "format": "binary"}}
     content: dict[str, Any] = {media: binary for media in CONTENT_TYPES}
@@ -148,7 +157,7 @@ async def _file_part(request: Request, body: Path, folder: Path) -> tuple[Path, 
     return target, part.filename or "", part.content_type
 
 
-def _checked(path: Path, name: str, fmt: str, folder: Path, state: State, **options: Any) -> Any:
+def _ingest(path: Path, name: str, fmt: str, folder: Path, state: State, **options: Any) -> Any:
     try:
         return ingest(path, name, fmt, folder, state.settings.limits.ingest_limits(), **options)
     except AssetError:
@@ -157,6 +166,35 @@ def _checked(path: Path, name: str, fmt: str, folder: Path, state: State, **opti
         _log.warning("upload %s refused by an unexpected error", name, exc_info=True)
         reason = str(exc).strip().splitlines()[-1][:300] if str(exc).strip() else ""
         raise AssetError(f"{name}: cannot be read ({type(exc).__name__}: {reason})") from None
+
+
+async def _read(request: Request, folder: Path, name: str | None, limit: int) -> _Upload:
+    """The upload written to ``folder``: the body, or the file part of a multipart form."""
+    body = folder / "body"
+    size = await _receive(request, body, limit)
+    media = request.headers.get("content-type")
+    if (media or "").split(";")[0].strip().lower() == _MULTIPART:
+        body, filename, media = await _file_part(request, body, folder)
+        name = name or filename
+    return _Upload(body, Path(name or "upload").name, media, size)
+
+
+async def _check(upload: _Upload, folder: Path, state: State, **options: Any) -> Any:
+    """The upload checked and normalised on a thread, or a problem that says why not."""
+    if not _CHECKING.acquire(blocking=False):
+        raise Problem(
+            503, "other uploads are being checked; try again", headers={"Retry-After": "2"}
+        )
+    try:
+        fmt = format_of(upload.name, upload.media_type)
+        folder.mkdir()
+        work = partial(_ingest, upload.path, upload.name, fmt, folder, state, **options)
+        return await anyio.to_thread.run_sync(work)
+    except AssetError as exc:
+        errors = [{"path": "body", "message": str(exc)}]
+        raise Problem(exc.status, str(exc), errors=errors) from None
+    finally:
+        _CHECKING.release()
 
 
 @router.post(
@@ -190,43 +228,17 @@ async def upload_asset(
     ``application/octet-stream`` with ``?name=model.glb``), or as the ``file`` part of a
     multipart form. The same bytes uploaded again give the same asset.
     """
-    if not _CHECKING.acquire(blocking=False):
-        raise Problem(
-            503, "other uploads are being checked; try again", headers={"Retry-After": "2"}
-        )
     folder = state.settings.data_dir / "uploads" / uuid.uuid4().hex
     try:
         folder.mkdir(parents=True)
-        body = folder / "body"
-        size = await _receive(request, body, state.settings.limits.max_upload_bytes)
-        media = request.headers.get("content-type")
-        if (media or "").split(";")[0].strip().lower() == _MULTIPART:
-            body, filename, media = await _file_part(request, body, folder)
-            name = name or filename
-        label = Path(name or "upload").name
-        work = folder / "work"
-        work.mkdir()
-        try:
-            fmt = format_of(label, media)
-            asset = await anyio.to_thread.run_sync(
-                partial(
-                    _checked,
-                    body,
-                    label,
-                    fmt,
-                    work,
-                    state,
-                    up_axis=up_axis,
-                    meters_per_unit=meters_per_unit,
-                )
-            )
-        except AssetError as exc:
-            errors = [{"path": "body", "message": str(exc)}]
-            raise Problem(exc.status, str(exc), errors=errors) from None
+        upload = await _read(request, folder, name, state.settings.limits.max_upload_bytes)
+        options = {"up_axis": up_axis, "meters_per_unit": meters_per_unit}
+        asset = await _check(upload, folder / "work", state, **options)
         known = state.assets.get(asset.id, caller.name) is not None
-        row = await anyio.to_thread.run_sync(state.assets.add, asset, caller.name, label, size)
+        row = await anyio.to_thread.run_sync(
+            state.assets.add, asset, caller.name, upload.name, upload.size
+        )
     finally:
-        _CHECKING.release()
         await anyio.to_thread.run_sync(partial(shutil.rmtree, folder, ignore_errors=True))
     response.status_code = 200 if known else 201
     response.headers["Location"] = f"{UPLOAD_PATH}/{row.id}"
