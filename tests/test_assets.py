@@ -14,6 +14,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 from arcball_client import ArcballClient
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 from scipy.ndimage import distance_transform_edt
 
 from tests.helpers import Server, cli, wait_for
@@ -279,3 +280,92 @@ def test_the_units_matrix_is_a_scaled_quarter_turn_about_x() -> None:
     np.testing.assert_allclose(matrix[:3, :3], expected, atol=1e-15)
     np.testing.assert_allclose(matrix[:3, 3], 0.0)
     np.testing.assert_allclose(units_matrix("Y", 2.0), np.diag([2.0, 2.0, 2.0, 1.0]))
+
+
+INSTANCED = """#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+class "Prototype"
+{
+    def Mesh "Tri"
+    {
+        point3f[] points = [(0, 0, 0), (0.3, 0, 0), (0, 0.3, 0)]
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+    }
+}
+def Xform "Left" (
+    instanceable = true
+    inherits = </Prototype>
+)
+{
+    double3 xformOp:translate.timeSamples = { 0: (-0.5, 0, 0), 10: (-0.9, 0, 0) }
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Xform "Right" (
+    instanceable = true
+    inherits = </Prototype>
+)
+{
+    double3 xformOp:translate = (0.5, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def PointInstancer "Scatter" {}
+"""
+
+
+def test_instances_several_roots_and_time_samples_are_all_framed(tmp_path: Path) -> None:
+    """In process: no defaultPrim, two instanced roots, a time-sampled transform."""
+    from service.assets import IngestLimits, as_rendered, asset_scene, ingest
+    from service.usd.preview import preview_mesh
+
+    source = tmp_path / "instanced.usda"
+    source.write_text(INSTANCED)
+    work = tmp_path / "work"
+    work.mkdir()
+    asset = ingest(source, source.name, "usda", work, IngestLimits())
+    assert asset.triangles == 2  # both instances, through their proxies
+    notes = " ".join(asset.warnings)
+    assert "no defaultPrim: all 3 root prims are used" in notes
+    assert "time samples in the file are ignored" in notes
+    assert "point instancers are not rendered" in notes
+    # Held at the first sample: the left triangle starts at x = −0.5.
+    np.testing.assert_allclose(asset.lower, [-0.5, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(asset.upper, [0.8, 0.3, 0.0], atol=1e-6)
+    with as_rendered(asset_scene(asset.folder, "instanced")) as scene:
+        parts = preview_mesh(scene).parts
+    assert len(parts) == 2 and all(part.moving for part in parts)
+
+
+def test_what_the_renderer_skips_is_in_the_assets_warnings_and_the_jobs_log(
+    server: Server, tmp_path: Path
+) -> None:
+    layer = tmp_path / "normal-mapped.usda"
+    stage = Usd.Stage.CreateNew(str(layer))
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdGeom.Cube.Define(stage, "/Model/Box")
+    material = UsdShade.Material.Define(stage, "/Model/Look")
+    shader = UsdShade.Shader.Define(stage, "/Model/Look/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("normal", Sdf.ValueTypeNames.Normal3f).Set(Gf.Vec3f(0.0, 0.0, 1.0))
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(stage.GetPrimAtPath("/Model/Box")).Bind(material)
+    stage.SetDefaultPrim(stage.GetPrimAtPath("/Model"))
+    stage.GetRootLayer().Save()
+    with server.client() as client:
+        asset = upload(client, layer).json()
+        skipped = [w for w in asset["warnings"] if w.startswith("renderer:")]
+        assert any("inputs:normal is not translated" in w for w in skipped), asset["warnings"]
+        job = client.post(
+            "/v1/jobs",
+            json={
+                "scene": asset["scene"],
+                "turntable": {"frames": 1},
+                "render": {"width": 16, "height": 16, "spp": 1},
+            },
+        ).json()
+        wait_for(client, job["id"], ("succeeded",))
+        log = client.get(f"/v1/jobs/{job['id']}/log").text
+    assert "warning" in log and "inputs:normal is not translated" in log
