@@ -2,7 +2,7 @@
 
 Starts ``arcball-render serve`` (a local Dask cluster) on a free 127.0.0.1 port, then:
   - ``POST /v1/keyframes`` with a 2 000-sample drag: p50/p99 latency one request at a time,
-    and throughput with 16 requests in flight (target p50 ≤ 20 ms);
+    and throughput with 16 requests in flight (target p50 ≤ 10 ms);
   - a tiny turntable job: submit → first frame rendered, against the CLI rendering the same
     job in a fresh process (target: within 1 s of it).
 Run: ``make bench`` or ``python -m benchmarks.bench_service``.
@@ -110,7 +110,7 @@ def main() -> None:
     finally:
         server.stop()
     print(
-        f"POST /v1/keyframes, 2000-sample drag: p50 {p50:.1f} ms, p99 {p99:.1f} ms one at a time (target p50 <= 20 ms)"
+        f"POST /v1/keyframes, 2000-sample drag: p50 {p50:.1f} ms, p99 {p99:.1f} ms one at a time (target p50 <= 10 ms)"
     )
     print(f"  {throughput:.0f} requests/s with {args.concurrency} in flight")
     print(

@@ -18,6 +18,7 @@ from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from ..jobs.webhooks import Notifier
+from ..motion import compile_reduction
 from . import assets, batches, catalog, files, jobs, session
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
@@ -49,6 +50,7 @@ def create_app(settings: Settings) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
+        compile_reduction()
         cluster = None
         if settings.scheduler:
             client = Client(settings.scheduler, security=settings.tls.security())

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import Annotated, Any, Literal
 
 import pydantic_core
@@ -29,7 +29,7 @@ from ..rotation import check_sequence
 from ..usd import Scene, shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
 from .problems import Problem, problems
-from .schema import json_body, request_body
+from .schema import json_body, request_body, run_priced
 from .state import Caller, RateLimited, State
 
 __all__ = ["PreviewMeshPublic", "health", "preview_document", "router"]
@@ -199,7 +199,7 @@ def get_preview_mesh(
     responses=problems(413, 422, 429),
     openapi_extra=request_body(DragPath),
 )
-def keyframes(
+async def keyframes(
     state: State,
     caller: RateLimited,
     drag: Annotated[DragPath, json_body(DragPath)],
@@ -221,10 +221,16 @@ def keyframes(
             check_sequence(euler)
         except ValueError as exc:
             raise AdmissionError([("euler", str(exc))]) from None
-    plan, _ = admit_drag(drag, fps=fps, tolerance_deg=tolerance_deg, limits=state.settings.limits)
-    animation = animation_from_plan(plan, fps=fps, interpolation=interpolation)
-    # pydantic-core's encoder: the document is numbers in lists, which FastAPI's generic
-    # encoder would walk one by one (12 ms for 400 frames) and json.dumps encodes in 1.8 ms
-    # where this takes 0.2 ms.
-    document = animation_document(animation, euler=euler, matrix=matrix)
-    return Response(pydantic_core.to_json(document), media_type="application/json")
+    limits = state.settings.limits
+    admit = partial(admit_drag, drag, fps=fps, tolerance_deg=tolerance_deg, limits=limits)
+    plan, cost = await run_priced(admit, drag.sample_count())
+
+    def answer() -> bytes:
+        animation = animation_from_plan(plan, fps=fps, interpolation=interpolation)
+        # pydantic-core's encoder: the document is numbers in lists, which FastAPI's generic
+        # encoder would walk one by one (12 ms for 400 frames) and json.dumps encodes in
+        # 1.8 ms where this takes 0.2 ms.
+        return pydantic_core.to_json(animation_document(animation, euler=euler, matrix=matrix))
+
+    content = await run_priced(answer, cost.samples + cost.frames)
+    return Response(content, media_type="application/json")

@@ -7,6 +7,12 @@ counted them already) and parsed and validated by pydantic's JSON parser on a wo
 Such a body is not a FastAPI parameter, so :func:`json_body` also names its model for the
 OpenAPI document, and :func:`install_openapi` adds the models that the document cites by
 reference (these bodies, the problem document) to its components.
+
+Small work is the exception: a thread's hand-off costs a few milliseconds in the server's
+process, where the Dask scheduler's threads compete for the interpreter, which is more than
+a small body's validation or a short drag's keyframes take. So a body of at most
+``INLINE_BODY_BYTES`` is validated on the loop, and :func:`run_priced` runs work priced at
+most ``INLINE_UNITS`` there too.
 """
 
 from __future__ import annotations
@@ -21,9 +27,23 @@ from pydantic import BaseModel, ValidationError
 
 from .problems import Problem, ProblemDocument
 
-__all__ = ["install_openapi", "json_body", "request_body"]
+__all__ = [
+    "INLINE_BODY_BYTES",
+    "INLINE_UNITS",
+    "install_openapi",
+    "json_body",
+    "request_body",
+    "run_priced",
+]
 
 Model = TypeVar("Model", bound=BaseModel)
+T = TypeVar("T")
+
+#: Bodies validated on the event loop: a 2 000-sample drag (90 kB) takes 0.6 ms.
+INLINE_BODY_BYTES = 256 * 1024
+#: Work priced at most this many samples and frames runs on the loop (a 2 000-sample drag,
+#: about 2 400 units, takes about 3 ms); more goes to a thread, and the loop stays free.
+INLINE_UNITS = 20_000
 
 #: Models the OpenAPI document cites by reference without FastAPI knowing them.
 _CITED: dict[str, type[BaseModel]] = {"ProblemDocument": ProblemDocument}
@@ -50,6 +70,8 @@ def json_body(model: type[Model]) -> Any:
             raise Problem(422, f"body: {message}", errors=[{"path": "body", "message": message}])
         raw = await request.body()
         try:
+            if len(raw) <= INLINE_BODY_BYTES:
+                return model.model_validate_json(raw)
             return await anyio.to_thread.run_sync(model.model_validate_json, raw)
         except ValidationError as exc:
             errors = [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_url=False)]
@@ -57,6 +79,13 @@ def json_body(model: type[Model]) -> Any:
 
     dependency: Callable[[Request], Coroutine[Any, Any, Model]] = read
     return Depends(dependency)
+
+
+async def run_priced(work: Callable[[], T], units: float) -> T:
+    """``work()`` on the loop when it is priced at most :data:`INLINE_UNITS`, else on a thread."""
+    if units <= INLINE_UNITS:
+        return work()
+    return await anyio.to_thread.run_sync(work)
 
 
 def install_openapi(app: FastAPI) -> None:

@@ -46,7 +46,12 @@ class AppState:
         return self.runner.stopping
 
 
-def _state(request: Request) -> AppState:
+# The dependencies below are coroutines: FastAPI runs a plain function dependency on its
+# thread pool, and the three of them cost a keyframes request ~10 ms of thread hand-offs.
+# They do no blocking work but the token lookup, one indexed SQLite read.
+
+
+async def _state(request: Request) -> AppState:
     state: AppState = request.app.state.arcball
     return state
 
@@ -68,7 +73,7 @@ SESSION_COOKIE = "arcball_session"
 SESSION_HEADER = "X-Arcball-Session"
 
 
-def authenticate(
+async def authenticate(
     state: State,
     request: Request,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
@@ -106,7 +111,7 @@ def authenticate(
 Caller = Annotated[Principal, Depends(authenticate)]
 
 
-def _rate_limited(state: State, caller: Caller) -> Principal:
+async def _rate_limited(state: State, caller: Caller) -> Principal:
     if state.limiter is not None and (wait := state.limiter.take(caller.name)):
         seconds = max(1, round(wait + 0.5))
         raise Problem(

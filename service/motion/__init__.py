@@ -35,7 +35,7 @@ from .orientations import (
     plan_motion,
     sample_orientations,
 )
-from .reduction import interpolation_errors, reduce_keyframes
+from .reduction import compile_reduction, interpolation_errors, reduce_keyframes
 
 __all__ = [
     "DEFAULT_FPS",
@@ -60,6 +60,7 @@ __all__ = [
     "animation_document",
     "animation_from_drag",
     "animation_from_plan",
+    "compile_reduction",
     "interpolation_errors",
     "parse_drag_path",
     "plan_motion",

@@ -5,34 +5,29 @@ keyframes is within ``tolerance`` (radians) of the sample's. With slerp the test
 ``acos``: the angle between unit quaternions is at most ``τ`` exactly when
 ``|q₁·q₂| ≥ cos(τ/2)``.
 
-A greedy furthest-reach search (each key reaches as far as the bound allows) keeps close to
-the fewest keys, but it is sequential: one span test after another. Here it runs in blocks
-side by side. First a parallel decimation finds where the keys roughly fall: in rounds,
-every other key is tested for removal against all the samples its neighbours would then
-span, and all removals that pass are made together; this gives keys at power-of-two spacings,
-up to twice too many. Every 32nd of those keys then bounds a block, and the greedy
-search runs in all blocks at once, one vectorised span test per step for all of them. The cost
-is at most one key per block over a single greedy pass, and a last decimation round drops
-the boundaries that can go; all in ``O(N log N)`` vectorised work instead of ``O(N·L)``
-Python steps.
+A greedy furthest-reach search keeps close to the fewest keys: each key reaches as far as
+the bound allows, found by trying the previous key's reach, doubling, then bisecting. It is
+sequential — one span test after another, each over the samples it spans — so it runs
+compiled (numba): a 2 000-sample drag reduces in about half a millisecond, where the
+vectorised block search it replaced took 13 ms of numpy calls. The largest error left is
+then measured once, vectorised.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from ..rotation import Interpolation, angle_between, sample_keyframes, slerp
 from ..rotation.quaternion import Array
 
-__all__ = ["interpolation_errors", "reduce_keyframes"]
+__all__ = ["compile_reduction", "interpolation_errors", "reduce_keyframes"]
 
 Indices = NDArray[np.intp]
 
-# The greedy pass restarts every this many decimated keys: at most one key per block is spent
-# on its boundary (and dropped again if it can go), and the blocks search side by side, so the
-# steps in sequence, ~5 per key of a block, set the latency of a short drag (~17 ms).
-_KEYS_PER_BLOCK = 32
 # The spline moves every key's neighbourhood when one key is added; a few passes settle it.
 _SPLINE_REFINEMENT_PASSES = 50
 
@@ -86,15 +81,6 @@ def _span_dots(
     return np.abs(dot), samples, offsets
 
 
-def _spans_within(
-    times: Array, orientations: Array, starts: Indices, ends: Indices, cos_half_tolerance: float
-) -> NDArray[np.bool_]:
-    """Whether slerp from ``starts[i]`` to ``ends[i]`` stays within the bound at every sample
-    strictly between them (each span must hold at least one)."""
-    dots, _, offsets = _span_dots(times, orientations, starts, ends)
-    return np.asarray(np.logical_and.reduceat(dots >= cos_half_tolerance, offsets))
-
-
 def _max_slerp_error(times: Array, orientations: Array, keys: Indices) -> float:
     """The largest angle between a sample and the slerp of ``keys``: the worst sample found by
     the cheap dot product, its angle then measured exactly."""
@@ -109,76 +95,67 @@ def _max_slerp_error(times: Array, orientations: Array, keys: Indices) -> float:
     return float(angle_between(slerp(orientations[a], orientations[b], u), orientations[worst]))
 
 
-def _decimate(
-    times: Array,
-    orientations: Array,
-    cos_half_tolerance: float,
-    keys: Indices | None = None,
-    rounds: int | None = None,
-) -> Indices:
-    """Remove every other key in parallel rounds while the spans left stay within the bound.
+@njit(cache=True)
+def _span_holds(  # pragma: no cover - compiled
+    times: Array, orientations: Array, a: int, b: int, cos_half_tolerance: float
+) -> bool:
+    """Whether slerp from key ``a`` to key ``b`` stays within the bound at every sample between.
 
-    Starts from every sample, or from ``keys``; runs until nothing more can go, or ``rounds``.
+    The same test as :func:`_span_dots`, one sample at a time, stopping at the first miss.
     """
-    keys = np.arange(len(times)) if keys is None else keys
-    dirty = np.ones(len(times), dtype=bool)  # may be removable: untested since a neighbour changed
-    parity = 1
-    while len(keys) > 2 and dirty[keys[1:-1]].any() and rounds != 0:
-        rounds = None if rounds is None else rounds - 1
-        positions = np.arange(parity, len(keys) - 1, 2)
-        positions = positions[(positions > 0) & dirty[keys[positions]]]
-        parity ^= 1
-        if len(positions) == 0:
-            continue
-        removable = _spans_within(
-            times, orientations, keys[positions - 1], keys[positions + 1], cos_half_tolerance
-        )
-        dirty[keys[positions[~removable]]] = False
-        removed = positions[removable]
-        dirty[keys[removed - 1]] = True
-        dirty[keys[removed + 1]] = True
-        keys = np.delete(keys, removed)
-    return keys
+    w0, x0, y0, z0 = orientations[a]
+    w1, x1, y1, z1 = orientations[b]
+    if w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1 < 0.0:
+        w1, x1, y1, z1 = -w1, -x1, -y1, -z1
+    minus = math.sqrt((w0 - w1) ** 2 + (x0 - x1) ** 2 + (y0 - y1) ** 2 + (z0 - z1) ** 2)
+    plus = math.sqrt((w0 + w1) ** 2 + (x0 + x1) ** 2 + (y0 + y1) ** 2 + (z0 + z1) ** 2)
+    theta = 2.0 * math.atan2(minus, plus)
+    tiny = theta < 1e-9
+    sin_theta = 1.0 if tiny else math.sin(theta)
+    t0, duration = times[a], times[b] - times[a]
+    for i in range(a + 1, b):
+        u = (times[i] - t0) / duration
+        if tiny:
+            k0, k1 = 1.0 - u, u
+        else:
+            k0, k1 = math.sin((1.0 - u) * theta) / sin_theta, math.sin(u * theta) / sin_theta
+        w, x, y, z = orientations[i]
+        dot = k0 * (w0 * w + x0 * x + y0 * y + z0 * z) + k1 * (w1 * w + x1 * x + y1 * y + z1 * z)
+        if abs(dot) < cos_half_tolerance:
+            return False
+    return True
 
 
-def _greedy_between(
-    times: Array, orientations: Array, boundaries: Indices, cos_half_tolerance: float
+@njit(cache=True)
+def _greedy_keys(  # pragma: no cover - compiled
+    times: Array, orientations: Array, cos_half_tolerance: float
 ) -> Indices:
-    """Furthest-reach greedy from each boundary to the next, all blocks searching at once.
-
-    Within a block each key reaches as far as a doubling-then-bisecting search finds valid;
-    the blocks advance together, one vectorised span test per step for all of them.
-    """
-    start, end = boundaries[:-1].copy(), boundaries[1:]
-    valid = np.ones(len(start), dtype=np.intp)  # longest span known to hold
-    invalid = np.full(len(start), -1, dtype=np.intp)  # shortest known to fail; -1: none yet
-    guess = np.full(len(start), 2, dtype=np.intp)  # the last span found: spans change slowly
-    found = [boundaries]
-    while True:
-        room = end - start
-        closed = (room > 0) & ((valid >= room) | ((invalid >= 0) & (invalid - valid <= 1)))
-        if closed.any():
-            reach = np.minimum(valid[closed], room[closed])
-            start[closed] += reach
-            found.append(start[closed].copy())
-            guess[closed] = np.maximum(reach, 2)
-            valid[closed], invalid[closed] = 1, -1
-            continue
-        active = np.flatnonzero(room > 0)
-        if len(active) == 0:
-            break
-        first_try = valid[active] == 1
-        trial = np.where(
-            invalid[active] < 0,
-            np.minimum(np.where(first_try, guess[active], 2 * valid[active]), room[active]),
-            (valid[active] + invalid[active]) // 2,
-        )
-        holds = _spans_within(
-            times, orientations, start[active], start[active] + trial, cos_half_tolerance
-        )
-        valid[active] = np.where(holds, trial, valid[active])
-        invalid[active] = np.where(holds, invalid[active], trial)
-    return np.unique(np.concatenate(found))
+    """Furthest-reach greedy: from each key, the longest span found to hold by trying the
+    previous reach, doubling while it holds, then bisecting between what held and what failed."""
+    n = len(times)
+    keys = np.empty(n, dtype=np.intp)
+    keys[0], count, key, guess = 0, 1, 0, 2
+    while key < n - 1:
+        room = n - 1 - key
+        valid, invalid = 1, room + 1  # longest span known to hold; shortest known to fail
+        trial = min(guess, room)
+        while trial > valid:
+            if not _span_holds(times, orientations, key, key + trial, cos_half_tolerance):
+                invalid = trial
+                break
+            valid = trial
+            trial = min(2 * trial, room)
+        while invalid - valid > 1:
+            middle = (valid + invalid) // 2
+            if _span_holds(times, orientations, key, key + middle, cos_half_tolerance):
+                valid = middle
+            else:
+                invalid = middle
+        key += valid
+        keys[count] = key
+        count += 1
+        guess = max(valid, 2)
+    return keys[:count]
 
 
 def _refine_for_spline(
@@ -197,6 +174,14 @@ def _refine_for_spline(
         last_of_span = np.concatenate([span[candidates][1:] != span[candidates][:-1], [True]])
         keys = np.union1d(keys, candidates[last_of_span])
     return keys
+
+
+def compile_reduction() -> None:
+    """Compile the greedy search now (or load it from numba's cache, next to this module), so
+    that a server's first request does not pay for it (about 2 s the first time)."""
+    times = np.arange(3, dtype=np.float64)
+    orientations = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1))
+    _greedy_keys(times, orientations, 0.5)
 
 
 def reduce_keyframes(
@@ -229,11 +214,11 @@ def reduce_keyframes(
         raise ValueError(f"the tolerance must be positive, got {tolerance}")
     # A 0.1 % margin, so that rounding in the test never lets the reported error exceed it.
     cos_half_tolerance = float(np.cos(0.5 * tolerance * (1.0 - 1e-3)))
-    decimated = _decimate(times, orientations, cos_half_tolerance)
-    boundaries = np.union1d(decimated[::_KEYS_PER_BLOCK], decimated[-1:])
-    keys = _greedy_between(times, orientations, boundaries, cos_half_tolerance)
-    # Two rounds (both parities) drop the block boundaries that can go; more find little.
-    keys = _decimate(times, orientations, cos_half_tolerance, keys, rounds=2)
+    keys = _greedy_keys(
+        np.ascontiguousarray(times, dtype=np.float64),
+        np.ascontiguousarray(orientations, dtype=np.float64),
+        cos_half_tolerance,
+    )
     if interpolation == "spline":
         keys = _refine_for_spline(times, orientations, keys, tolerance)
         return keys, float(interpolation_errors(times, orientations, keys, "spline").max())
