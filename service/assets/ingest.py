@@ -122,19 +122,20 @@ def _check_images(folder: Path, files: list[str], limits: IngestLimits) -> None:
             )
 
 
-def _check_geometry(stage: Usd.Stage, model: Usd.Prim, limits: IngestLimits) -> int:
-    """The model's triangles, after refusing none, too many, or points that are not finite."""
+def _check_geometry(scene: Scene, limits: IngestLimits) -> int:
+    """The model's triangles, after refusing none, too many, or points that are not finite.
+
+    The triangles are counted from the face counts alone, before any points are read.
+    """
+    triangles = scene.triangle_count()
+    if triangles > limits.max_triangles:
+        raise AssetError(f"more than {limits.max_triangles} triangles, the limit", 413)
     code = Usd.TimeCode.EarliestTime()
-    triangles, gprims = 0, 0
-    for prim in Usd.PrimRange(model, Usd.TraverseInstanceProxies()):
+    gprims = 0
+    for prim in Usd.PrimRange(scene.model(), Usd.TraverseInstanceProxies()):
         if not prim.IsA(UsdGeom.Gprim):
             continue
         gprims += 1
-        if prim.IsA(UsdGeom.Mesh):
-            counts = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get(code)
-            triangles += 0 if counts is None else int(np.maximum(np.asarray(counts) - 2, 0).sum())
-            if triangles > limits.max_triangles:
-                raise AssetError(f"more than {limits.max_triangles} triangles, the limit", 413)
         arrays = gprim_arrays(prim, code)
         if arrays is not None and not np.isfinite(arrays.points).all():
             raise AssetError(f"{prim.GetPath()}: points that are not finite (NaN)")
@@ -227,7 +228,7 @@ def ingest(
     )
     warnings += normalised.warnings
     scene = asset_scene(folder, "asset")
-    triangles = _check_geometry(scene.stage, scene.model(), limits)
+    triangles = _check_geometry(scene, limits)
     warnings += _renderer_report(scene)
     keep = {WRAPPER, *package.layers, *package.files}
     dropped = [d for d in _prune(folder, keep) if d not in converted]

@@ -35,6 +35,7 @@ from ..motion import (
 )
 from ..rotation import frames_for
 from ..usd import shipped_scenes
+from .assets import asset_id_of
 from .models import JobCreate
 
 __all__ = [
@@ -277,7 +278,7 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     """
     scenes = shipped_scenes()
     # An upload's name is checked against its owner's assets where the owner is known.
-    if not request.scene.startswith("asset:") and request.scene not in scenes:
+    if asset_id_of(request.scene) is None and request.scene not in scenes:
         message = f"unknown scene {request.scene!r}: use one of {', '.join(scenes)}"
         raise AdmissionError([("scene", message)])
     if request.drag is not None:

@@ -55,12 +55,12 @@ def interpolation_errors(
 
 def _span_dots(
     times: Array, orientations: Array, starts: Indices, ends: Indices
-) -> tuple[Array, Indices, Indices]:
+) -> tuple[Array, Indices]:
     """``|slerp · sample|`` at every sample strictly between ``starts[i]`` and ``ends[i]``.
 
     The slerped quaternion is never formed: its dot product with a sample is
     ``w₀ (q₀·q) + w₁ (q₁·q)``, and the angle between the keys is computed once per span.
-    Returns the dots, the sample indices they belong to, and where each span's run begins.
+    Returns the dots and the sample indices they belong to.
     """
     q0, q1 = orientations[starts], orientations[ends]
     q1 = np.where(np.einsum("ij,ij->i", q0, q1)[:, None] < 0.0, -q1, q1)
@@ -78,7 +78,7 @@ def _span_dots(
     w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * th) / st)
     w1 = np.where(small, u, np.sin(u * th) / st)
     dot = w0 * np.einsum("ij,ij->i", q0[span], q) + w1 * np.einsum("ij,ij->i", q1[span], q)
-    return np.abs(dot), samples, offsets
+    return np.abs(dot), samples
 
 
 def _max_slerp_error(times: Array, orientations: Array, keys: Indices) -> float:
@@ -87,7 +87,7 @@ def _max_slerp_error(times: Array, orientations: Array, keys: Indices) -> float:
     inner = np.flatnonzero(np.diff(keys) > 1)
     if len(inner) == 0:
         return 0.0
-    dots, samples, _ = _span_dots(times, orientations, keys[inner], keys[inner + 1])
+    dots, samples = _span_dots(times, orientations, keys[inner], keys[inner + 1])
     worst = samples[np.argmin(dots)]
     span = np.searchsorted(keys, worst) - 1
     a, b = keys[span], keys[span + 1]
