@@ -8,7 +8,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test-setup run test lint pytest jstest bench clean
+.PHONY: setup test-setup run test lint pytest jstest bench bench-peers clean
 
 # The browser tests drive Debian's Chromium (Playwright cannot download its own here).
 CHROMIUM ?= /usr/bin/chromium
@@ -75,10 +75,23 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_usd
 	$(BIN)/python -m benchmarks.bench_render
 	$(BIN)/python -m benchmarks.bench_fireflies
+	$(BIN)/python -m benchmarks.bench_noise
 	$(BIN)/python -m benchmarks.bench_service
 	$(BIN)/python -m benchmarks.bench_load
 	$(BIN)/python -m benchmarks.bench_scale
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web
 
+# Blender Cycles as the measured peer. Its bpy wheel (about 370 MB) lives in an environment
+# of its own, never in the project's.
+PEERS := .venv-peers
+BPY := bpy==5.0.1
+$(PEERS)/.installed:
+	$(PYTHON) -m venv $(PEERS)
+	$(PEERS)/bin/python -m pip install --quiet '$(BPY)'
+	touch $@
+
+bench-peers: setup $(PEERS)/.installed
+	$(BIN)/python -m benchmarks.bench_peers --blender-python $(PEERS)/bin/python
+
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis $(WEB)/node_modules
+	rm -rf $(VENV) $(PEERS) .pytest_cache .mypy_cache .ruff_cache .hypothesis $(WEB)/node_modules

@@ -119,5 +119,5 @@ def test_render_to_a_noise_target_from_the_command_line(tmp_path: Path) -> None:
     image.close()
     assert 8 <= spec.get_int_attribute("arcball:spp") <= 128
     assert spec.get_float_attribute("arcball:noise_target") == pytest.approx(0.3)
-    refused = cli("turntable", "--scene", "die", "--noise", "0", "-o", str(tmp_path / "bad"))
-    assert refused.returncode == 2 and "noise" in refused.stderr
+    refused = cli("turntable", "--scene", "die", "--noise", "2", "-o", str(tmp_path / "bad"))
+    assert refused.returncode == 2 and "noise must be above 0 and at most 1" in refused.stderr

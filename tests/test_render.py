@@ -14,12 +14,15 @@ from pxr import Gf, Usd, UsdGeom
 
 from service.motion import animation_from_drag, parse_drag_path, turntable_animation
 from service.render import (
+    SAMPLERS,
     FrameRenderer,
     RenderOptions,
     parse_frame_range,
     render_animation,
+    samples_taken,
 )
-from service.render.variant import probe_variant
+from service.render.presets import DEFAULT_PRESET, preset_settings
+from service.render.variant import probe_variant, select_variant
 from service.rotation import angle_between, quaternion_from_axis_angle, rotate_vectors
 from service.usd import resolve_scene, write_animation
 from service.usd.geometry import mesh_arrays
@@ -534,3 +537,85 @@ def test_frames_rendered_to_a_target_say_so_in_their_exr(
         assert spec.get_float_attribute("arcball:noise_target") == pytest.approx(0.2)
     with pytest.raises(ValueError, match="noise"):
         RenderOptions(noise=0.0)
+
+
+def test_samples_taken_is_what_mitsubas_samplers_take() -> None:
+    import mitsuba as mi
+
+    select_variant()
+    for sampler in SAMPLERS:
+        for spp in [*range(1, 130), 1000, 4096]:
+            loaded = mi.load_dict({"type": sampler, "sample_count": spp})
+            assert samples_taken(spp, sampler) == loaded.sample_count(), (sampler, spp)
+
+
+def test_stratified_samples_are_closer_to_the_reference(knot_stage: Usd.Stage) -> None:
+    reference = knot_frame(knot_stage, 1024, 99, integrator="path")
+    errors = {
+        sampler: rmse(knot_frame(knot_stage, 16, 1, sampler=sampler), reference)
+        for sampler in SAMPLERS
+    }
+    assert errors["multijitter"] < 0.8 * errors["independent"], errors
+
+
+def test_a_frame_records_the_samples_the_sampler_took(
+    tmp_path: Path, tilted_turntable: Path
+) -> None:
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    options = RenderOptions(width=16, height=16, spp=7, max_depth=2)
+    (frame,) = render_animation(stage, tmp_path, options, [0]).frames
+    _, spec = read_exr(frame.path)
+    assert frame.spp == spec.get_int_attribute("arcball:spp") == 8
+    assert spec.get_string_attribute("arcball:sampler") == "multijitter"
+
+
+def test_a_noise_target_with_denoising_holds_for_the_denoised_frame(
+    knot_stage: Usd.Stage,
+) -> None:
+    size = {"width": 48, "height": 48, "spp": 2048, "noise": 0.05}
+    plain = FrameRenderer(knot_stage, RenderOptions(**size)).render_frame(0)
+    denoised = FrameRenderer(knot_stage, RenderOptions(**size, denoise=True)).render_frame(0)
+    assert plain.noise is not None and denoised.noise is not None
+    assert denoised.noise <= 0.05 and plain.noise <= 0.05
+    # The denoised halves differ less than the plain ones: the target comes sooner.
+    assert denoised.spp < plain.spp, (denoised.spp, plain.spp)
+
+
+@pytest.mark.parametrize(
+    ("preset", "given", "expected"),
+    [
+        ("preview", {}, {"spp": 64, "max_depth": 6, "denoise": False, "noise": None}),
+        ("draft", {}, {"spp": 8, "max_depth": 4, "denoise": True}),
+        ("final", {"spp": 256}, {"spp": 256, "max_depth": 8, "noise": 0.02}),
+        ("final", {"noise": None}, {"spp": 1024, "noise": None}),
+    ],
+)
+def test_presets_fill_what_is_not_given(
+    preset: str, given: dict[str, object], expected: dict[str, object]
+) -> None:
+    settings = preset_settings(preset, given)
+    assert {name: settings[name] for name in expected} == expected
+    if preset == DEFAULT_PRESET:  # the library's defaults are the default preset's
+        defaults = RenderOptions()
+        assert all(getattr(defaults, name) == value for name, value in settings.items())
+    with pytest.raises(ValueError, match="unknown preset 'ultra': use one of draft, preview"):
+        preset_settings("ultra", {})
+
+
+def test_the_cli_renders_a_preset_and_what_overrides_it(tmp_path: Path) -> None:
+    drafted = cli(
+        "turntable", "--scene", "die", "--frames", "1", "--width", "16", "--height", "16",
+        "--preset", "draft", "-o", str(tmp_path / "draft"),
+    )  # fmt: skip
+    assert drafted.returncode == 0, drafted.stderr
+    assert "8 spp" in drafted.stdout
+    _, spec = read_exr(tmp_path / "draft" / "frames" / "frame.0000.exr")
+    assert spec.get_int_attribute("arcball:spp") == 8
+    overridden = cli(
+        "turntable", "--scene", "die", "--frames", "1", "--width", "16", "--height", "16",
+        "--preset", "final", "--spp", "4", "--noise", "0", "--no-denoise", "-o", str(tmp_path / "f"),
+    )  # fmt: skip
+    assert overridden.returncode == 0, overridden.stderr
+    assert "4 spp" in overridden.stdout
+    refused = cli("turntable", "--preset", "ultra", "-o", str(tmp_path / "u"))
+    assert refused.returncode == 2 and "unknown preset 'ultra'" in refused.stderr

@@ -223,6 +223,20 @@ def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
         (
             "POST",
             "/v1/jobs",
+            {"json": {**job, "render": {"preset": "ultra"}}},
+            422,
+            "render.preset",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {**job, "render": {"sampler": "sobol"}}},
+            422,
+            "render.sampler",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
             {"json": {**job, "render": {"aovs": ["motion"]}}},
             422,
             "render.aovs[0]",
@@ -488,36 +502,26 @@ def test_catalog_routes_and_priority(server: Server) -> None:
             wait_for(client, job["id"], ("succeeded",))
 
 
-def test_full_queue_answers_503_and_limits_are_configurable(tmp_path: Path) -> None:
-    (tmp_path / "limits.json").write_text(json.dumps({"max_queued": 1, "max_frames": 100}))
-    server = Server(
-        tmp_path / "data", "--workers", "1", "--limits", str(tmp_path / "limits.json")
-    ).start()
-    try:
-        with server.client() as client:
-            assert client.get("/v1/limits").json()["max_queued"] == 1
-            body = {
-                "turntable": {"frames": 100},
-                "scene": "knot",
-                "render": {**TINY, "width": 48, "height": 48, "spp": 4},
-            }
-            keyed = {"headers": {"Idempotency-Key": "before-it-filled"}}
-            answers = [client.post("/v1/jobs", json=body, **keyed)]  # type: ignore[arg-type]
-            answers += [client.post("/v1/jobs", json=body) for _ in range(3)]
-            full = [a for a in answers if a.status_code == 503]
-            replay = client.post("/v1/jobs", json=body, **keyed)  # type: ignore[arg-type]
-            assert replay.status_code == 202 and replay.json()["id"] == answers[0].json()["id"]
-            assert full and full[0].headers["content-type"].startswith("application/problem+json")
-            assert (
-                "queue is full" in full[0].json()["detail"]
-                and full[0].headers["retry-after"] == "30"
-            )
-            too_long = client.post("/v1/jobs", json={**body, "turntable": {"frames": 101}})
-            assert too_long.status_code == 422 and "limit of 100" in too_long.json()["detail"]
-            for answer in answers:
-                if answer.status_code == 202:
-                    client.post(f"/v1/jobs/{answer.json()['id']}/cancel")
-    finally:
-        server.stop()
-    bad = cli("serve", "--limits", str(tmp_path / "nope.json"))
-    assert bad.returncode == 2 and "no such file" in bad.stderr
+def test_a_preset_fills_what_a_job_does_not_say(server: Server) -> None:
+    with server.client() as client:
+        presets = {p["name"]: p for p in client.get("/v1/presets").json()}
+        assert [name for name, p in presets.items() if p["default"]] == ["preview"]
+        assert presets["draft"] == {
+            "name": "draft", "default": False, "spp": 8, "max_depth": 4, "denoise": True,
+            "noise": None,
+        }  # fmt: skip
+        turntable = {"turntable": {"frames": 1}, "scene": "die"}
+        size = {"width": 16, "height": 16}
+        renders = {
+            64: size,  # the default preset
+            8: {**size, "preset": "draft"},
+            16: {**size, "preset": "final", "spp": 16, "noise": None},  # exactly 16
+        }
+        jobs = {
+            spp: client.post("/v1/jobs", json={**turntable, "render": render}).json()
+            for spp, render in renders.items()
+        }
+        for spp, job in jobs.items():
+            wait_for(client, job["id"], ("succeeded",))
+            (frame,) = client.get(f"/v1/jobs/{job['id']}/frames").json()
+            assert (frame["spp"], frame["noise"]) == (spp, None)

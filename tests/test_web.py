@@ -233,6 +233,18 @@ def test_spin_keeps_turning_after_a_flick(page: Page) -> None:
     assert recorded["strokes"][0]["spin"] == {"deceleration_deg_s2": 720}
 
 
+def test_choosing_a_preset_shows_its_settings(page: Page) -> None:
+    assert page.input_value("#preset") == "preview"
+    assert page.input_value("#spp") == "64" and not page.is_checked("#denoise")
+    page.wait_for_selector("#preset[data-presets='3']", state="attached")
+    page.select_option("#preset", "draft")
+    page.wait_for_function("document.querySelector('#spp').value === '8'")
+    assert page.is_checked("#denoise")
+    page.select_option("#preset", "preview")
+    page.wait_for_function("document.querySelector('#spp').value === '64'")
+    assert not page.is_checked("#denoise")
+
+
 def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> None:
     page.select_option("#size", "160x120")
     page.fill("#spp", "1")

@@ -16,8 +16,29 @@ function renderRequest() {
     drag: recorder.drag,
     scene: select("scene").value,
     animation: { fps: Number(input("fps").value) },
-    render: { width, height, spp: Number(input("spp").value), denoise: input("denoise").checked },
+    render: {
+      width,
+      height,
+      preset: select("preset").value,
+      spp: Number(input("spp").value),
+      denoise: input("denoise").checked,
+    },
   };
+}
+
+/**
+ * Choosing a preset shows its samples and denoising, which the person may still change.
+ * (The page opens with the default preset's values already in place.)
+ * @param {{name: string, spp: number, denoise: boolean}[]} presets
+ */
+function followPresets(presets) {
+  select("preset").addEventListener("change", () => {
+    const chosen = presets.find((p) => p.name === select("preset").value);
+    if (!chosen) return;
+    input("spp").value = String(chosen.spp);
+    input("denoise").checked = chosen.denoise;
+  });
+  select("preset").dataset.presets = String(presets.length);
 }
 
 /** @param {string} text */
@@ -126,4 +147,5 @@ async function cancel() {
 export function installJobs() {
   button("render").addEventListener("click", submit);
   button("cancel").addEventListener("click", cancel);
+  service.listPresets().then(followPresets, showError);
 }

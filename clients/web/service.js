@@ -78,6 +78,7 @@ export async function requestJSON(path, what, options = {}, signedIn = false) {
 
 export const listScenes = () => requestJSON("v1/scenes", "Listing the scenes");
 
+export const listPresets = () => requestJSON("v1/presets", "Listing the presets");
 export const listAssets = () => requestJSON("v1/assets?limit=200", "Listing your models");
 
 const ASSET = "asset:";

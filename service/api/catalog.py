@@ -1,4 +1,4 @@
-"""Health, limits and usage, scenes, and the synchronous keyframes route."""
+"""Health, limits and usage, presets, scenes, and the synchronous keyframes route."""
 
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ from ..motion import (
     animation_document,
     animation_from_plan,
 )
+from ..render.presets import DEFAULT_PRESET, PRESETS
 from ..rotation import check_sequence
 from ..usd import Scene, shipped_scenes
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
@@ -32,7 +33,7 @@ from .problems import Problem, problems
 from .schema import json_body, request_body, run_priced
 from .state import Caller, RateLimited, State
 
-__all__ = ["PreviewMeshPublic", "health", "preview_document", "router"]
+__all__ = ["PresetPublic", "PreviewMeshPublic", "health", "preview_document", "router"]
 
 #: Open to all, with auth or without: whether the service is up.
 health = APIRouter()
@@ -54,6 +55,26 @@ def healthz(state: State) -> dict[str, Any]:
 def limits(state: State) -> Limits:
     """The limits every request is held to."""
     return state.settings.limits
+
+
+class PresetPublic(BaseModel):
+    """A preset's name and the render settings it stands for."""
+
+    name: str
+    default: bool = Field(description="Whether a request that names no preset gets this one.")
+    spp: int = Field(description="Samples per pixel; with a noise target, the most a frame takes.")
+    max_depth: int
+    denoise: bool
+    noise: float | None = Field(description="The relative RMS error each frame renders to.")
+
+
+@router.get("/v1/presets", tags=["service"])
+def presets() -> list[PresetPublic]:
+    """The presets a job's ``render.preset`` may name, and what each sets."""
+    return [
+        PresetPublic(name=name, default=name == DEFAULT_PRESET, **settings)
+        for name, settings in PRESETS.items()
+    ]
 
 
 class UsagePublic(BaseModel):

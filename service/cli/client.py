@@ -11,7 +11,8 @@ from arcball_client import DEFAULT_SERVER, ArcballClient, ArcballError, Job
 from pydantic import BaseModel
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-from .common import fail, read_text
+from ..render.presets import DEFAULT_PRESET
+from .common import Denoise, PresetOption, Spp, fail, read_text
 
 __all__ = ["assets", "cancel", "delete", "download", "job", "jobs", "retry", "submit", "upload"]
 
@@ -76,8 +77,9 @@ def submit(
     ] = None,
     width: int = 256,
     height: int = 256,
-    spp: int = 64,
-    denoise: Annotated[bool, typer.Option("--denoise")] = False,
+    preset: PresetOption = DEFAULT_PRESET,
+    spp: Spp = None,
+    denoise: Denoise = None,
     priority: int = 50,
     wait: Annotated[bool, typer.Option("--wait", help="Follow the job until it ends.")] = False,
     download_to: Annotated[
@@ -88,7 +90,8 @@ def submit(
     meters_per_unit: MetersPerUnit = None,
 ) -> None:
     """Submit a drag path (or a turntable) to a running service."""
-    render = {"width": width, "height": height, "spp": spp, "denoise": denoise}
+    render: dict[str, object] = {"width": width, "height": height, "preset": preset}
+    render |= {k: v for k, v in (("spp", spp), ("denoise", denoise)) if v is not None}
     with ArcballClient(server, token=token) as client:
         try:
             if model is not None:

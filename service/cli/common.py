@@ -15,10 +15,13 @@ from ..jobs.admission import Limits
 
 __all__ = [
     "USAGE_ERROR",
+    "Denoise",
     "Fps",
     "InterpolationChoice",
     "InterpolationOption",
     "LimitsOption",
+    "PresetOption",
+    "Spp",
     "ToleranceDeg",
     "fail",
     "read_limits",
@@ -34,6 +37,25 @@ class InterpolationChoice(StrEnum):
     spline = "spline"
 
 
+Spp = Annotated[
+    int | None, typer.Option(help="Samples per pixel (1 … 65536); default: the preset's.")
+]
+
+Denoise = Annotated[
+    bool | None,
+    typer.Option(
+        "--denoise/--no-denoise",
+        help="Denoise with Intel Open Image Denoise (CPU); default: the preset's.",
+    ),
+]
+
+PresetOption = Annotated[
+    str,
+    typer.Option(
+        help="draft (8 spp, denoised), preview (64 spp) or final (to 2 % noise, at most "
+        "1 024 spp); --spp, --max-depth, --denoise and --noise win over it."
+    ),
+]
 Fps = Annotated[float, typer.Option(help="Frames per second.")]
 ToleranceDeg = Annotated[
     float, typer.Option(help="Largest angle between any sample and the interpolated keyframes.")

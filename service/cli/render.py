@@ -14,11 +14,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, turntable_animation
 from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
+from ..render.presets import DEFAULT_PRESET, PRESET_FIELDS, preset_settings
 from .common import (
+    Denoise,
     Fps,
     InterpolationChoice,
     InterpolationOption,
     LimitsOption,
+    PresetOption,
+    Spp,
     ToleranceDeg,
     fail,
     read_limits,
@@ -30,13 +34,11 @@ __all__ = ["make", "render", "turntable"]
 
 Width = Annotated[int, typer.Option(help=f"Image width in pixels (1 … {MAX_SIZE}).")]
 Height = Annotated[int, typer.Option(help=f"Image height in pixels (1 … {MAX_SIZE}).")]
-Spp = Annotated[int, typer.Option(help="Samples per pixel (1 … 65536).")]
-MaxDepth = Annotated[int, typer.Option(help="Longest light path, in bounces.")]
+MaxDepth = Annotated[
+    int | None, typer.Option(help="Longest light path, in bounces; default: the preset's.")
+]
 Aov = Annotated[
     str | None, typer.Option(help="Extra EXR layers: any of depth,normal,albedo,position.")
-]
-Denoise = Annotated[
-    bool, typer.Option("--denoise", help="Denoise with Intel Open Image Denoise (CPU).")
 ]
 Float32 = Annotated[bool, typer.Option("--float", help="32-bit float EXR instead of half.")]
 Png = Annotated[bool, typer.Option("--png", help="Also write an sRGB PNG per frame.")]
@@ -49,6 +51,13 @@ Integrator = Annotated[
         help="clamped_path (firefly control) or path (Mitsuba's, unbiased, for references)."
     ),
 ]
+Sampler = Annotated[
+    str,
+    typer.Option(
+        help="multijitter (stratified in each pixel; may round --spp up: 50 takes 56) or "
+        "independent."
+    ),
+]
 ClampIndirect = Annotated[
     float, typer.Option(help="clamped_path: most light an indirect path may carry (0: off).")
 ]
@@ -56,7 +65,8 @@ Noise = Annotated[
     float | None,
     typer.Option(
         help="Render each frame until its estimated relative RMS error is this low "
-        "(--spp is then the most it may take), e.g. 0.02."
+        "(--spp is then the most it may take), e.g. 0.02; 0: exactly --spp samples; "
+        "default: the preset's."
     ),
 ]
 TimeBudget = Annotated[
@@ -71,19 +81,25 @@ Caustics = Annotated[
 ]
 
 
+#: Parameters passed to RenderOptions as they are.
+_PLAIN = ("width", "height", "float32", "png", "integrator", "sampler", "clamp_indirect")
+
+
 def _options(parameters: dict[str, Any]) -> RenderOptions:
-    """The render options of a command, from its parameters (``locals()``: the names match)."""
+    """The render options of a command, from its parameters (``locals()``: the names match):
+    the preset's, under those given."""
     aov = parameters["aov"]
     aovs = tuple(a.strip() for a in aov.split(",") if a.strip()) if aov else ()
-    names = ("width", "height", "spp", "max_depth", "denoise", "float32", "png", "integrator")
+    given = {name: parameters[name] for name in PRESET_FIELDS if parameters[name] is not None}
+    if given.get("noise") == 0:
+        given["noise"] = None
     try:
         return RenderOptions(
             aovs=aovs,
-            clamp_indirect=parameters["clamp_indirect"],
             caustics=parameters["caustics"],
-            noise=parameters["noise"],
             time_budget_s=parameters["time_budget"],
-            **{name: parameters[name] for name in names},
+            **preset_settings(parameters["preset"], given),
+            **{name: parameters[name] for name in _PLAIN},
         )
     except ValueError as exc:
         fail(str(exc))
@@ -119,7 +135,7 @@ def _render(
         [f.render_seconds for f in result.frames[1:]] or [result.frames[0].render_seconds]
     )
     typer.echo(
-        f"wrote {len(result.frames)} frames to {folder} ({options.width}x{options.height}, {options.spp} spp, "
+        f"wrote {len(result.frames)} frames to {folder} ({options.width}x{options.height}, {options.samples} spp, "
         f"{result.variant}, {seconds:.2f} s a frame)"
     )
 
@@ -131,17 +147,19 @@ def render(
     ),
     width: Width = 512,
     height: Height = 512,
-    spp: Spp = 64,
-    max_depth: MaxDepth = 6,
+    preset: PresetOption = DEFAULT_PRESET,
+    spp: Spp = None,
+    max_depth: MaxDepth = None,
     frames: Annotated[
         str | None, typer.Option(help="Frames to render: 0-47, 5 or 0,3,10-12 (default all).")
     ] = None,
     aov: Aov = None,
-    denoise: Denoise = False,
+    denoise: Denoise = None,
     float32: Float32 = False,
     png: Png = False,
     preview: Preview = False,
     integrator: Integrator = "clamped_path",
+    sampler: Sampler = "multijitter",
     clamp_indirect: ClampIndirect = 10.0,
     caustics: Caustics = True,
     noise: Noise = None,
@@ -182,14 +200,16 @@ def turntable(
     ] = False,
     width: Width = 512,
     height: Height = 512,
-    spp: Spp = 64,
-    max_depth: MaxDepth = 6,
+    preset: PresetOption = DEFAULT_PRESET,
+    spp: Spp = None,
+    max_depth: MaxDepth = None,
     aov: Aov = None,
-    denoise: Denoise = False,
+    denoise: Denoise = None,
     float32: Float32 = False,
     png: Png = False,
     preview: Preview = False,
     integrator: Integrator = "clamped_path",
+    sampler: Sampler = "multijitter",
     clamp_indirect: ClampIndirect = 10.0,
     caustics: Caustics = True,
     noise: Noise = None,
@@ -223,14 +243,16 @@ def make(
     interpolation: InterpolationOption = InterpolationChoice.slerp,
     width: Width = 512,
     height: Height = 512,
-    spp: Spp = 64,
-    max_depth: MaxDepth = 6,
+    preset: PresetOption = DEFAULT_PRESET,
+    spp: Spp = None,
+    max_depth: MaxDepth = None,
     aov: Aov = None,
-    denoise: Denoise = False,
+    denoise: Denoise = None,
     float32: Float32 = False,
     png: Png = True,
     limits: LimitsOption = None,
     integrator: Integrator = "clamped_path",
+    sampler: Sampler = "multijitter",
     clamp_indirect: ClampIndirect = 10.0,
     caustics: Caustics = True,
     noise: Noise = None,

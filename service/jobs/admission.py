@@ -33,6 +33,7 @@ from ..motion import (
     parse_drag_path,
     plan_motion,
 )
+from ..render import samples_taken
 from ..rotation import frames_for
 from ..usd import shipped_scenes
 from .assets import asset_id_of
@@ -291,7 +292,8 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
             message = f"{frames} frames, more than the limit of {limits.max_frames}"
             raise AdmissionError([("turntable.frames", message)])
     render = request.render
-    cost = JobCost(frames=frames, pixels=render.width * render.height, spp=render.spp)
+    spp = samples_taken(render.spp, render.sampler)
+    cost = JobCost(frames=frames, pixels=render.width * render.height, spp=spp)
     checks = [
         (
             cost.pixels <= limits.max_pixels,
@@ -301,7 +303,7 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
         (
             cost.spp <= limits.max_spp,
             "render.spp",
-            f"{render.spp} spp, more than the limit of {limits.max_spp}",
+            f"{spp} spp, more than the limit of {limits.max_spp}",
         ),
         (
             cost.budget <= limits.max_budget,

@@ -19,6 +19,7 @@ from ..motion import (
     DragPath,
 )
 from ..render import MAX_SIZE, MAX_SPP, RenderOptions
+from ..render.presets import DEFAULT_PRESET, PRESETS, PresetName
 from ..rotation import unit_vector
 
 __all__ = [
@@ -93,20 +94,38 @@ class AnimationSettings(_Strict):
     interpolation: Literal["slerp", "spline"] = "slerp"
 
 
-class RenderSettings(_Strict):
-    """How frames are rendered."""
+_FROM_PRESET = " Default: the preset's (shown: preview's)."
 
+
+class RenderSettings(_Strict):
+    """How frames are rendered: a preset, and any of its settings given explicitly."""
+
+    preset: PresetName = Field(
+        DEFAULT_PRESET,
+        description="draft: seconds for a whole animation (8 spp, denoised); preview: clean "
+        "frames at 64 spp; final: each frame to 2 % noise (at most 1 024 spp). spp, max_depth, denoise and noise "
+        "given here win over the preset's; GET /v1/presets lists each preset's values.",
+    )
     width: JsonInt = Field(256, ge=1, le=MAX_SIZE)
     height: JsonInt = Field(256, ge=1, le=MAX_SIZE)
-    spp: JsonInt = Field(64, ge=1, le=MAX_SPP)
-    max_depth: JsonInt = Field(6, ge=1, le=64)
+    spp: JsonInt = Field(64, ge=1, le=MAX_SPP, description="Samples per pixel." + _FROM_PRESET)
+    max_depth: JsonInt = Field(
+        6, ge=1, le=64, description="Longest light path, in bounces." + _FROM_PRESET
+    )
     aovs: list[Literal["depth", "normal", "albedo", "position"]] = Field(
         default_factory=list, max_length=4
     )
-    denoise: JsonBool = False
+    denoise: JsonBool = Field(
+        False, description="Denoise with Intel Open Image Denoise." + _FROM_PRESET
+    )
     integrator: Literal["clamped_path", "path"] = Field(
         "clamped_path",
         description="clamped_path: firefly control; path: Mitsuba's, unbiased (for references).",
+    )
+    sampler: Literal["multijitter", "independent"] = Field(
+        "multijitter",
+        description="multijitter: stratified within each pixel (less noise at equal spp, which "
+        "it may round up: 50 takes 56); independent: uniform random samples.",
     )
     clamp_indirect: JsonFloat = Field(
         10.0, ge=0, le=1e6, description="Most light an indirect path may carry; 0: no clamping."
@@ -119,11 +138,18 @@ class RenderSettings(_Strict):
         gt=0,
         le=1,
         description="Render each frame until its estimated relative RMS error is this low "
-        "(spp is then the most it may take); none: exactly spp samples.",
+        "(spp is then the most it may take); null: exactly spp samples." + _FROM_PRESET,
     )
     time_budget_s: JsonFloat | None = Field(
         None, gt=0, le=600, description="Or until a frame has rendered this many seconds."
     )
+
+    @model_validator(mode="after")
+    def _fill_from_preset(self) -> RenderSettings:
+        for name, value in PRESETS[self.preset].items():
+            if name not in self.model_fields_set:
+                setattr(self, name, value)
+        return self
 
     def options(self) -> RenderOptions:
         return RenderOptions(
@@ -135,6 +161,7 @@ class RenderSettings(_Strict):
             denoise=self.denoise,
             png=True,
             integrator=self.integrator,
+            sampler=self.sampler,
             clamp_indirect=self.clamp_indirect,
             caustics=self.caustics,
             noise=self.noise,

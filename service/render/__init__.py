@@ -12,7 +12,15 @@ from .frames import (
     frame_path,
     render_animation,
 )
-from .options import AOVS, MAX_SIZE, MAX_SPP, RenderOptions, parse_frame_range
+from .options import (
+    AOVS,
+    MAX_SIZE,
+    MAX_SPP,
+    SAMPLERS,
+    RenderOptions,
+    parse_frame_range,
+    samples_taken,
+)
 from .output import write_previews
 from .translate import Translation, translate_stage, translation_report
 from .variant import DEFAULT_VARIANT, FALLBACK_VARIANT, select_variant
@@ -23,6 +31,7 @@ __all__ = [
     "FALLBACK_VARIANT",
     "MAX_SIZE",
     "MAX_SPP",
+    "SAMPLERS",
     "THUMBNAIL_SUFFIX",
     "FrameRenderer",
     "FrameResult",
@@ -33,6 +42,7 @@ __all__ = [
     "frame_path",
     "parse_frame_range",
     "render_animation",
+    "samples_taken",
     "select_variant",
     "translate_stage",
     "translation_report",

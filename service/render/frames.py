@@ -155,9 +155,9 @@ class FrameRenderer:
         self.params.update()
 
     def render(self, index: int) -> Image:
-        """Render ``spp`` samples with frame ``index``'s seed; returns (H, W, 4 + AOV channels)
-        float32."""
-        return self._render_pass(index, self.options.spp)
+        """Render ``spp`` samples (as the sampler takes them) with frame ``index``'s seed;
+        returns (H, W, 4 + AOV channels) float32."""
+        return self._render_pass(index, self.options.samples)
 
     def _render_pass(self, seed: int, spp: int) -> Image:
         """``spp`` samples with ``seed``. The AOVs come from a pass of their own with the same
@@ -176,14 +176,21 @@ class FrameRenderer:
     def render_frame(self, index: int) -> Rendered:
         """Frame ``index`` as the options ask: ``spp`` samples, or passes of
         :data:`~service.render.noise.PASS_SPP` until the noise target, the time budget or
-        ``spp`` is reached, whichever comes first."""
+        ``spp`` is reached, whichever comes first.
+
+        With ``denoise``, the target holds for the denoised frame: the two halves are
+        denoised and compared. OIDN costs more than a pass, so it runs only where the plain
+        estimate, scaled by what denoising did at the last comparison, says the target is
+        met; the first pair is always compared, to learn that ratio.
+        """
         options = self.options
         if not options.adaptive:
-            return Rendered(self.render(index), options.spp, None)
+            return Rendered(self.render(index), options.samples, None)
         per_pass = max(1, min(PASS_SPP, options.spp // 2))
         began = time.perf_counter()
         halves = [np.zeros(0), np.zeros(0)]
         passes = 0
+        gain: float | None = None  # denoised noise / plain noise, at the last comparison
         while True:
             seed = _pass_seed(index, passes)
             pixels = self._render_pass(seed, per_pass).astype(np.float64)
@@ -193,7 +200,16 @@ class FrameRenderer:
             if half == 0:
                 continue
             pairs = passes // 2
-            noise = relative_noise(halves[0][..., :3] / pairs, halves[1][..., :3] / pairs)
+            a, b = halves[0] / pairs, halves[1] / pairs
+            noise = relative_noise(a[..., :3], b[..., :3])
+            if options.denoise and (
+                gain is None or (options.noise is not None and noise * gain <= options.noise)
+            ):
+                plain = noise
+                noise = relative_noise(denoised_rgb(a, options), denoised_rgb(b, options))
+                gain = noise / plain if plain > 0 else 1.0
+            elif gain is not None:
+                noise *= gain  # the estimate on the denoised frame's terms
             spent = time.perf_counter() - began
             if (
                 (options.noise is not None and noise <= options.noise)
@@ -202,6 +218,13 @@ class FrameRenderer:
             ):
                 frame = ((halves[0] + halves[1]) / passes).astype(np.float32)
                 return Rendered(frame, passes * per_pass, noise)
+
+
+def denoised_rgb(pixels: Image, options: RenderOptions) -> Image:
+    """The RGB of ``pixels`` denoised by OIDN, guided by the albedo and normals rendered
+    with them (``options.denoise`` has them rendered)."""
+    albedo, normal = (rendered_aov(pixels, options, a) for a in ("albedo", "normal"))
+    return denoise(pixels[..., :3], albedo, normal)
 
 
 def rendered_aov(pixels: Image, options: RenderOptions, name: str) -> Image:
@@ -320,6 +343,7 @@ def render_animation(
         "arcball:renderer": f"Mitsuba {renderer.mi.__version__}",
         "arcball:variant": renderer.variant,
         "arcball:integrator": options.integrator,
+        "arcball:sampler": options.sampler,
         "arcball:fov_x_deg": camera.fov_x_deg,
         # OpenEXR's standard attribute, in Imath's row-vector convention.
         "worldToCamera": np.linalg.inv(camera.to_world).T,
@@ -346,8 +370,7 @@ def render_animation(
             rendered = renderer.render_frame(index)
             pixels = rendered.pixels
             if options.denoise:
-                albedo, normal = (rendered_aov(pixels, options, a) for a in ("albedo", "normal"))
-                pixels[..., :3] = denoise(pixels[..., :3], albedo, normal)
+                pixels[..., :3] = denoised_rgb(pixels, options)
             seconds = time.perf_counter() - began
             orientation = _orientation(transforms)
             metadata = {

@@ -253,6 +253,7 @@ def _sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, A
             origin=origin.tolist(), target=(origin + forward).tolist(), up=up.tolist()
         ),
         "film": film,
+        "sampler": {"type": options.sampler},
     }
 
 

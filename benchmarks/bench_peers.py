@@ -1,0 +1,207 @@
+"""Blender Cycles against arcball-render on the same USD file, in one run.
+
+Writes a knot turntable (8 frames) with the project, then renders it with Blender Cycles on
+the CPU (``benchmarks/peer_blender.py``, run by the ``bpy`` wheel's own Python) and with
+arcball-render, both on ``--threads`` threads with the same resolution, camera, bounce depth
+and indirect clamp, no denoiser and no adaptive sampling, and reports:
+  - seconds per frame at equal samples (``--size``², ``--spp``; frames 1–7, as frame 0
+    builds what later frames reuse);
+  - seconds per frame at equal quality: each renderer renders frame 0 at ``--quality-size``²
+    with 4 … 512 spp and once with ``--reference-spp`` (its own reference); the error a frame
+    has is its RMS difference from that reference over the reference's mean, and the time
+    each renderer needs to reach the error arcball-render's ``--spp`` frame has is read off
+    its curve (interpolated on log–log axes, or extrapolated as 1/√spp past its last point);
+  - seconds for the whole process to write 8 frames, start-up included: the
+    ``arcball-render render`` command against Blender's process.
+Blender's USD import converts UsdLux intensities by its own factors (a sun's strength is 4×
+the USD intensity, a sphere light's watts are a third of what its USD radiance needs, a
+distant light's angle doubles) and gives point lights a soft falloff; the plan sets each
+light back to the USD's values, and the run prints both renderers' mean brightness.
+Run: ``make bench-peers`` or ``python -m benchmarks.bench_peers --blender-python PYTHON``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import OpenImageIO as oiio
+from pxr import Usd, UsdLux
+
+from service.motion import turntable_animation
+from service.render import FrameRenderer, RenderOptions
+from service.usd import resolve_scene, write_animation
+
+ROOT = Path(__file__).parents[1]
+#: What starts each of peer_blender.py's lines among Blender's own.
+PREFIX = "arcball-peer"
+LADDER = (4, 8, 16, 32, 64, 128, 256, 512)
+MAX_DEPTH = 6
+
+
+def light_plan(stage: Usd.Stage) -> tuple[dict[str, dict[str, Any]], list[float]]:
+    """Blender light settings that emit what the USD's lights do (as arcball-render reads
+    them: ``service/render/translate.py``), and the dome's colour for the world."""
+    lights: dict[str, dict[str, Any]] = {}
+    world = [0.0, 0.0, 0.0]
+    for prim in stage.Traverse():
+        if not prim.HasAPI(UsdLux.LightAPI):
+            continue
+        light = UsdLux.LightAPI(prim)
+        power = float(light.GetIntensityAttr().Get() or 0.0) * 2.0 ** float(
+            light.GetExposureAttr().Get() or 0.0
+        )
+        if prim.IsA(UsdLux.DistantLight):  # irradiance in W/m², a delta light
+            lights[prim.GetName()] = {"energy": power, "angle": 0.0}
+        elif prim.IsA(UsdLux.SphereLight):
+            # Cycles' sphere light of P watts and radius r has radiance P / (4π² r²).
+            radius = float(UsdLux.SphereLight(prim).GetRadiusAttr().Get())
+            watts = power * 4.0 * math.pi**2 * radius**2
+            lights[prim.GetName()] = {
+                "energy": watts,
+                "shadow_soft_size": radius,
+                "use_soft_falloff": False,
+            }
+        elif prim.IsA(UsdLux.DomeLight):
+            color = light.GetColorAttr().Get() or (1.0, 1.0, 1.0)
+            world = [power * float(c) for c in color]
+    return lights, world
+
+
+def blender(python: str, plan: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
+    """Run a plan in Blender's Python: each frame's line, and the process's seconds."""
+    began = time.perf_counter()
+    done = subprocess.run(
+        [python, str(ROOT / "benchmarks" / "peer_blender.py")],
+        input=json.dumps(plan),
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    seconds = time.perf_counter() - began
+    if done.returncode != 0:
+        sys.exit(f"Blender failed:\n{done.stderr[-3000:]}")
+    lines = [
+        json.loads(line.removeprefix(PREFIX))
+        for line in done.stdout.splitlines()
+        if line.startswith(PREFIX)
+    ]
+    return lines, seconds
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    pixels = oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT)
+    return np.asarray(pixels, dtype=np.float64)[..., :3]
+
+
+def relative_error(frame: np.ndarray, reference: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((frame - reference) ** 2)) / reference.mean())
+
+
+def seconds_to_reach(curve: list[tuple[int, float, float]], target: float) -> float:
+    """The seconds at which a curve of (spp, seconds, error) reaches ``target`` error."""
+    for (_, t0, e0), (_, t1, e1) in itertools.pairwise(curve):
+        if e1 <= target <= e0:
+            u = (math.log(e0) - math.log(target)) / (math.log(e0) - math.log(e1))
+            return math.exp(math.log(t0) + u * (math.log(t1) - math.log(t0)))
+    _spp, seconds, error = curve[-1] if target < curve[-1][2] else curve[0]
+    return seconds * (error / target) ** 2  # error ∝ 1/√spp, time ∝ spp
+
+
+def ours(stage: Usd.Stage, size: int, spp: int, seed: int) -> tuple[np.ndarray, float]:
+    """A frame of arcball-render in this process (compiled first) and its seconds."""
+    renderer = FrameRenderer(stage, RenderOptions(width=size, height=size, spp=spp))
+    renderer.render(seed)
+    began = time.perf_counter()
+    pixels = renderer.render(seed + 1)
+    return pixels.astype(np.float64)[..., :3], time.perf_counter() - began
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--blender-python", default=str(ROOT / ".venv-peers" / "bin" / "python"))
+    parser.add_argument("--size", type=int, default=256)
+    parser.add_argument("--spp", type=int, default=64)
+    parser.add_argument("--quality-size", type=int, default=128)
+    parser.add_argument("--reference-spp", type=int, default=4096)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="bench-peers-"))
+    usd = write_animation(
+        turntable_animation(frames=8), resolve_scene("knot"), work / "knot" / "animation.usda"
+    ).path
+    stage = Usd.Stage.Open(str(usd))
+    lights, world = light_plan(stage)
+    plan = {"usd": str(usd), "lights": lights, "world": world, "threads": args.threads}
+    render = {"max_depth": MAX_DEPTH, "seed": 0}
+
+    # Whole processes, 8 frames each; Blender's lines also give its seconds per frame.
+    began = time.perf_counter()
+    command = [str(Path(sys.executable).parent / "arcball-render"), "render", str(usd)]
+    size = str(args.size)
+    command += ["-o", str(work / "ours"), "--width", size, "--height", size]
+    command += ["--spp", str(args.spp), "--max-depth", str(MAX_DEPTH)]
+    subprocess.run(command, check=True, capture_output=True)
+    our_process = time.perf_counter() - began
+    frames = {**render, "size": args.size, "spp": args.spp, "frames": list(range(8))}
+    lines, their_process = blender(
+        args.blender_python, {**plan, "renders": [{**frames, "folder": str(work / "cycles")}]}
+    )
+    their_frame = float(np.mean([line["seconds"] for line in lines[1:]]))
+    our_frame = float(np.mean([ours(stage, args.size, args.spp, seed)[1] for seed in range(1, 4)]))
+
+    # Equal quality: each against its own reference, frame 0.
+    q = args.quality_size
+    ladder = [{**render, "size": q, "spp": spp, "frames": [0]} for spp in LADDER]
+    reference = {**render, "size": q, "spp": args.reference_spp, "seed": 99, "frames": [0]}
+    renders = [{**r, "folder": str(work / f"q{r['spp']}")} for r in [*ladder, reference]]
+    lines, _ = blender(args.blender_python, {**plan, "renders": renders})
+    seconds = {Path(line["folder"]).name: line["seconds"] for line in lines}
+    cycles_reference = read_rgb(work / f"q{args.reference_spp}" / "frame.0000.exr")
+    cycles_curve = [
+        (
+            spp,
+            seconds[f"q{spp}"],
+            relative_error(read_rgb(work / f"q{spp}" / "frame.0000.exr"), cycles_reference),
+        )
+        for spp in LADDER
+    ]
+    our_reference, _ = ours(stage, q, args.reference_spp, 99)
+    our_curve = []
+    for spp in LADDER:
+        pixels, spent = ours(stage, q, spp, 1)
+        our_curve.append((spp, spent, relative_error(pixels, our_reference)))
+    target = next(e for spp, _, e in our_curve if spp == args.spp)
+    their_time, our_time = (seconds_to_reach(c, target) for c in (cycles_curve, our_curve))
+
+    print(f"knot turntable, {args.threads} threads, max depth {MAX_DEPTH}, clamp 10, no denoiser")
+    print(
+        f"  mean brightness at {q}², Cycles / arcball-render references: "
+        f"{cycles_reference.mean() / our_reference.mean():.3f}"
+    )
+    print(f"  {'':44s} {'Cycles':>8s} {'arcball':>8s} {'ratio':>7s}")
+    rows = [
+        (f"s/frame at {args.spp} spp, {args.size}²", their_frame, our_frame),
+        (f"s/frame to {target:.3f} relative error, {q}²", their_time, our_time),
+        (f"whole process, 8 frames at {args.spp} spp, {args.size}²", their_process, our_process),
+    ]
+    for name, theirs, own in rows:
+        print(f"  {name:44s} {theirs:8.2f} {own:8.2f} {theirs / own:6.1f}×")
+    print(f"  error by spp at {q}² (Cycles / arcball-render):")
+    for (spp, _, theirs), (_, _, own) in zip(cycles_curve, our_curve, strict=True):
+        print(f"    {spp:4d}  {theirs:.4f} / {own:.4f}")
+
+
+if __name__ == "__main__":
+    main()

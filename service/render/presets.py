@@ -1,0 +1,45 @@
+"""Presets: named render settings for people who would rather not choose numbers.
+
+A preset sets how many samples a frame takes, how deep its paths go, whether it is
+denoised and the noise it renders to; any of these given explicitly wins over the preset.
+The API, the CLI and the web page all default to :data:`DEFAULT_PRESET`, whose values are
+also :class:`~service.render.options.RenderOptions`' own defaults. The values come from
+``benchmarks/bench_fireflies.py`` (knot, 256², against a 4 096-spp reference).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+__all__ = ["DEFAULT_PRESET", "PRESETS", "PRESET_FIELDS", "PresetName", "preset_settings"]
+
+PresetName = Literal["draft", "preview", "final"]
+
+#: The settings a preset decides.
+PRESET_FIELDS = ("spp", "max_depth", "denoise", "noise")
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # A whole animation within seconds: 8 samples cleaned by OIDN are as close to the
+    # reference as 16 plain ones, in the time of 8.
+    "draft": {"spp": 8, "max_depth": 4, "denoise": True, "noise": None},
+    # Fireflies clamped, samples stratified: a third of the unbiased path tracer's
+    # 99.9th-percentile error at 64 spp, in the same time. OIDN gains nothing here.
+    "preview": {"spp": 64, "max_depth": 6, "denoise": False, "noise": None},
+    # Each frame until its estimated relative RMS error is 2 %, at most 1 024 samples (the
+    # knot at 128² reaches it with about 1 700: it stops at the cap, near 2.5 %).
+    "final": {"spp": 1024, "max_depth": 8, "denoise": False, "noise": 0.02},
+}
+DEFAULT_PRESET: PresetName = "preview"
+
+
+def preset_settings(preset: str, given: dict[str, Any]) -> dict[str, Any]:
+    """The preset's settings under those ``given`` (whose keys win, None values included).
+
+    Raises
+    ------
+    ValueError
+        For an unknown preset.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}: use one of {', '.join(PRESETS)}")
+    return {**PRESETS[preset], **given}
