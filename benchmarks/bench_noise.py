@@ -1,8 +1,9 @@
 """Noise targets over a turntable: does every frame reach the error it was asked for?
 
 For the knot and the globe, an 8-frame turntable at ``--size``²: each frame's reference is a
-``--reference-spp`` frame (Mitsuba's ``path``, multi-jittered: its own error is a fraction
-of the smallest target). Each frame is then rendered to targets of 0.1, 0.05 and 0.02, plain
+``--reference-spp`` frame with the same integrator and sampler (what the frames converge to,
+the clamp included: its bias is bench_fireflies' to measure; the reference's own error is
+a fraction of the smallest target). Each frame is then rendered to targets of 0.1, 0.05 and 0.02, plain
 and with ``denoise`` (the target then holds for the denoised frame), and the run reports the
 samples frames took, their estimates, their true relative RMS error against the reference,
 the worst frame's error over the target, and the seconds per frame.
@@ -53,6 +54,7 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=128)
     parser.add_argument("--reference-spp", type=int, default=4096)
     parser.add_argument("--scenes", default="knot,globe")
+    parser.add_argument("--targets", default=",".join(map(str, TARGETS)))
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-noise-"))
     size = {"width": args.size, "height": args.size}
@@ -62,16 +64,14 @@ def main() -> None:
         ).path
         stage = Usd.Stage.Open(str(usd))
 
-        reference = RenderOptions(
-            **size, spp=args.reference_spp, integrator="path", pixel_filter="box"
-        )
+        reference = RenderOptions(**size, spp=args.reference_spp, pixel_filter="box")
         truths = [pixels for pixels, *_ in frames(stage, reference)]
         print(f"{scene}: {FRAMES} frames at {args.size}², each against its own reference")
         print(
             f"  {'target':>6s} {'denoise':>7s} {'spp':>11s} {'estimate':>13s} "
             f"{'true error':>13s} {'worst/target':>12s} {'s/frame':>7s}"
         )
-        for target in TARGETS:
+        for target in (float(t) for t in args.targets.split(",")):
             for denoise in (False, True):
                 options = RenderOptions(**size, spp=8192, noise=target, denoise=denoise)
                 rendered = frames(stage, options)

@@ -73,6 +73,20 @@ def main() -> None:
                 }
             ],
         },
+        # A loop back to the press point: Shoemake's mapping leaves no rotation behind, the
+        # sphere's does (the lecture's path (in)dependence).
+        "closed-loop": {
+            "viewport": VIEWPORT,
+            "mode": "shoemake",
+            "strokes": [
+                {
+                    "constraint": None,
+                    "samples": recorded_stroke(
+                        0.0, [(400, 300), (520, 240), (580, 360), (450, 430), (400, 300)], 2.0, rng
+                    ),
+                }
+            ],
+        },
     }
     for name, drag in examples.items():
         (HERE / f"{name}.json").write_text(json.dumps(drag) + "\n", encoding="utf-8")

@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -166,11 +167,12 @@ def submit_and_wait_for_frames(
     return job
 
 
-def sse_events(
+def iter_sse_events(
     client: httpx.Client, job_id: str, last_event_id: int | None = None
-) -> list[tuple[int, str, dict[str, Any]]]:
+) -> Iterator[tuple[int, str, dict[str, Any]]]:
+    """A job's events ``(id, type, data)`` as they come, until its stream ends."""
     headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
-    events, current = [], {}
+    current: dict[str, str] = {}
     with client.stream(
         "GET", f"/v1/jobs/{job_id}/events", headers=headers, timeout=240
     ) as response:
@@ -178,14 +180,18 @@ def sse_events(
         for line in response.iter_lines():
             if not line:
                 if current:
-                    events.append(
-                        (int(current["id"]), current["event"], json.loads(current["data"]))
-                    )
+                    yield int(current["id"]), current["event"], json.loads(current["data"])
                 current = {}
                 continue
             key, _, value = line.partition(": ")
             current[key] = value
-    return events
+
+
+def sse_events(
+    client: httpx.Client, job_id: str, last_event_id: int | None = None
+) -> list[tuple[int, str, dict[str, Any]]]:
+    """All of a job's events, once its stream has ended."""
+    return list(iter_sse_events(client, job_id, last_event_id))
 
 
 #: Debian's Chromium (``make test`` installs it; Playwright cannot download its own here).

@@ -41,7 +41,7 @@ def assert_complete(client: httpx.Client, data: Path, job_id: str, frames: int) 
     digests = {d for row in database.execute("SELECT exr, png, thumb FROM frames") for d in row}
     database.close()
     assert sorted(p.name for p in stored_files(data)) == sorted(digests - {None})
-    for name in ("contact-sheet.png", "preview.gif", "animation.usda", "keyframes.json"):
+    for name in ("contact-sheet.png", "preview.gif", "preview.mp4", "animation.usda"):
         assert client.get(f"/v1/jobs/{job_id}/{name}").status_code == 200, name
 
 

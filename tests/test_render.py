@@ -7,6 +7,7 @@ import os
 import time
 from pathlib import Path
 
+import imageio_ffmpeg
 import numpy as np
 import OpenImageIO as oiio
 import pytest
@@ -232,7 +233,18 @@ def test_previews(tmp_path: Path, tilted_turntable: Path) -> None:
         [0, 1, 2],
         preview=True,
     )
-    assert [p.name for p in result.previews] == ["contact-sheet.png", "preview.gif"]
+    names = ["contact-sheet.png", "preview.gif", "preview.mp4"]
+    assert [p.name for p in result.previews] == names
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "preview.mp4"))
+    video = imageio_ffmpeg.read_frames(str(tmp_path / "preview.mp4"))
+    meta = next(video)
+    assert frames == 3 and meta["codec"] == "h264" and meta["size"] == (48, 48)
+    # The video's frames are the PNGs', as lossy H.264 (4:2:0 chroma) keeps a noisy image.
+    first = np.frombuffer(next(video), np.uint8).reshape(48, 48, 3).astype(int)
+    video.close()
+    png = oiio.ImageBuf(str(tmp_path / "frame.0000.png")).get_pixels(oiio.UINT8).astype(int)
+    assert np.abs(first - png).mean() < 10
+    assert np.allclose(first.mean(axis=(0, 1)), png.mean(axis=(0, 1)), atol=3)
     png = oiio.ImageInput.open(str(tmp_path / "frame.0001.png"))
     assert png.spec().width == 48 and png.spec().nchannels == 3
     png.close()
@@ -342,9 +354,8 @@ def test_make_runs_the_whole_job(tmp_path: Path) -> None:
     frames = len(animation_from_drag(drag).frame_times)
     assert len(list((out / "frames").glob("frame.*.exr"))) == frames
     assert len(list((out / "frames").glob("frame.*.png"))) == frames
-    assert (out / "frames" / "contact-sheet.png").is_file() and (
-        out / "frames" / "preview.gif"
-    ).is_file()
+    for preview in ("contact-sheet.png", "preview.gif", "preview.mp4"):
+        assert (out / "frames" / preview).is_file()
     assert (out / "animation.usda").is_file()
 
 
@@ -444,7 +455,7 @@ def test_previews_come_from_thumbnails_read_one_at_a_time(tmp_path: Path) -> Non
     for i in range(100):
         paths.append(tmp_path / f"t{i}.png")
         write_png(paths[-1], np.full((20, 30, 3), i, dtype=np.uint8))
-    sheet, gif = write_previews(tmp_path, paths, [str(i) for i in range(100)], fps=24)
+    sheet, gif, mp4 = write_previews(tmp_path, paths, [str(i) for i in range(100)], fps=24)
     spec = oiio.ImageInput.open(str(sheet)).spec()
     assert spec.width == 8 * 30  # 64 tiles in 8 columns, not 100
     animated = oiio.ImageInput.open(str(gif))
@@ -453,6 +464,7 @@ def test_previews_come_from_thumbnails_read_one_at_a_time(tmp_path: Path) -> Non
         frames += 1
     animated.close()
     assert frames == 100
+    assert imageio_ffmpeg.count_frames_and_secs(str(mp4))[0] == 100  # from the thumbnails
 
 
 @pytest.fixture(scope="module")
@@ -584,7 +596,7 @@ def test_a_noise_target_with_denoising_holds_for_the_denoised_frame(
 @pytest.mark.parametrize(
     ("preset", "given", "expected"),
     [
-        ("preview", {}, {"spp": 64, "max_depth": 6, "denoise": False, "noise": None}),
+        ("preview", {}, {"spp": 48, "max_depth": 6, "denoise": False, "noise": None}),
         ("draft", {}, {"spp": 8, "max_depth": 4, "denoise": True}),
         ("final", {"spp": 256}, {"spp": 256, "max_depth": 8, "noise": 0.02}),
         ("final", {"noise": None}, {"spp": 1024, "noise": None}),

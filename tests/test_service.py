@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import imageio_ffmpeg
 import numpy as np
 import OpenImageIO as oiio
 import pytest
@@ -24,6 +25,7 @@ from .helpers import (
     ROOT,
     Server,
     cli,
+    iter_sse_events,
     sse_events,
     submit_and_wait_for_frames,
     wait_for,
@@ -88,9 +90,13 @@ def test_drag_job_end_to_end(server: Server, tmp_path: Path) -> None:
         )  # the EXR magic number
         png = client.get(f"/v1/jobs/{job['id']}/frames/0.png")
         assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
-        for name, media in (("contact-sheet.png", "image/png"), ("preview.gif", "image/gif")):
+        previews = {"contact-sheet.png": "image/png", "preview.gif": "image/gif"}
+        for name, media in {**previews, "preview.mp4": "video/mp4"}.items():
             preview = client.get(f"/v1/jobs/{job['id']}/{name}")
             assert preview.status_code == 200 and preview.headers["content-type"] == media
+        (tmp_path / "preview.mp4").write_bytes(preview.content)
+        assert preview.content[4:8] == b"ftyp"
+        assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "preview.mp4"))[0] == 22
 
         archive = zipfile.ZipFile(
             io.BytesIO(client.get(f"/v1/jobs/{job['id']}/frames.zip").content)
@@ -483,6 +489,15 @@ def test_catalog_routes_and_priority(server: Server) -> None:
             "keyframes", str(ROOT / "examples" / "flick-spin.json"), "--euler", "YXZ", "--matrix"
         )
         assert document == json.loads(local.stdout)
+        loop = (ROOT / "examples" / "closed-loop.json").read_text()
+        analysis = client.post(
+            "/v1/analysis", content=loop, headers={"content-type": "application/json"}
+        )
+        local = cli("analyze", str(ROOT / "examples" / "closed-loop.json"))
+        assert analysis.status_code == 200 and analysis.json() == json.loads(local.stdout)
+        backwards = {**DRAG, "strokes": [{"samples": [[1.0, 10, 10], [0.5, 20, 20]]}]}
+        refused = client.post("/v1/analysis", json=backwards)
+        assert refused.status_code == 422 and "time goes backwards" in refused.text
         blocker = client.post(
             "/v1/jobs",
             json={
@@ -513,7 +528,7 @@ def test_a_preset_fills_what_a_job_does_not_say(server: Server) -> None:
         turntable = {"turntable": {"frames": 1}, "scene": "die"}
         size = {"width": 16, "height": 16}
         renders = {
-            64: size,  # the default preset
+            48: size,  # the default preset
             8: {**size, "preset": "draft"},
             16: {**size, "preset": "final", "spp": 16, "noise": None},  # exactly 16
         }
@@ -525,3 +540,56 @@ def test_a_preset_fills_what_a_job_does_not_say(server: Server) -> None:
             wait_for(client, job["id"], ("succeeded",))
             (frame,) = client.get(f"/v1/jobs/{job['id']}/frames").json()
             assert (frame["spp"], frame["noise"]) == (spp, None)
+
+
+def test_a_progressive_job_serves_drafts_until_its_final_frames(server: Server) -> None:
+    def stored(digest: str) -> bool:
+        return any((server.data_dir / "artifacts").rglob(f"*{digest}*"))
+
+    with server.client() as client:
+        # Finals slow enough that the drafts are seen first; cancelled once one is final.
+        slow = {
+            "turntable": {"frames": 4},
+            "scene": "knot",
+            "render": {"width": 64, "height": 64, "spp": 1024},
+            "progressive": True,
+            "priority": 95,
+        }
+        job = client.post("/v1/jobs", json=slow).json()
+        for _, kind, data in iter_sse_events(client, job["id"]):
+            if kind == "draft" and data["drafts_done"] == 4:
+                break
+            assert kind != "progress", "a final frame came before the drafts"
+        drafts = client.get(f"/v1/jobs/{job['id']}/frames").json()
+        last = drafts[-1]
+        assert (last["version"], last["spp"], last["status"]) == ("draft", 8, "pending")
+        download = client.get(f"/v1/jobs/{job['id']}/frames/3.png")
+        assert (
+            download.status_code == 200 and download.headers["x-arcball-frame-version"] == "draft"
+        )
+        assert download.headers["etag"] == f'"{last["png"]}"'
+        while client.get(f"/v1/jobs/{job['id']}").json()["frames_done"] < 1:
+            time.sleep(0.1)
+        client.post(f"/v1/jobs/{job['id']}/cancel")
+        wait_for(client, job["id"], ("canceled",))
+        after = client.get(f"/v1/jobs/{job['id']}/frames").json()
+        for before, now in zip(drafts, after, strict=True):
+            if now["status"] == "done":  # the final replaced the draft, whose files went
+                assert now["version"] == "final" and now["spp"] == 1024
+                assert not stored(before["exr"]) and stored(now["exr"])
+            else:  # a cancelled job keeps its drafts
+                assert now["version"] == "draft" and now["exr"] == before["exr"]
+
+        quick = {"turntable": {"frames": 2}, "scene": "die", "render": TINY, "progressive": True}
+        done = client.post("/v1/jobs", json=quick).json()
+        wait_for(client, done["id"], ("succeeded",))
+        events = sse_events(client, done["id"])
+        finals = {data["frame"]: seq for seq, kind, data in events if kind == "progress"}
+        drafts = {data["frame"]: seq for seq, kind, data in events if kind == "draft"}
+        assert sorted(finals) == [0, 1]
+        # A draft that comes after its final frame (the two ran side by side) is dropped.
+        assert all(seq < finals[index] for index, seq in drafts.items())
+        frames = client.get(f"/v1/jobs/{done['id']}/frames").json()
+        assert [f["version"] for f in frames] == ["final", "final"]
+        served = client.get(f"/v1/jobs/{done['id']}/frames/1.exr")
+        assert served.headers["x-arcball-frame-version"] == "final"

@@ -235,13 +235,13 @@ def test_spin_keeps_turning_after_a_flick(page: Page) -> None:
 
 def test_choosing_a_preset_shows_its_settings(page: Page) -> None:
     assert page.input_value("#preset") == "preview"
-    assert page.input_value("#spp") == "64" and not page.is_checked("#denoise")
+    assert page.input_value("#spp") == "48" and not page.is_checked("#denoise")
     page.wait_for_selector("#preset[data-presets='3']", state="attached")
     page.select_option("#preset", "draft")
     page.wait_for_function("document.querySelector('#spp').value === '8'")
     assert page.is_checked("#denoise")
     page.select_option("#preset", "preview")
-    page.wait_for_function("document.querySelector('#spp').value === '64'")
+    page.wait_for_function("document.querySelector('#spp').value === '48'")
     assert not page.is_checked("#denoise")
 
 
@@ -249,6 +249,7 @@ def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> No
     page.select_option("#size", "160x120")
     page.fill("#spp", "1")
     page.fill("#fps", "6")
+    page.uncheck("#progressive")  # the frames are shown once the job is done
     page.evaluate(
         """() => {
             window.statusLog = [];
@@ -269,9 +270,31 @@ def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> No
     frames = int(page.locator("#flip-frame").get_attribute("max") or 0) + 1
     assert frames == page.locator("#progress").evaluate("p => p.max") >= 2
     links = page.locator("#links a")
-    assert links.count() == 5
+    assert links.count() == 6
     for href in links.evaluate_all("links => links.map(a => a.href)"):
         assert httpx.get(href).status_code == 200, href
+
+
+def test_drafts_play_before_the_final_frames(page: Page) -> None:
+    page.select_option("#size", "160x120")
+    page.fill("#spp", "1024")  # finals slow enough for the drafts to be seen
+    page.fill("#fps", "6")
+    assert page.is_checked("#progressive")  # the page's default
+    drag(page, line((-100, 20), (100, -20), steps=30), pause_ms=15)
+    page.click("#render")
+    page.wait_for_function(
+        "document.querySelector('#flip-image').src.includes('version=draft')", timeout=60_000
+    )
+    assert "drafted" in page.text_content("#job-status") or "rendered" in page.text_content(
+        "#job-status"
+    )
+    page.wait_for_function(
+        "document.querySelector('#job-status').textContent.endsWith('done.')", timeout=120_000
+    )
+    page.wait_for_function(
+        "document.querySelector('#flip-image').src.includes('version=final')", timeout=10_000
+    )
+    assert page.locator("#links a").count() == 6
 
 
 def drop_file(page: Page, path: Path, mime: str) -> None:

@@ -90,7 +90,7 @@ class AsyncArcballClient:
         idempotency_key: str | None = None,
         **settings: Any,
     ) -> Job:
-        """Queue a drag-path job; ``settings`` are ``animation``, ``render``, ``priority``, ``notify``."""
+        """Queue a drag-path job; ``settings`` are ``animation``, ``render``, ``priority``, ``notify``, ``progressive``."""
         return await self._send(Call.drag(drag, scene, idempotency_key, settings))
 
     async def submit_turntable(

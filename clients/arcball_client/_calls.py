@@ -39,7 +39,13 @@ MAX_WAIT_S = 30.0
 
 FINISHED = ("succeeded", "failed", "canceled")
 
-PREVIEWS = ("animation.usda", "keyframes.json", "contact-sheet.png", "preview.gif")
+PREVIEWS = (
+    "animation.usda",
+    "keyframes.json",
+    "contact-sheet.png",
+    "preview.gif",
+    "preview.mp4",
+)
 
 _FRAMES = TypeAdapter(list[Frame])
 

@@ -89,7 +89,7 @@ class ArcballClient:
         idempotency_key: str | None = None,
         **settings: Any,
     ) -> Job:
-        """Queue a drag-path job; ``settings`` are ``animation``, ``render``, ``priority``, ``notify``."""
+        """Queue a drag-path job; ``settings`` are ``animation``, ``render``, ``priority``, ``notify``, ``progressive``."""
         return self._send(Call.drag(drag, scene, idempotency_key, settings))
 
     def submit_turntable(

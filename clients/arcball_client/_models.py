@@ -57,6 +57,7 @@ class Frame(_Answer):
     error: str | None = None
     spp: int | None = None
     noise: float | None = None
+    version: Literal["draft", "final"] | None = None
     links: dict[str, str]
 
 

@@ -3,7 +3,7 @@
 
 import { updateRecordingControls } from "./controls.js";
 import { button, clearError, element, input, progress, select, showError } from "./dom.js";
-import { showResults, stopFlipbook } from "./flipbook.js";
+import { showFrames, showResults, stopFlipbook } from "./flipbook.js";
 import { recorder, state } from "./page.js";
 import * as service from "./service.js";
 
@@ -16,6 +16,7 @@ function renderRequest() {
     drag: recorder.drag,
     scene: select("scene").value,
     animation: { fps: Number(input("fps").value) },
+    progressive: input("progressive").checked,
     render: {
       width,
       height,
@@ -107,13 +108,33 @@ async function jobStatus(job, data) {
   }
 }
 
+/** @type {ReturnType<typeof setTimeout> | null} */
+let refreshing = null;
+
+/**
+ * A progressive job's frames as they are so far, drafts and finals, at most twice a second.
+ * @param {any} job
+ */
+function refreshFlipbook(job) {
+  if (refreshing !== null) return;
+  refreshing = setTimeout(async () => {
+    refreshing = null;
+    try {
+      showFrames(job, await service.jobFrames(job.id), Number(input("fps").value));
+    } catch (error) {
+      showError(error);
+    }
+  }, 500);
+}
+
 async function submit() {
   clearError();
   stopFlipbook();
   element("results").hidden = true;
+  const request = renderRequest();
   let job;
   try {
-    job = await service.submitJob(renderRequest());
+    job = await service.submitJob(request);
   } catch (error) {
     showError(error);
     return;
@@ -126,7 +147,14 @@ async function submit() {
   setJobStatus(`Job ${job.id}: queued, ${job.frames_total} frames.`);
   stopFollowing = service.followJob(job, {
     activity: (data) => setJobStatus(`Job ${job.id}: ${data.activity}.`),
-    progress: (data) => showProgress(job, data.frames_done, data.frames_total),
+    progress: (data) => {
+      showProgress(job, data.frames_done, data.frames_total);
+      if (request.progressive) refreshFlipbook(job);
+    },
+    draft: (data) => {
+      setJobStatus(`Job ${job.id}: drafted ${data.drafts_done} of ${data.frames_total} frames.`);
+      refreshFlipbook(job);
+    },
     frameError: (data) =>
       setJobStatus(`Job ${job.id}: frames ${data.frames.join(", ")} failed (${data.error}); retrying.`),
     status: (data) => jobStatus(job, data),

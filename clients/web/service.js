@@ -157,6 +157,7 @@ export function followJob(job, handlers) {
   on("status", handlers.status);
   on("activity", handlers.activity);
   on("progress", handlers.progress);
+  on("draft", handlers.draft);
   on("frame-error", handlers.frameError);
   on("shutdown", handlers.shutdown);
   source.onerror = () => handlers.lost?.(source.readyState === EventSource.CLOSED);

@@ -19,7 +19,7 @@ from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
 from ..jobs.webhooks import Notifier
 from ..motion import compile_reduction
-from . import assets, batches, catalog, files, jobs, session
+from . import analysis, assets, batches, catalog, files, jobs, session
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
 from .settings import Settings
@@ -128,13 +128,19 @@ def create_app(settings: Settings) -> FastAPI:
             allow_origins=list(settings.cors_origins),
             allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
-            expose_headers=["Location", "Retry-After", "ETag", "Content-Range"],
+            expose_headers=[
+                "Location",
+                "Retry-After",
+                "ETag",
+                "Content-Range",
+                files.VERSION_HEADER,
+            ],
         )
     if settings.allowed_hosts:
         app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)
     app.include_router(catalog.health)
     app.include_router(session.router)
-    for module in (catalog, jobs, batches, files, assets):
+    for module in (catalog, analysis, jobs, batches, files, assets):
         app.include_router(
             module.router, dependencies=[Depends(authenticate)], responses=problems(401)
         )

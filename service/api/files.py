@@ -72,8 +72,15 @@ def contact_sheet(request: Request, job: Job, state: State, redirect: Redirect =
 
 @router.get("/preview.gif", **download("image/gif"))
 def preview(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
-    """An animated preview (once the job has succeeded)."""
+    """An animated preview, 160 pixels on its long side (once the job has succeeded)."""
     return _job_file(request, job, state, "preview.gif", redirect)
+
+
+@router.get("/preview.mp4", **download("video/mp4"))
+def preview_video(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
+    """The frames as an H.264 video at their size, at most 1 280 pixels on the long side (once
+    the job has succeeded); ``Range`` is supported, so browsers can seek in it."""
+    return _job_file(request, job, state, "preview.mp4", redirect)
 
 
 @router.get("/frames", response_model=list[FrameListed])
@@ -106,28 +113,41 @@ FrameIndex = Annotated[int, PathParam(ge=0, le=1_000_000)]
 def frame_exr(
     request: Request, job: Job, state: State, index: FrameIndex, redirect: Redirect = False
 ) -> Response:
-    """One frame as OpenEXR (``Range`` and ``ETag`` supported)."""
+    """One frame as OpenEXR (``Range`` and ``ETag`` supported): the final frame once it
+    exists, a progressive job's draft until then; ``X-Arcball-Frame-Version`` says which."""
     frame = _frame(job, state, index)
     assert frame.exr is not None
-    return _frame_file(request, state, frame.exr, f"frame.{index:04d}.exr", redirect)
+    return _frame_file(request, state, frame, frame.exr, "exr", redirect)
 
 
 @router.get("/frames/{index}.png", **download("image/png"))
 def frame_png(
     request: Request, job: Job, state: State, index: FrameIndex, redirect: Redirect = False
 ) -> Response:
-    """One frame as an sRGB PNG preview."""
+    """One frame as an sRGB PNG preview (its draft, or final, as for the EXR)."""
     frame = _frame(job, state, index)
     if frame.png is None:
         raise Problem(404, f"frame {index} of job {job.id} has no PNG")
-    return _frame_file(request, state, frame.png, f"frame.{index:04d}.png", redirect)
+    return _frame_file(request, state, frame, frame.png, "png", redirect)
+
+
+#: The header naming which version of a frame a download served.
+VERSION_HEADER = "X-Arcball-Frame-Version"
 
 
 def _frame_file(
-    request: Request, state: AppState, digest: str, filename: str, redirect: bool
+    request: Request,
+    state: AppState,
+    frame: FramePublic,
+    digest: str,
+    suffix: str,
+    redirect: bool,
 ) -> Response:
     key = state.artifacts.frames.key(digest)
-    return stored_file(request, state.artifacts.store, key, filename, digest, redirect)
+    name = f"frame.{frame.index:04d}.{suffix}"
+    response = stored_file(request, state.artifacts.store, key, name, digest, redirect)
+    response.headers[VERSION_HEADER] = frame.version or "final"
+    return response
 
 
 class _Chunks:

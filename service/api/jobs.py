@@ -53,6 +53,7 @@ def job_public(job: JobRow) -> JobPublic:
         "zip": f"{base}/frames.zip",
         "contact_sheet": f"{base}/contact-sheet.png",
         "preview": f"{base}/preview.gif",
+        "video": f"{base}/preview.mp4",
     }
     return JobPublic(**job.model_dump(exclude={"prepared"}), links=links)
 
@@ -320,6 +321,7 @@ def frame_public(frame: FrameRow) -> FramePublic:
         error=frame.error,
         spp=frame.spp,
         noise=frame.noise,
+        version=frame.version,
     )
 
 

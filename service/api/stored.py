@@ -23,6 +23,7 @@ MEDIA_TYPES = {
     ".exr": "image/x-exr",
     ".png": "image/png",
     ".gif": "image/gif",
+    ".mp4": "video/mp4",
 }
 
 #: How long a presigned URL stays valid.

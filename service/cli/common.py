@@ -52,7 +52,7 @@ Denoise = Annotated[
 PresetOption = Annotated[
     str,
     typer.Option(
-        help="draft (8 spp, denoised), preview (64 spp) or final (to 2 % noise, at most "
+        help="draft (8 spp, denoised), preview (48 spp) or final (to 2 % noise, at most "
         "1 024 spp); --spp, --max-depth, --denoise and --noise win over it."
     ),
 ]

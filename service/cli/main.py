@@ -7,6 +7,7 @@ from typing import Annotated
 import typer
 
 from .. import __version__
+from .analyze import analyze
 from .client import assets, cancel, delete, download, job, jobs, retry, submit, upload
 from .keyframes import keyframes
 from .render import make, render, turntable
@@ -25,6 +26,7 @@ app = typer.Typer(
 )
 for command in (
     keyframes,
+    analyze,
     animate,
     turntable,
     render,

@@ -4,7 +4,8 @@ Each upgrade is one transaction, so an interrupted one leaves the file as it was
 (arcball-render before admission) kept no request digests, no progress column, no
 thumbnails and no table of the stored artifacts' sizes. Schema 2 (before accounts) had no
 owners: its jobs and batches become the ``anonymous`` owner's, as jobs made with auth off are,
-and its idempotency keys theirs. Schema 3 kept no frame's samples and noise.
+and its idempotency keys theirs. Schema 3 kept no frame's samples and noise, schema 4 no frame's
+version (drafts came with schema 5).
 """
 
 from __future__ import annotations
@@ -80,7 +81,16 @@ def _from_3(
     db.execute("ALTER TABLE frames ADD COLUMN noise REAL")
 
 
-_UPGRADES = {0: (_from_0, 2), 2: (_from_2, 3), 3: (_from_3, 4)}
+def _from_4(
+    db: sqlite3.Connection,
+    digest: Callable[[dict[str, Any]], str],
+    size_of: Callable[[str], int],
+) -> None:
+    db.execute("ALTER TABLE frames ADD COLUMN version TEXT")
+    db.execute("UPDATE frames SET version = 'final' WHERE status = 'done'")
+
+
+_UPGRADES = {0: (_from_0, 2), 2: (_from_2, 3), 3: (_from_3, 4), 4: (_from_4, 5)}
 
 
 def migrate(

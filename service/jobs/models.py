@@ -103,12 +103,12 @@ class RenderSettings(_Strict):
     preset: PresetName = Field(
         DEFAULT_PRESET,
         description="draft: seconds for a whole animation (8 spp, denoised); preview: clean "
-        "frames at 64 spp; final: each frame to 2 % noise (at most 1 024 spp). spp, max_depth, denoise and noise "
+        "frames at 48 spp; final: each frame to 2 % noise (at most 1 024 spp). spp, max_depth, denoise and noise "
         "given here win over the preset's; GET /v1/presets lists each preset's values.",
     )
     width: JsonInt = Field(256, ge=1, le=MAX_SIZE)
     height: JsonInt = Field(256, ge=1, le=MAX_SIZE)
-    spp: JsonInt = Field(64, ge=1, le=MAX_SPP, description="Samples per pixel." + _FROM_PRESET)
+    spp: JsonInt = Field(48, ge=1, le=MAX_SPP, description="Samples per pixel." + _FROM_PRESET)
     max_depth: JsonInt = Field(
         6, ge=1, le=64, description="Longest light path, in bounces." + _FROM_PRESET
     )
@@ -214,6 +214,12 @@ class JobCreate(_Strict):
     render: RenderSettings = Field(default_factory=RenderSettings)
     priority: JsonInt = Field(50, ge=0, le=100, description="Higher runs first.")
     notify: Notify | None = Field(None, description="A webhook for when the job ends.")
+    progressive: JsonBool = Field(
+        False,
+        description="Render every frame as a draft first (the draft preset at this size, "
+        "announced by draft events and served until the final frame replaces it), then "
+        "each to its settings.",
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:
@@ -265,6 +271,10 @@ class FramePublic(BaseModel):
     spp: int | None = Field(None, description="Samples per pixel it took, once rendered.")
     noise: float | None = Field(
         None, description="Its estimated relative RMS error (frames rendered to a target)."
+    )
+    version: Literal["draft", "final"] | None = Field(
+        None,
+        description="What its files are: a progressive job's draft, the final frame, or none.",
     )
 
 

@@ -23,7 +23,7 @@ import tempfile
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +31,10 @@ from typing import Any
 from distributed import Client, Future, wait
 
 from ..motion import Animation, animation_document, animation_from_plan, turntable_animation
-from ..render import write_previews
+from ..render import RenderOptions, write_previews
+from ..render.output import read_png
+from ..render.presets import draft_options
+from ..rotation.quaternion import Array
 from ..storage import StoreSpec
 from ..usd import resolve_scene, write_animation
 from .admission import Limits, admit_job_drag
@@ -57,16 +60,26 @@ IN_FLIGHT_PER_SLOT = 2
 Outcome = tuple[JobStatus, str | None]
 
 
+@dataclass(frozen=True)
+class _Chunk:
+    """Frames rendered together, as drafts (a progressive job's first look) or finals."""
+
+    frames: list[int]
+    draft: bool = False
+
+
 @dataclass
 class _Running:
-    """A job with frames on the cluster."""
+    """A job with frames on the cluster; its drafts go before its finals."""
 
     job: JobRow
     request: JobCreate
     inputs: JobInputs
     options: dict[str, Any]
-    waiting: deque[list[int]]
-    submitted: dict[Future, list[int]] = field(default_factory=dict)
+    waiting: deque[_Chunk]
+    drafts: deque[_Chunk] = field(default_factory=deque)
+    draft_options: dict[str, Any] = field(default_factory=dict)
+    submitted: dict[Future, _Chunk] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
     # Digests its chunks said they were storing: what a chunk run twice may leave behind.
     stored: set[str] = field(default_factory=set)
@@ -77,6 +90,22 @@ class _Running:
     def rank(self) -> tuple[int, int, str]:
         """Which job's chunk goes next: highest priority, fewest in flight, oldest."""
         return -self.job.priority, len(self.submitted), self.job.created_at.isoformat()
+
+    @property
+    def outstanding(self) -> bool:
+        """Whether any of its chunks waits or is on the cluster."""
+        return bool(self.drafts or self.waiting or self.submitted)
+
+    def next_chunk(self) -> tuple[_Chunk, dict[str, Any]]:
+        """The chunk to submit next, and the options it renders with."""
+        if self.drafts:
+            return self.drafts.popleft(), self.draft_options
+        return self.waiting.popleft(), self.options
+
+
+def _payload(options: RenderOptions) -> dict[str, Any]:
+    """Render options as a chunk's task takes them (plain data, sent to the workers)."""
+    return {**asdict(options), "aovs": list(options.aovs)}
 
 
 class JobRunner:
@@ -139,7 +168,8 @@ class JobRunner:
 
     def _chunk_started(self, event: tuple[float, dict[str, Any]]) -> None:
         _, message = event
-        self.store.frames_started(message["job"], message["frames"])
+        if not message.get("draft"):  # a frame's attempts count its final renders
+            self.store.frames_started(message["job"], message["frames"])
 
     def _frames_storing(self, event: tuple[float, dict[str, Any]]) -> None:
         _, message = event
@@ -192,7 +222,7 @@ class JobRunner:
             self._follow_requests()
             self._submit()
             self._collect()
-            for running in [r for r in self._running.values() if not (r.waiting or r.submitted)]:
+            for running in [r for r in self._running.values() if not r.outstanding]:
                 self._guard(running, functools.partial(self._complete, running))
         for running in self._running.values():
             self.client.cancel(list(running.submitted))
@@ -234,18 +264,19 @@ class JobRunner:
         limit = max(self.slots(), 1) * IN_FLIGHT_PER_SLOT
         in_flight = sum(len(r.submitted) for r in self._running.values())
         while in_flight < limit:
-            ready = [r for r in self._running.values() if r.waiting]
+            ready = [r for r in self._running.values() if r.drafts or r.waiting]
             if not ready:
                 return
             running = min(ready, key=lambda r: r.rank)
-            chunk = running.waiting.popleft()
+            chunk, options = running.next_chunk()
             future = self.client.submit(
                 render_chunk,
                 running.job.id,
                 running.inputs,
-                chunk,
-                running.options,
+                chunk.frames,
+                options,
                 self.spec,
+                chunk.draft,
                 pure=False,
                 retries=self.retries,
                 priority=running.job.priority,
@@ -274,8 +305,13 @@ class JobRunner:
             results = future.result()
         except Exception as exc:
             error = f"{exc.__class__.__name__}: {exc}"
-            running.failures.append(f"frames {chunk}: {error}")
-            self.store.frame_failed(running.job.id, chunk, error)
+            if chunk.draft:  # the finals are still to come, and say what failed if they do
+                self.store.log_event(
+                    running.job.id, "warning", {"drafts": chunk.frames, "error": error}
+                )
+                return
+            running.failures.append(f"frames {chunk.frames}: {error}")
+            self.store.frame_failed(running.job.id, chunk.frames, error)
             return
         finally:
             # Forgotten at once: a result the scheduler still holds is computed again if its
@@ -294,7 +330,12 @@ class JobRunner:
                 frame["spp"],
                 frame["noise"],
             )
-            self.store.frame_done(running.job.id, stored)
+            if chunk.draft:
+                self.store.frame_draft(running.job.id, stored)
+                continue
+            replaced = self.store.frame_done(running.job.id, stored)
+            if replaced:
+                self.artifacts.frames.remove(replaced)
             failpoint("frame-recorded")
 
     def _end(self, running: _Running, status: JobStatus, error: str | None) -> None:
@@ -359,14 +400,25 @@ class JobRunner:
         if not job.prepared:
             self._prepare(job, request)
         options = request.render.options()
-        pending = [f.index for f in self.store.frames(job.id) if f.status != FrameStatus.done]
-        size = chunk_frames(len(pending), self.slots(), frame_seconds(options))
-        chunks = deque(pending[i : i + size] for i in range(0, len(pending), size))
-        self.store.set_activity(
-            job.id, f"rendering {len(pending)} frames in {len(chunks)} chunks of up to {size}"
-        )
-        payload = {**asdict(options), "aovs": list(options.aovs)}
-        return _Running(job, request, self.artifacts.inputs(job.id), payload, chunks)
+        frames = self.store.frames(job.id)
+        pending = [f.index for f in frames if f.status != FrameStatus.done]
+        chunks = self._chunks(pending, options)
+        running = _Running(job, request, self.artifacts.inputs(job.id), _payload(options), chunks)
+        undrafted = [f.index for f in frames if f.version is None]
+        activity = f"rendering {len(pending)} frames in {len(chunks)} chunks"
+        if request.progressive and undrafted:
+            draft = draft_options(options)
+            running.drafts = self._chunks(undrafted, draft, draft=True)
+            running.draft_options = _payload(draft)
+            activity = f"drafting {len(undrafted)} frames, then {activity}"
+        self.store.set_activity(job.id, activity)
+        return running
+
+    def _chunks(
+        self, frames: list[int], options: RenderOptions, draft: bool = False
+    ) -> deque[_Chunk]:
+        size = chunk_frames(len(frames), self.slots(), frame_seconds(options))
+        return deque(_Chunk(frames[i : i + size], draft) for i in range(0, len(frames), size))
 
     def _complete(self, running: _Running) -> None:
         """Every chunk has reported: previews for a job whose frames all rendered."""
@@ -385,18 +437,28 @@ class JobRunner:
         self._end(running, JobStatus.succeeded, None)
 
     def _previews(self, job_id: str, fps: float) -> None:
-        """The contact sheet and animated GIF of a finished job, from its frames' thumbnails."""
+        """The contact sheet, animated GIF and MP4 of a finished job: the first two from its
+        frames' thumbnails, the MP4 from its PNGs, fetched one at a time as it is encoded."""
         frames = self.store.frames(job_id)
         thumbs = [f.thumb for f in frames]
         if not frames or None in thumbs:
             return
         self.staging_dir.mkdir(parents=True, exist_ok=True)
         folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
+
+        def full_size() -> Iterator[Array]:
+            for frame in frames:
+                assert frame.png is not None
+                path = folder / "frame.png"
+                self.artifacts.store.get_files([(self.artifacts.frames.key(frame.png), path)])
+                yield read_png(path)
+
         try:
-            paths = [folder / f"{f.index}.png" for f in frames]
+            paths = [folder / f"{f.index}.thumb.png" for f in frames]
             keys = [self.artifacts.frames.key(t) for t in thumbs if t is not None]
             self.artifacts.store.get_files(list(zip(keys, paths, strict=True)))
-            written = write_previews(folder, paths, [str(f.index) for f in frames], fps)
+            video = full_size() if all(f.png for f in frames) else None
+            written = write_previews(folder, paths, [str(f.index) for f in frames], fps, video)
             for path in written:
                 self.artifacts.store.put_file(path, self.artifacts.key(job_id, path.name))
         finally:

@@ -34,7 +34,7 @@ __all__ = [
     "request_digest",
 ]
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS batches (
@@ -83,6 +83,7 @@ CREATE TABLE IF NOT EXISTS frames (
     error TEXT,
     spp INTEGER,
     noise REAL,
+    version TEXT,
     PRIMARY KEY (job_id, idx)
 );
 CREATE INDEX IF NOT EXISTS frames_exr ON frames (exr);
@@ -156,6 +157,9 @@ class FrameRow:
     error: str | None
     spp: int | None = None
     noise: float | None = None
+    #: Which rendering its files are: ``draft`` (a progressive job's first look, while the
+    #: frame is not done), ``final``, or None before either.
+    version: str | None = None
 
 
 @dataclass(frozen=True)
@@ -523,6 +527,7 @@ class JobStore:
                 r["error"],
                 r["spp"],
                 r["noise"],
+                r["version"],
             )
             for r in rows
         ]
@@ -546,16 +551,26 @@ class JobStore:
                 [(job_id, i) for i in indices],
             )
 
-    def frame_done(self, job_id: str, frame: StoredFrame) -> None:
-        """A frame is rendered and its artifacts are in the store."""
+    def frame_done(self, job_id: str, frame: StoredFrame) -> list[str]:
+        """A frame is rendered and its artifacts are in the store.
+
+        Returns the digests of the draft it replaces that no frame names any more (their
+        files may go).
+        """
         with self._transaction() as db:
             db.executemany(
                 "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)",
                 list(frame.sizes.items()),
             )
+            draft = db.execute(
+                "SELECT exr, png, thumb FROM frames WHERE job_id = ? AND idx = ?"
+                " AND version = 'draft' AND status != 'done'",
+                (job_id, frame.index),
+            ).fetchone()
             changed = db.execute(
                 "UPDATE frames SET status = 'done', exr = ?, png = ?, thumb = ?, spp = ?,"
-                " noise = ?, error = NULL WHERE job_id = ? AND idx = ? AND status != 'done'",
+                " noise = ?, version = 'final', error = NULL"
+                " WHERE job_id = ? AND idx = ? AND status != 'done'",
                 (frame.exr, frame.png, frame.thumb, frame.spp, frame.noise, job_id, frame.index),
             ).rowcount
             row = db.execute(
@@ -573,6 +588,38 @@ class JobStore:
                 job_id,
                 "progress",
                 {"frame": frame.index, "frames_done": done, "frames_total": total},
+            )
+            replaced = {d for d in (draft or ()) if d} - set(frame.sizes)
+            orphans = self.unreferenced(replaced)
+            db.executemany("DELETE FROM artifacts WHERE digest = ?", [(d,) for d in orphans])
+        return orphans
+
+    def frame_draft(self, job_id: str, frame: StoredFrame) -> None:
+        """A progressive job's draft of a frame is in the store: its files are the frame's
+        until the final one comes (a frame already done keeps its own)."""
+        with self._transaction() as db:
+            db.executemany(
+                "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)",
+                list(frame.sizes.items()),
+            )
+            changed = db.execute(
+                "UPDATE frames SET exr = ?, png = ?, thumb = ?, spp = ?, noise = ?,"
+                " version = 'draft' WHERE job_id = ? AND idx = ? AND version IS NULL",
+                (frame.exr, frame.png, frame.thumb, frame.spp, frame.noise, job_id, frame.index),
+            ).rowcount
+            if not changed:
+                return
+            (drafts,) = db.execute(
+                "SELECT COUNT(*) FROM frames WHERE job_id = ? AND version IS NOT NULL", (job_id,)
+            ).fetchone()
+            (total,) = db.execute(
+                "SELECT frames_total FROM jobs WHERE id = ?", (job_id,)
+            ).fetchone()
+            self._event(
+                db,
+                job_id,
+                "draft",
+                {"frame": frame.index, "drafts_done": drafts, "frames_total": total},
             )
 
     def frame_failed(self, job_id: str, indices: list[int], error: str) -> None:

@@ -71,11 +71,13 @@ def render_chunk(
     indices: list[int],
     options: dict[str, Any],
     spec: StoreSpec,
+    draft: bool = False,
 ) -> dict[str, Any]:
     """Render frames ``indices`` of a job; store each EXR, PNG and thumbnail by content.
 
     Frames are deterministic up to the last bits of a pixel, so a chunk run twice stores
-    nothing twice, or a copy the runner removes.
+    nothing twice, or a copy the runner removes. A ``draft`` chunk (a progressive job's first
+    look) says so when it starts, and its frames count no attempt.
 
     Returns
     -------
@@ -85,7 +87,7 @@ def render_chunk(
         ``"report"``: what the renderer could not translate, a line each.
     """
     worker = get_worker()
-    worker.log_event(CHUNK_STARTED, {"job": job_id, "frames": indices})
+    worker.log_event(CHUNK_STARTED, {"job": job_id, "frames": indices, "draft": draft})
     store = _store(spec)
     folder = _cache().fetch(store, inputs.keys, inputs.digests)
     render_options = RenderOptions(**{**options, "aovs": tuple(options["aovs"])})

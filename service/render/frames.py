@@ -27,7 +27,14 @@ from ..usd.geometry import transform_normals, transform_points
 from .denoise import denoise
 from .noise import PASS_SPP, relative_noise
 from .options import RENDERED_AOVS, RenderOptions
-from .output import srgb_preview, thumbnail, write_exr, write_png, write_previews
+from .output import (
+    read_png,
+    srgb_preview,
+    thumbnail,
+    write_exr,
+    write_png,
+    write_previews,
+)
 from .translate import Translation, translate_stage
 from .variant import DEFAULT_VARIANT, select_variant
 
@@ -324,8 +331,9 @@ def render_animation(
     frames : sequence of int, optional
         Frame indices from 0 (time code ``start + i``); all frames by default.
     preview : bool
-        Also write ``contact-sheet.png`` and ``preview.gif`` (from thumbnails on disk, so
-        memory does not grow with the frames).
+        Also write ``contact-sheet.png``, ``preview.gif`` and ``preview.mp4`` (from files on
+        disk, so memory does not grow with the frames: the MP4 from the PNGs when
+        ``options.png``, else from the thumbnails).
     thumbnails : bool
         Keep each frame's thumbnail as ``frame.0007.thumb.png``.
     progress : callable, optional
@@ -410,10 +418,13 @@ def render_animation(
         writer.close()
         written_previews: list[Path] = []
         if preview and indices:
+            # The MP4 at the frames' own size where their PNGs were written.
+            video = (read_png(frame_path(folder, i, ".png")) for i in indices)
             written_previews = write_previews(
                 folder,
                 [frame_path(thumbs, i, THUMBNAIL_SUFFIX) for i in indices],
                 [f"{i}" for i in indices],
                 renderer.fps,
+                video if options.png else None,
             )
     return RenderResult(results, renderer.variant, renderer.translation.report, written_previews)

@@ -54,7 +54,7 @@ class RenderOptions:
 
     width: int = 512
     height: int = 512
-    spp: int = 64
+    spp: int = 48
     max_depth: int = 6
     aovs: tuple[str, ...] = field(default=())
     denoise: bool = False

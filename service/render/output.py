@@ -1,4 +1,5 @@
-"""Images out: EXR frames through OpenImageIO, sRGB previews, contact sheet, animated GIF."""
+"""Images out: EXR frames through OpenImageIO, sRGB previews, contact sheet, animated GIF
+and MP4."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from ..rotation.quaternion import Array
+from .video import write_mp4
 
 __all__ = [
     "MAX_SHEET_TILES",
@@ -184,15 +186,31 @@ def sheet_indices(count: int, max_tiles: int = MAX_SHEET_TILES) -> list[int]:
 
 
 def write_previews(
-    folder: Path, thumbnails: Sequence[Path], labels: Sequence[str], fps: float
+    folder: Path,
+    thumbnails: Sequence[Path],
+    labels: Sequence[str],
+    fps: float,
+    video: Iterable[Array] | None = None,
 ) -> list[Path]:
-    """``contact-sheet.png`` and ``preview.gif`` from thumbnail files, read one at a time.
+    """``contact-sheet.png``, ``preview.gif`` and ``preview.mp4``, from frames read one at a
+    time.
 
     Memory stays bounded whatever the length: the sheet holds at most
-    :data:`MAX_SHEET_TILES` thumbnails and the GIF is written a frame at a time.
+    :data:`MAX_SHEET_TILES` thumbnails, the GIF and the MP4 are written a frame at a time.
+
+    Parameters
+    ----------
+    folder : Path
+    thumbnails : sequence of Path
+        The frames' thumbnails (:data:`THUMBNAIL_SIZE`), for the sheet and the GIF.
+    labels : sequence of str
+    fps : float
+    video : iterable of ndarray, shape (H, W, 3), uint8, optional
+        The MP4's frames at their own size (see :func:`~service.render.video.write_mp4`);
+        the thumbnails by default.
     """
     shown = sheet_indices(len(thumbnails))
-    sheet, gif = folder / "contact-sheet.png", folder / "preview.gif"
+    sheet, gif, mp4 = folder / "contact-sheet.png", folder / "preview.gif", folder / "preview.mp4"
     write_contact_sheet(sheet, [read_png(thumbnails[i]) for i in shown], [labels[i] for i in shown])
 
     def frames() -> Iterator[Array]:
@@ -200,4 +218,5 @@ def write_previews(
             yield read_png(path)
 
     write_gif(gif, frames(), len(thumbnails), fps)
-    return [sheet, gif]
+    write_mp4(mp4, frames() if video is None else video, fps)
+    return [sheet, gif, mp4]

@@ -9,9 +9,19 @@ also :class:`~service.render.options.RenderOptions`' own defaults. The values co
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Literal
 
-__all__ = ["DEFAULT_PRESET", "PRESETS", "PRESET_FIELDS", "PresetName", "preset_settings"]
+from .options import RenderOptions
+
+__all__ = [
+    "DEFAULT_PRESET",
+    "PRESETS",
+    "PRESET_FIELDS",
+    "PresetName",
+    "draft_options",
+    "preset_settings",
+]
 
 PresetName = Literal["draft", "preview", "final"]
 
@@ -22,9 +32,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     # A whole animation within seconds: 8 samples cleaned by OIDN are as close to the
     # reference as 16 plain ones, in the time of 8.
     "draft": {"spp": 8, "max_depth": 4, "denoise": True, "noise": None},
-    # Fireflies clamped, samples stratified: a third of the unbiased path tracer's
-    # 99.9th-percentile error at 64 spp, in the same time. OIDN gains nothing here.
-    "preview": {"spp": 64, "max_depth": 6, "denoise": False, "noise": None},
+    # Fireflies clamped, samples stratified (a 6 × 8 grid): about a third of the 99.9th-
+    # percentile error of 64 unbiased, independent samples, in less time (multi-jittered
+    # samples cost a little more each). OIDN gains nothing here.
+    "preview": {"spp": 48, "max_depth": 6, "denoise": False, "noise": None},
     # Each frame until its estimated relative RMS error is 2 %, at most 1 024 samples (the
     # knot at 128² reaches it with about 1 700: it stops at the cap, near 2.5 %).
     "final": {"spp": 1024, "max_depth": 8, "denoise": False, "noise": 0.02},
@@ -43,3 +54,18 @@ def preset_settings(preset: str, given: dict[str, Any]) -> dict[str, Any]:
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}: use one of {', '.join(PRESETS)}")
     return {**PRESETS[preset], **given}
+
+
+def draft_options(options: RenderOptions) -> RenderOptions:
+    """A progressive job's first look at its frames: ``options`` at the draft preset's
+    quality (never more samples or bounces than ``options`` take), with no noise target or
+    time budget, so that every frame's draft costs the same few samples."""
+    draft = PRESETS["draft"]
+    return replace(
+        options,
+        spp=min(draft["spp"], options.samples),
+        max_depth=min(draft["max_depth"], options.max_depth),
+        denoise=draft["denoise"],
+        noise=None,
+        time_budget_s=None,
+    )
