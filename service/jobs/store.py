@@ -176,6 +176,13 @@ class StoredFrame:
     noise: float | None = None
 
 
+def _count_sizes(db: sqlite3.Connection, frame: StoredFrame) -> None:
+    """Count a recorded frame's files among the stored bytes (each digest once)."""
+    db.executemany(
+        "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)", list(frame.sizes.items())
+    )
+
+
 @dataclass(frozen=True)
 class NewJob:
     """A job to make: its request, as admitted, and its price in frames."""
@@ -558,10 +565,7 @@ class JobStore:
         files may go).
         """
         with self._transaction() as db:
-            db.executemany(
-                "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)",
-                list(frame.sizes.items()),
-            )
+            _count_sizes(db, frame)
             draft = db.execute(
                 "SELECT exr, png, thumb FROM frames WHERE job_id = ? AND idx = ?"
                 " AND version = 'draft' AND status != 'done'",
@@ -598,17 +602,14 @@ class JobStore:
         """A progressive job's draft of a frame is in the store: its files are the frame's
         until the final one comes (a frame already done keeps its own)."""
         with self._transaction() as db:
-            db.executemany(
-                "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)",
-                list(frame.sizes.items()),
-            )
             changed = db.execute(
                 "UPDATE frames SET exr = ?, png = ?, thumb = ?, spp = ?, noise = ?,"
                 " version = 'draft' WHERE job_id = ? AND idx = ? AND version IS NULL",
                 (frame.exr, frame.png, frame.thumb, frame.spp, frame.noise, job_id, frame.index),
             ).rowcount
-            if not changed:
+            if not changed:  # its final came first: the runner removes the draft's files
                 return
+            _count_sizes(db, frame)
             (drafts,) = db.execute(
                 "SELECT COUNT(*) FROM frames WHERE job_id = ? AND version IS NOT NULL", (job_id,)
             ).fetchone()
