@@ -495,6 +495,10 @@ def test_catalog_routes_and_priority(server: Server) -> None:
         )
         local = cli("analyze", str(ROOT / "examples" / "closed-loop.json"))
         assert analysis.status_code == 200 and analysis.json() == json.loads(local.stdout)
+        page = client.post(
+            "/v1/analysis/report", content=loop, headers={"content-type": "application/json"}
+        )
+        assert page.headers["content-type"].startswith("text/html") and page.text.count("<svg") == 3
         backwards = {**DRAG, "strokes": [{"samples": [[1.0, 10, 10], [0.5, 20, 20]]}]}
         refused = client.post("/v1/analysis", json=backwards)
         assert refused.status_code == 422 and "time goes backwards" in refused.text

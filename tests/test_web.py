@@ -297,6 +297,17 @@ def test_drafts_play_before_the_final_frames(page: Page) -> None:
     assert page.locator("#links a").count() == 6
 
 
+def test_analyse_shows_the_services_report_on_the_recording(page: Page) -> None:
+    assert page.is_disabled("#analyse")
+    drag(page, line((-120, 0), (120, 40), steps=20))
+    page.click("#analyse")
+    page.wait_for_selector("#analysis:not([hidden])", timeout=30_000)
+    report = page.frame_locator("#analysis-report")
+    assert "Drag analysis" in report.locator("h1").text_content()
+    assert report.locator("svg").count() == 3  # the plots, inline
+    assert "closed-loop drift" in report.locator("body").text_content()
+
+
 def drop_file(page: Page, path: Path, mime: str) -> None:
     """Drop ``path`` on the canvas as a person drags a file from their desktop."""
     transfer = page.evaluate_handle(

@@ -8,7 +8,9 @@ import { recorder, state } from "./page.js";
 export function updateRecordingControls() {
   const drag = recorder.drag;
   const empty = recorder.isEmpty;
-  for (const id of ["replay", "download", "clear"]) button(id).disabled = empty || recorder.isDragging;
+  for (const id of ["replay", "download", "clear", "analyse"]) {
+    button(id).disabled = empty || recorder.isDragging;
+  }
   button("render").disabled = empty || recorder.isDragging || state.job !== null;
   button("replay").textContent = state.replay ? "Stop" : "Replay";
   // One drag path has one mode and one camera: clear it to change either.

@@ -1,10 +1,12 @@
 // @ts-check
-// The recording's buttons: replay it over the preview, download it as JSON, clear it.
+// The recording's buttons: replay it over the preview, download it as JSON, clear it, and
+// ask the service to analyse it.
 
 import { sampleOrientations } from "./arcball.js";
 import { updateRecordingControls } from "./controls.js";
-import { button, select } from "./dom.js";
+import { button, clearError, element, select, showError } from "./dom.js";
 import { recorder, state } from "./page.js";
+import * as service from "./service.js";
 import { requestDraw } from "./view.js";
 
 function toggleReplay() {
@@ -40,8 +42,21 @@ function clear() {
   requestDraw();
 }
 
+/** The service's report on the recording (numbers and plots), shown below the view. */
+async function analyse() {
+  clearError();
+  try {
+    const page = await service.analysisReport(recorder.drag);
+    /** @type {HTMLIFrameElement} */ (element("analysis-report")).srcdoc = page;
+    element("analysis").hidden = false;
+  } catch (error) {
+    showError(error);
+  }
+}
+
 export function installRecording() {
   button("replay").addEventListener("click", toggleReplay);
   button("download").addEventListener("click", download);
   button("clear").addEventListener("click", clear);
+  button("analyse").addEventListener("click", analyse);
 }

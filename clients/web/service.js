@@ -53,14 +53,20 @@ function signIn() {
   return signingIn;
 }
 
-/** JSON from the service, or a ServiceError saying `what` failed and why. */
-export async function requestJSON(path, what, options = {}, signedIn = false) {
+/**
+ * The service's answer to a request, or a ServiceError saying `what` failed and why.
+ * @param {string} path
+ * @param {string} what
+ * @param {RequestInit} options
+ * @param {string} accept the media type asked for
+ */
+async function request(path, what, options, accept, signedIn = false) {
   let response;
   try {
     response = await fetch(path, {
       ...options,
       headers: {
-        Accept: "application/json",
+        Accept: accept,
         ...SESSION_HEADER,
         ...(options.body ? { "Content-Type": "application/json" } : {}),
       },
@@ -70,10 +76,21 @@ export async function requestJSON(path, what, options = {}, signedIn = false) {
   }
   if (response.status === 401 && !signedIn) {
     await signIn();
-    return requestJSON(path, what, options, true);
+    return request(path, what, options, accept, true);
   }
   if (!response.ok) throw await problemMessage(response, what);
-  return response.json();
+  return response;
+}
+
+/** JSON from the service, or a ServiceError saying `what` failed and why. */
+export async function requestJSON(path, what, options = {}) {
+  return (await request(path, what, options, "application/json")).json();
+}
+
+/** The analysis of a drag path as one HTML page, its plots inline. */
+export async function analysisReport(drag) {
+  const options = { method: "POST", body: JSON.stringify(drag) };
+  return (await request("v1/analysis/report", "Analysing the recording", options, "text/html")).text();
 }
 
 export const listScenes = () => requestJSON("v1/scenes", "Listing the scenes");

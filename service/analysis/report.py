@@ -6,15 +6,17 @@ matplotlib draws off-screen (its Agg backend), so this needs no display.
 from __future__ import annotations
 
 import html
+import io
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..motion import DragPath
-from ..rotation import MODES, angle_between
+from ..rotation import MODES, Mode, angle_between
 from ..rotation.arcball import ball_coordinates
 from ..rotation.quaternion import Array, quaternion_conjugate, quaternion_multiply
 from .metrics import DragAnalysis, StrokeAnalysis, analyze_drag, replayed, step_angles
@@ -22,7 +24,7 @@ from .metrics import DragAnalysis, StrokeAnalysis, analyze_drag, replayed, step_
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["PLOTS", "write_report"]
+__all__ = ["PLOTS", "PLOT_POINTS", "report_page", "write_report"]
 
 #: The plots of a report, by file stem, with their captions.
 PLOTS = {
@@ -31,26 +33,37 @@ PLOTS = {
     "axes": "The instantaneous rotation axes on the sphere (front hemisphere seen from the "
     "viewer; hollow: the back), under each mapping",
 }
+#: Each mapping's replay of the drag: times (N,) and orientations (N, 4).
+Series = dict[Mode, tuple[Array, Array]]
 _COLOURS = dict(zip(MODES, ("#1f77b4", "#d62728", "#2ca02c", "#9467bd"), strict=True))
+#: Most points a plot draws of one series: a longer drag is thinned (after its numbers are
+#: computed on every sample), so a 200 000-sample drag draws as fast as a short one.
+PLOT_POINTS = 2000
 
 
-def _orientation_plot(drag: DragPath, figure: Figure) -> None:
+def _thinned(count: int) -> slice:
+    """Every k-th of ``count`` points, at most :data:`PLOT_POINTS` of them."""
+    return slice(None, None, max(1, -(-count // PLOT_POINTS)))
+
+
+def _orientation_plot(drag: DragPath, series: Series, figure: Figure) -> None:
     top, bottom = figure.subplots(2, 1, sharex=True)
-    for mode in MODES:
-        t, q = replayed(drag, mode)
+    for mode, (t, q) in series.items():
         style = {"color": _COLOURS[mode], "label": mode, "lw": 2 if mode == drag.mode else 1}
-        top.plot(t, np.degrees(angle_between(q[:1], q)), **style)
+        every = _thinned(len(t))
+        top.plot(t[every], np.degrees(angle_between(q[:1], q[every])), **style)
         dt = np.diff(t)
         moving = dt > 0
         speed = np.degrees(step_angles(q)[moving] / dt[moving])
-        bottom.plot(t[1:][moving], speed, **style)
+        every = _thinned(len(speed))
+        bottom.plot(t[1:][moving][every], speed[every], **style)
     top.set_ylabel("rotation from the start (°)")
     bottom.set_ylabel("angular speed (°/s)")
     bottom.set_xlabel("time (s)")
     top.legend(loc="best", fontsize="small")
 
 
-def _cursor_plot(drag: DragPath, figure: Figure) -> None:
+def _cursor_plot(drag: DragPath, series: Series, figure: Figure) -> None:
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle
 
@@ -64,6 +77,8 @@ def _cursor_plot(drag: DragPath, figure: Figure) -> None:
         p = ball_coordinates(samples[:, 1:], ball.center, ball.radius)
         dt = np.maximum(np.diff(samples[:, 0]), 1e-6)
         speed = np.linalg.norm(np.diff(samples[:, 1:], axis=0), axis=-1) / dt
+        every = _thinned(len(p))
+        p, speed = p[every], speed[every][: len(p[every]) - 1]
         segments = np.stack([p[:-1], p[1:]], axis=1)
         lines.append(LineCollection(list(segments), array=speed, cmap="viridis", lw=2))
         axes.plot(*p[0], "o", color="k", ms=4)
@@ -78,14 +93,14 @@ def _cursor_plot(drag: DragPath, figure: Figure) -> None:
     axes.set_ylabel("ball y (radii)")
 
 
-def _axes_plot(drag: DragPath, figure: Figure) -> None:
+def _axes_plot(drag: DragPath, series: Series, figure: Figure) -> None:
     from matplotlib.patches import Circle
 
     axes = figure.add_subplot()
     axes.add_patch(Circle((0, 0), 1.0, fill=False, color="0.5"))
-    for order, mode in enumerate(MODES):
-        _, q = replayed(drag, mode)
+    for order, (mode, (_, q)) in enumerate(series.items()):
         relative = _step_axes(q)
+        relative = relative[_thinned(len(relative))]
         size = 4 + 6 * (len(MODES) - 1 - order)  # where mappings agree, their dots nest
         if not len(relative):
             continue
@@ -114,28 +129,46 @@ def _step_axes(q: Array) -> Array:
 _DRAW = {"orientation": _orientation_plot, "cursor": _cursor_plot, "axes": _axes_plot}
 
 
+def _figures(drag: DragPath) -> Iterator[tuple[str, Figure]]:
+    """Each plot of :data:`PLOTS`, drawn off-screen."""
+    from matplotlib.figure import Figure  # the object API needs no backend or pyplot state
+
+    series = {mode: replayed(drag, mode) for mode in MODES}
+    for name, draw in _DRAW.items():
+        figure = Figure(figsize=(7, 6 if name == "orientation" else 5.5), layout="constrained")
+        draw(drag, series, figure)
+        yield name, figure
+
+
 def write_report(drag: DragPath, folder: Path) -> DragAnalysis:
     """Write ``analysis.json``, each plot of :data:`PLOTS` as PNG and SVG, and ``index.html``
     that shows them with the numbers, into ``folder``; returns the analysis."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     folder.mkdir(parents=True, exist_ok=True)
     analysis = analyze_drag(drag)
     (folder / "analysis.json").write_text(analysis.model_dump_json(indent=1), encoding="utf-8")
-    for name, draw in _DRAW.items():
-        figure = Figure(figsize=(7, 6 if name == "orientation" else 5.5), layout="constrained")
-        draw(drag, figure)
+    for name, figure in _figures(drag):
         for suffix in (".png", ".svg"):
             figure.savefig(folder / f"{name}{suffix}", dpi=110)
-    (folder / "index.html").write_text(_index(analysis), encoding="utf-8")
+    images = {name: f'<img src="{name}.svg" alt="{html.escape(PLOTS[name])}">' for name in PLOTS}
+    links = {name: f' (<a href="{name}.png">PNG</a>)' for name in PLOTS}
+    (folder / "index.html").write_text(_index(analysis, images, links), encoding="utf-8")
     return analysis
 
 
-def _index(analysis: DragAnalysis) -> str:
-    """The report page: the plots, a table per stroke, the replays, and the raw numbers."""
+def report_page(drag: DragPath) -> str:
+    """The report as one self-contained HTML page: its plots inline as SVG."""
+    analysis = analyze_drag(drag)
+    images = {}
+    for name, figure in _figures(drag):
+        svg = io.StringIO()
+        figure.savefig(svg, format="svg")
+        images[name] = "<svg" + svg.getvalue().split("<svg", 1)[1]  # no XML prologue
+    return _index(analysis, images, dict.fromkeys(PLOTS, ""))
+
+
+def _index(analysis: DragAnalysis, images: dict[str, str], links: dict[str, str]) -> str:
+    """The report page: the plots (``images``: each one's HTML, and ``links`` after its
+    caption), a table per stroke, the replays, and the raw numbers."""
     rows = "".join(
         "<tr>" + "".join(f"<td>{html.escape(_cell(v))}</td>" for v in _stroke_row(s)) + "</tr>"
         for s in analysis.strokes
@@ -147,8 +180,8 @@ def _index(analysis: DragAnalysis) -> str:
         for r in analysis.replays
     )
     figures = "".join(
-        f'<figure><img src="{name}.svg" alt="{html.escape(caption)}">'
-        f'<figcaption>{html.escape(caption)} (<a href="{name}.png">PNG</a>)</figcaption></figure>'
+        f"<figure>{images[name]}<figcaption>{html.escape(caption)}{links[name]}</figcaption>"
+        "</figure>"
         for name, caption in PLOTS.items()
     )
     head = (
