@@ -123,6 +123,8 @@ def test_a_job_from_submission_to_download(
     assert isinstance(page, JobPage) and job.id in [j.id for j in page.items]
     batch = client.submit_batch(["die"], turntable={"frames": 1}, renders=[TINY])
     assert isinstance(batch, Batch) and client.batch(batch.id).jobs[0].scene == "die"
+    orbit = client.submit_orbit("die", orbit={"pattern": "ring", "views": 2}, render=TINY)
+    assert orbit.kind == "orbit" and client.wait(orbit.id).frames_done == 2
     assert isinstance(client.limits(), Limits) and client.limits().max_frames_per_day == 2000
     usage = client.usage()
     assert isinstance(usage, Usage) and usage.owner == "sdk" and usage.frames_last_24h >= 4

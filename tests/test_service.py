@@ -202,13 +202,19 @@ def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
             422,
             "",
         ),
-        ("POST", "/v1/jobs", {"json": {"scene": "die"}}, 422, "exactly one of drag and turntable"),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {"scene": "die"}},
+            422,
+            "exactly one of drag, turntable and orbit",
+        ),
         (
             "POST",
             "/v1/jobs",
             {"json": {**job, "drag": DRAG}},
             422,
-            "exactly one of drag and turntable",
+            "exactly one of drag, turntable and orbit",
         ),
         ("POST", "/v1/jobs", {"json": {**job, "scene": "teapot"}}, 422, "unknown scene 'teapot'"),
         ("GET", "/v1/scenes/teapot/preview-mesh", {}, 404, "no scene 'teapot'"),
@@ -232,6 +238,27 @@ def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
             {"json": {**job, "render": {"preset": "ultra"}}},
             422,
             "render.preset",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {"scene": "die", "orbit": {"elevation_deg": [50, 10]}}},
+            422,
+            "orbit.elevation_deg",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {"scene": "die", "orbit": {"pattern": "cube"}}},
+            422,
+            "orbit.pattern",
+        ),
+        (
+            "POST",
+            "/v1/jobs",
+            {"json": {"scene": "die", "orbit": {"views": 5000}}},
+            422,
+            "5000 frames, more than the limit of 2000",
         ),
         (
             "POST",
@@ -597,3 +624,32 @@ def test_a_progressive_job_serves_drafts_until_its_final_frames(server: Server) 
         assert [f["version"] for f in frames] == ["final", "final"]
         served = client.get(f"/v1/jobs/{done['id']}/frames/1.exr")
         assert served.headers["x-arcball-frame-version"] == "final"
+
+
+def test_an_orbit_job_moves_the_camera_around_the_still_model(
+    server: Server, tmp_path: Path
+) -> None:
+    with server.client() as client:
+        orbit = {"pattern": "ring", "views": 4, "elevation_deg": [30, 30]}
+        body = {"orbit": orbit, "scene": "die", "render": {**TINY, "width": 32, "height": 32}}
+        job = client.post("/v1/jobs", json=body).json()
+        assert job["kind"] == "orbit"
+        assert wait_for(client, job["id"], ("succeeded",))["frames_total"] == 4
+        document = client.get(f"/v1/jobs/{job['id']}/keyframes.json").json()
+        directions = np.array(document["directions"])
+        assert document["orbit"]["pattern"] == "ring" and directions.shape == (4, 3)
+        eyes = []
+        for index in range(4):
+            (tmp_path / "f.exr").write_bytes(
+                client.get(f"/v1/jobs/{job['id']}/frames/{index}.exr").content
+            )
+            spec = oiio.ImageInput.open(str(tmp_path / "f.exr")).spec()
+            world_to_camera = np.array(spec.getattribute("worldToCamera")).reshape(4, 4).T
+            eyes.append(np.linalg.inv(world_to_camera)[:3, 3])
+            orientation = spec.get_string_attribute("arcball:orientation")
+            assert orientation == "1 0 0 0"  # the model stays still
+        offsets = np.array(eyes) / np.linalg.norm(eyes, axis=1, keepdims=True)
+        # The die is centred at the origin: each camera sits along its view's direction.
+        assert np.allclose(offsets, directions, atol=1e-6)
+        usd = client.get(f"/v1/jobs/{job['id']}/animation.usda").text
+        assert "OrbitCamera" in usd and "one camera time sample per view" in usd

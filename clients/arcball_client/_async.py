@@ -104,6 +104,18 @@ class AsyncArcballClient:
         """Queue a turntable job."""
         return await self._send(Call.turntable(scene, turntable, idempotency_key, settings))
 
+    async def submit_orbit(
+        self,
+        scene: str,
+        *,
+        orbit: Mapping[str, Any] | None = None,
+        idempotency_key: str | None = None,
+        **settings: Any,
+    ) -> Job:
+        """Queue an orbit job: the camera around the still model (``orbit``: pattern, views,
+        seed, elevation_deg, roll_deg, ground)."""
+        return await self._send(Call.orbit(scene, orbit, idempotency_key, settings))
+
     async def submit_batch(
         self, scenes: list[str], *, idempotency_key: str | None = None, **settings: Any
     ) -> Batch:

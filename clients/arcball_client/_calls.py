@@ -104,6 +104,16 @@ class Call(Generic[T]):
         return Call.submit("/v1/jobs", body, key, Job)
 
     @staticmethod
+    def orbit(
+        scene: str,
+        orbit: Mapping[str, Any] | None,
+        key: str | None,
+        settings: Mapping[str, Any],
+    ) -> Call[Job]:
+        body = {"orbit": dict(orbit or {}), "scene": scene, **settings}
+        return Call.submit("/v1/jobs", body, key, Job)
+
+    @staticmethod
     def batch(scenes: list[str], key: str | None, settings: Mapping[str, Any]) -> Call[Batch]:
         return Call.submit("/v1/batches", {"scenes": scenes, **settings}, key, Batch)
 

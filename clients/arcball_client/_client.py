@@ -103,6 +103,18 @@ class ArcballClient:
         """Queue a turntable job."""
         return self._send(Call.turntable(scene, turntable, idempotency_key, settings))
 
+    def submit_orbit(
+        self,
+        scene: str,
+        *,
+        orbit: Mapping[str, Any] | None = None,
+        idempotency_key: str | None = None,
+        **settings: Any,
+    ) -> Job:
+        """Queue an orbit job: the camera around the still model (``orbit``: pattern, views,
+        seed, elevation_deg, roll_deg, ground)."""
+        return self._send(Call.orbit(scene, orbit, idempotency_key, settings))
+
     def submit_batch(
         self, scenes: list[str], *, idempotency_key: str | None = None, **settings: Any
     ) -> Batch:

@@ -132,8 +132,8 @@ def submit_job(
     response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> JobPublic:
-    """Queue a render job: a drag path (``drag``) or a turntable, on a shipped scene or an
-    uploaded model (``asset:ID``).
+    """Queue a render job: a drag path (``drag``), a turntable or an orbit of the camera, on a
+    shipped scene or an uploaded model (``asset:ID``).
 
     The job is priced first (frames, pixels × spp × frames, a drag's duration with its
     spins) and refused with 422 naming the field when over a limit in ``/v1/limits``.

@@ -10,7 +10,7 @@ from .. import __version__
 from .analyze import analyze
 from .client import assets, cancel, delete, download, job, jobs, retry, submit, upload
 from .keyframes import keyframes
-from .render import make, render, turntable
+from .render import make, orbit, render, turntable
 from .serve import serve
 from .tokens import token
 from .usd import animate, scenes, validate
@@ -29,6 +29,7 @@ for command in (
     analyze,
     animate,
     turntable,
+    orbit,
     render,
     make,
     validate,

@@ -13,8 +13,10 @@ from pxr import Usd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, turntable_animation
+from ..motion.orbits import orbit_directions
 from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
 from ..render.presets import DEFAULT_PRESET, PRESET_FIELDS, preset_settings
+from ..usd import write_orbit
 from .common import (
     Denoise,
     Fps,
@@ -30,7 +32,7 @@ from .common import (
 from .keyframes import animation_from_file
 from .usd import FormatOption, SceneOption, scene_or_exit, stage_or_exit, with_format, write_usd
 
-__all__ = ["make", "render", "turntable"]
+__all__ = ["make", "orbit", "render", "turntable"]
 
 Width = Annotated[int, typer.Option(help=f"Image width in pixels (1 … {MAX_SIZE}).")]
 Height = Annotated[int, typer.Option(help=f"Image height in pixels (1 … {MAX_SIZE}).")]
@@ -228,6 +230,70 @@ def turntable(
     )
     if options is not None:
         _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview)
+
+
+def orbit(
+    scene: SceneOption = "gnomon",
+    pattern: Annotated[
+        str, typer.Option(help="fibonacci, hemisphere, random, spiral or ring.")
+    ] = "fibonacci",
+    views: Annotated[int, typer.Option(min=1, max=100_000, help="Viewpoints, one a frame.")] = 50,
+    seed: Annotated[int, typer.Option(help="For the random pattern.")] = 0,
+    elevation: Annotated[
+        str, typer.Option(help="The band of elevations in degrees: LOWEST,HIGHEST.")
+    ] = "-90,90",
+    roll: Annotated[float, typer.Option(help="Each camera's roll, degrees.")] = 0.0,
+    ground: Annotated[
+        bool, typer.Option("--ground", help="Keep the scene's ground (left out by default).")
+    ] = False,
+    fps: Fps = DEFAULT_FPS,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
+        "out"
+    ),
+    usd_only: Annotated[
+        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
+    ] = False,
+    width: Width = 512,
+    height: Height = 512,
+    preset: PresetOption = DEFAULT_PRESET,
+    spp: Spp = None,
+    max_depth: MaxDepth = None,
+    aov: Aov = None,
+    denoise: Denoise = None,
+    float32: Float32 = False,
+    png: Png = False,
+    preview: Preview = False,
+    integrator: Integrator = "clamped_path",
+    sampler: Sampler = "multijitter",
+    clamp_indirect: ClampIndirect = 10.0,
+    caustics: Caustics = True,
+    noise: Noise = None,
+    time_budget: TimeBudget = None,
+) -> None:
+    """Orbit the camera around a still scene, one viewpoint a frame (OUT/animation.usda,
+    OUT/frames/)."""
+    options = None if usd_only else _options(locals())
+    target = scene_or_exit(scene)
+    try:
+        low, high = (float(v) for v in elevation.split(","))
+        directions = orbit_directions(
+            pattern,  # type: ignore[arg-type]
+            views,
+            seed=seed,
+            elevation_deg=(low, high),
+        )
+    except ValueError as exc:
+        fail(f"--pattern {pattern} --elevation {elevation}: {exc}")
+    try:
+        written = write_orbit(
+            directions, target, output / "animation.usda", fps=fps, roll_deg=roll, ground=ground,
+            provenance={"pattern": pattern, "seed": seed, "elevation_deg": f"{low:g},{high:g}"},
+        )  # fmt: skip
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(f"wrote {written.path} ({views} views of scene {target.name})")
+    if options is not None:
+        _render(Usd.Stage.Open(str(written.path)), output / "frames", options, None, preview)
 
 
 def make(

@@ -285,12 +285,15 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     if request.drag is not None:
         frames = admit_job_drag(request, limits)[1].frames
     else:
-        assert request.turntable is not None
         _check_fps(request.animation.fps, limits, "animation.fps")
-        frames = request.turntable.frames
+        field, frames = (
+            ("turntable.frames", request.turntable.frames)
+            if request.turntable is not None
+            else ("orbit.views", request.orbit.views if request.orbit is not None else 0)
+        )
         if frames > limits.max_frames:
             message = f"{frames} frames, more than the limit of {limits.max_frames}"
-            raise AdmissionError([("turntable.frames", message)])
+            raise AdmissionError([(field, message)])
     render = request.render
     spp = samples_taken(render.spp, render.sampler)
     cost = JobCost(frames=frames, pixels=render.width * render.height, spp=spp)

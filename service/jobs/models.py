@@ -18,9 +18,11 @@ from ..motion import (
     MIN_TOLERANCE_DEG,
     DragPath,
 )
+from ..motion.orbits import Pattern, orbit_directions
 from ..render import MAX_SIZE, MAX_SPP, RenderOptions
 from ..render.presets import DEFAULT_PRESET, PRESETS, PresetName
 from ..rotation import unit_vector
+from ..rotation.quaternion import Array
 
 __all__ = [
     "AnimationSettings",
@@ -33,6 +35,7 @@ __all__ = [
     "JobKind",
     "JobPublic",
     "JobStatus",
+    "OrbitSpec",
     "RenderSettings",
     "TurntableSpec",
 ]
@@ -60,6 +63,7 @@ class FrameStatus(StrEnum):
 class JobKind(StrEnum):
     drag = "drag"
     turntable = "turntable"
+    orbit = "orbit"
 
 
 #: A turntable turns at most a hundred times: its keys are at most 120° apart, so this
@@ -187,6 +191,40 @@ class TurntableSpec(_Strict):
         return x, y, z
 
 
+class OrbitSpec(_Strict):
+    """Viewpoints around a still model, one a frame: the camera moves, the model and its
+    lights do not (what reconstruction methods such as NeRF assume)."""
+
+    pattern: Pattern = Field(
+        "fibonacci",
+        description="fibonacci: even coverage of the elevation band; hemisphere: its part "
+        "above the equator; random: uniform, from seed; spiral: from the band's top to its "
+        "bottom (or the equator); ring: evenly spaced at the band's middle elevation.",
+    )
+    views: JsonInt = Field(50, ge=1, le=100_000)
+    seed: JsonInt = Field(0, ge=0, le=2**32 - 1, description="For the random pattern.")
+    elevation_deg: tuple[JsonFloat, JsonFloat] = Field(
+        (-90.0, 90.0), description="The band's lowest and highest elevation above the XZ plane."
+    )
+    roll_deg: JsonFloat = Field(0.0, ge=-180, le=180, description="Each camera's roll.")
+    ground: JsonBool = Field(
+        False, description="Keep a shipped scene's ground (left out: views from below)."
+    )
+
+    @field_validator("elevation_deg")
+    @classmethod
+    def _band(cls, band: tuple[float, float]) -> tuple[float, float]:
+        if not -90.0 <= band[0] <= band[1] <= 90.0:
+            raise ValueError("use -90 <= lowest <= highest <= 90")
+        return band
+
+    def directions(self) -> Array:
+        """The views' directions from the model's centre, shape (views, 3)."""
+        return orbit_directions(
+            self.pattern, self.views, seed=self.seed, elevation_deg=self.elevation_deg
+        )
+
+
 Ending = Literal["succeeded", "failed", "canceled"]
 ENDINGS: tuple[Ending, ...] = ("succeeded", "failed", "canceled")
 
@@ -204,10 +242,12 @@ class Notify(_Strict):
 
 
 class JobCreate(_Strict):
-    """A render job: a drag path or a turntable, on a shipped scene or an uploaded model."""
+    """A render job: a drag path, a turntable or an orbit, on a shipped scene or an uploaded
+    model."""
 
     drag: DragPath | None = Field(None, description="A drag path (docs/conventions.md).")
     turntable: TurntableSpec | None = None
+    orbit: OrbitSpec | None = None
     scene: SceneName
     pivot: Pivot = Field("center", description=_PIVOT)
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
@@ -223,13 +263,15 @@ class JobCreate(_Strict):
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:
-        if (self.drag is None) == (self.turntable is None):
-            raise ValueError("give exactly one of drag and turntable")
+        if [self.drag, self.turntable, self.orbit].count(None) != 2:
+            raise ValueError("give exactly one of drag, turntable and orbit")
         return self
 
     @property
     def kind(self) -> JobKind:
-        return JobKind.drag if self.drag is not None else JobKind.turntable
+        if self.drag is not None:
+            return JobKind.drag
+        return JobKind.turntable if self.turntable is not None else JobKind.orbit
 
 
 class BatchCreate(_Strict):

@@ -36,7 +36,7 @@ from ..render.output import read_png
 from ..render.presets import draft_options
 from ..rotation.quaternion import Array
 from ..storage import StoreSpec
-from ..usd import resolve_scene, write_animation
+from ..usd import Scene, resolve_scene, write_animation, write_orbit
 from .admission import Limits, admit_job_drag
 from .artifacts import JobArtifacts, JobInputs
 from .assets import AssetLibrary, asset_id_of
@@ -371,29 +371,49 @@ class JobRunner:
     def _prepare(self, job: JobRow, request: JobCreate) -> None:
         """Keyframes and USD for the job, published once; recorded last, so a crash redoes them."""
         self.store.set_activity(job.id, "computing keyframes and writing the USD")
-        animation = self._animation(request)
+        asset_id = asset_id_of(request.scene)
+        scene = (
+            resolve_scene(request.scene)
+            if asset_id is None
+            else self.assets.scene(asset_id, job.owner)
+        )
         self.staging_dir.mkdir(parents=True, exist_ok=True)
         folder = Path(tempfile.mkdtemp(prefix=f"{job.id}-", dir=self.staging_dir))
         try:
-            (folder / "keyframes.json").write_text(
-                json.dumps(animation_document(animation)), encoding="utf-8"
-            )
-            failpoint("keyframes-written")
-            asset_id = asset_id_of(request.scene)
-            write_animation(
-                animation,
-                resolve_scene(request.scene)
-                if asset_id is None
-                else self.assets.scene(asset_id, job.owner),
-                folder / "animation.usda",
-                pivot=request.pivot,
-                provenance={"job": job.id},
-            )
+            frames = self._write_motion(job, request, scene, folder)
             failpoint("usd-written")
             self.artifacts.publish(job.id, folder)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
-        self.store.prepare(job.id, len(animation.frame_times))
+        self.store.prepare(job.id, frames)
+
+    def _write_motion(self, job: JobRow, request: JobCreate, scene: Scene, folder: Path) -> int:
+        """``keyframes.json`` (an orbit's: its views' directions) and ``animation.usda`` of
+        the job's motion in ``folder``; returns its frames."""
+        fps, provenance, usd = request.animation.fps, {"job": job.id}, folder / "animation.usda"
+        keyframes = folder / "keyframes.json"
+        if request.orbit is not None:
+            directions = request.orbit.directions()
+            document = {"orbit": request.orbit.model_dump(), "directions": directions.tolist()}
+            keyframes.write_text(json.dumps(document), encoding="utf-8")
+            failpoint("keyframes-written")
+            spec = request.orbit
+            low, high = spec.elevation_deg
+            about = {
+                "pattern": spec.pattern,
+                "seed": spec.seed,
+                "elevation_deg": f"{low:g},{high:g}",
+            }
+            written = write_orbit(
+                directions, scene, usd, fps=fps, roll_deg=spec.roll_deg, ground=spec.ground,
+                pivot=request.pivot, provenance={**provenance, **about},
+            )  # fmt: skip
+            return written.time_samples
+        animation = self._animation(request)
+        keyframes.write_text(json.dumps(animation_document(animation)), encoding="utf-8")
+        failpoint("keyframes-written")
+        write_animation(animation, scene, usd, pivot=request.pivot, provenance=provenance)
+        return len(animation.frame_times)
 
     def _start(self, job: JobRow, request: JobCreate) -> _Running:
         """Prepare a job taken from the queue and split its outstanding frames into chunks."""

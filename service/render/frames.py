@@ -24,6 +24,7 @@ from ..rotation import quaternion_from_matrix
 from ..rotation.quaternion import Array
 from ..usd import read_animation
 from ..usd.geometry import transform_normals, transform_points
+from ..usd.reader import animated_prims
 from .denoise import denoise
 from .noise import PASS_SPP, relative_noise
 from .options import RENDERED_AOVS, RenderOptions
@@ -140,14 +141,31 @@ class FrameRenderer:
             if self.translation.moving
             else None
         )
+        camera = self.translation.camera
+        #: The camera-to-world matrix of the frame placed last (an orbit moves the camera).
+        self.camera_to_world = camera.to_world
+        self._camera_moves = camera.prim_path in {str(p.GetPath()) for p in animated_prims(stage)}
+        if self._camera_moves:  # set as a parameter before frame 0, so no later frame compiles
+            self._place_camera(camera.to_world)
+            self.params.update()
+
+    def _place_camera(self, to_world: Array) -> None:
+        # Mitsuba's camera looks down +Z with +X to the left of the image: USD's −X and −Z.
+        self.camera_to_world = to_world
+        flipped = to_world @ np.diag([-1.0, 1.0, -1.0, 1.0])
+        self.params["sensor.to_world"] = self.mi.ScalarTransform4f(flipped.tolist())
 
     @property
     def fps(self) -> float:
         return float(self.stage.GetTimeCodesPerSecond())
 
     def move(self, transforms: dict[str, Array]) -> None:
-        """Place the moving meshes by their local-to-world matrices."""
+        """Place the moving meshes, and a moving camera, by their local-to-world matrices."""
+        camera = self.translation.camera.prim_path
+        if self._camera_moves and camera is not None:
+            self._place_camera(transforms[camera])
         if not self.translation.moving:
+            self.params.update()
             return
         assert self._float is not None
         for mesh in self.translation.moving:
@@ -270,8 +288,13 @@ def _authored_at(stage: Usd.Stage) -> str:
     return datetime.fromtimestamp(stamp, UTC).strftime("%Y:%m:%d %H:%M:%S")
 
 
-def _orientation(transforms: dict[str, Array]) -> tuple[float, float, float, float]:
-    matrix = transforms.get("/World/Object", next(iter(transforms.values()), np.eye(4)))
+def _orientation(
+    transforms: dict[str, Array], camera: str | None
+) -> tuple[float, float, float, float]:
+    """The turning object's orientation: ``/World/Object``'s, or the first moving prim's
+    that is not the camera (identity when only the camera moves, as in an orbit)."""
+    others = (m for path, m in transforms.items() if path != camera)
+    matrix = transforms.get("/World/Object", next(others, np.eye(4)))
     w, x, y, z = quaternion_from_matrix(matrix[:3, :3]).tolist()
     return w, x, y, z
 
@@ -353,8 +376,6 @@ def render_animation(
         "arcball:integrator": options.integrator,
         "arcball:sampler": options.sampler,
         "arcball:fov_x_deg": camera.fov_x_deg,
-        # OpenEXR's standard attribute, in Imath's row-vector convention.
-        "worldToCamera": np.linalg.inv(camera.to_world).T,
         # The animation's time, not the render's: the same frame gives the same bytes, so a
         # frame rendered twice (a worker lost mid-chunk) is stored once by its hash.
         "DateTime": _authored_at(stage),
@@ -380,9 +401,11 @@ def render_animation(
             if options.denoise:
                 pixels[..., :3] = denoised_rgb(pixels, options)
             seconds = time.perf_counter() - began
-            orientation = _orientation(transforms)
+            orientation = _orientation(transforms, camera.prim_path)
             metadata = {
                 **static_metadata,
+                # OpenEXR's standard attribute, in Imath's row-vector convention.
+                "worldToCamera": np.linalg.inv(renderer.camera_to_world).T,
                 "arcball:frame": index,
                 "arcball:time": float(index / renderer.fps),
                 "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
@@ -390,7 +413,7 @@ def render_animation(
                 **({"arcball:noise": rendered.noise} if rendered.noise is not None else {}),
             }
             path = frame_path(folder, index)
-            exr = exr_pixels(pixels, options, camera.to_world)
+            exr = exr_pixels(pixels, options, renderer.camera_to_world)
             writer.submit(
                 write_exr, path, exr, options.channel_names(), metadata, float32=options.float32
             )

@@ -22,6 +22,7 @@ from .writer import (
     WrittenAnimation,
     keys_for_usd,
     write_animation,
+    write_orbit,
 )
 
 __all__ = [
@@ -45,4 +46,5 @@ __all__ = [
     "validate_stage",
     "validation_errors",
     "write_animation",
+    "write_orbit",
 ]

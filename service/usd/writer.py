@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +26,7 @@ from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux
 
 from .. import __version__
 from ..motion import MAX_KEY_STEP_DEG, Animation
+from ..motion.orbits import orbit_poses
 from ..rotation import angle_between, euler_curve_from_quaternions, slerp
 from ..rotation.euler import SEQUENCES
 from ..rotation.quaternion import Array
@@ -39,6 +40,7 @@ __all__ = [
     "WrittenAnimation",
     "keys_for_usd",
     "write_animation",
+    "write_orbit",
 ]
 
 FORMATS = ("usda", "usdc")
@@ -51,6 +53,7 @@ _ROTATE_OPS = {
     s: getattr(UsdGeom.XformOp, f"TypeRotate{s}") for s in _TAIT_BRYAN
 }  # USD's rotateYZX turns about Y first, then Z, then X: scipy's extrinsic "yzx"
 _DEFAULT_FOV_DEG = 30.0
+_ENVIRONMENT = "/World/Environment"
 _APERTURE_MM = 24.0
 
 
@@ -211,7 +214,7 @@ def _user_environment(
 
     ``shift`` is how far the model was moved from where its file puts it (its pivot).
     """
-    environment = "/World/Environment"
+    environment = _ENVIRONMENT
     UsdGeom.Xform.Define(stage, environment)
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     notes: list[str] = []
@@ -274,13 +277,123 @@ def write_animation(
     UsdWriteError
         Unknown format or rotation op, or an output that cannot be written.
     """
-    output = Path(output)
-    if output.suffix.lstrip(".") not in FORMATS:
-        raise UsdWriteError(f"{output}: the output must end in .usda or .usdc")
     if rotation_op not in ROTATION_OPS:
         raise UsdWriteError(
             f"unknown rotation op {rotation_op!r}: use one of {', '.join(ROTATION_OPS)}"
         )
+
+    def author(stage: Usd.Stage) -> tuple[int, list[str]]:
+        xform = UsdGeom.Xform(stage.GetPrimAtPath("/World/Object"))
+        return _author_rotation(xform, animation, rotation_op)
+
+    about = {
+        "mode": animation.mode,
+        "interpolation": animation.interpolation,
+        "rotation_op": rotation_op,
+        "fps": animation.fps,
+        "tolerance_deg": math.degrees(animation.tolerance),
+        "keyframes": len(animation.key_times),
+        "max_error_deg": math.degrees(animation.max_error),
+        **(provenance or {}),
+    }
+    frames = len(animation.frame_times)
+    return _write_stage(scene, Path(output), animation.fps, frames, pivot, author, about)
+
+
+def write_orbit(
+    directions: Array,
+    scene: Scene,
+    output: str | os.PathLike[str],
+    *,
+    fps: float = 24.0,
+    roll_deg: float = 0.0,
+    ground: bool = False,
+    pivot: str = "center",
+    provenance: Mapping[str, Any] | None = None,
+) -> WrittenAnimation:
+    """Write an orbit of ``scene``: the model and its lights still, the camera at one
+    viewpoint per frame (see :mod:`service.motion.orbits`).
+
+    The camera ``/World/OrbitCamera`` (the scene's own cameras deactivated, their field of
+    view kept) looks at the model's bounding-box centre from far enough for its bounding
+    sphere to fit the view, and holds one time sample per view: frames are whole time codes,
+    and nothing is meant between them (``customLayerData`` says so).
+
+    Parameters
+    ----------
+    directions : ndarray, shape (N, 3)
+        Unit vectors from the model's centre toward each viewpoint, world space.
+    scene, output, pivot, provenance
+        As for :func:`write_animation`.
+    fps : float
+    roll_deg : float
+        Each camera's turn about its view axis.
+    ground : bool
+        Keep the shipped scene's ground: left out by default, as views from below would see
+        its underside, and reconstruction wants the model alone.
+    """
+
+    def author(stage: Usd.Stage) -> tuple[int, list[str]]:
+        if not ground:
+            floor = stage.GetPrimAtPath(f"{_ENVIRONMENT}/Ground")
+            if floor:
+                floor.SetActive(False)
+        return _author_orbit(stage, np.asarray(directions, dtype=np.float64), roll_deg)
+
+    about = {
+        "orbit": {
+            "views": len(directions),
+            "roll_deg": roll_deg,
+            "ground": ground,
+            **(provenance or {}),
+        },
+        "interpolation": "none: one camera time sample per view, at whole time codes",
+        "fps": fps,
+    }
+    return _write_stage(scene, Path(output), fps, len(directions), pivot, author, about)
+
+
+def _author_orbit(stage: Usd.Stage, directions: Array, roll_deg: float) -> tuple[int, list[str]]:
+    cameras = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
+    fov = _DEFAULT_FOV_DEG
+    if cameras:
+        gf = UsdGeom.Camera(cameras[0]).GetCamera(Usd.TimeCode.Default())
+        fov = math.degrees(2.0 * math.atan(gf.horizontalAperture / (2.0 * gf.focalLength)))
+    for prim in cameras:
+        prim.SetActive(False)
+    bounds = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
+    box = bounds.ComputeWorldBound(stage.GetPrimAtPath("/World/Object")).ComputeAlignedRange()
+    lower, upper = np.array(box.GetMin()), np.array(box.GetMax())
+    centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
+    half_fov = math.radians(fov) / 2  # the tighter of the two: square frames
+    distance = 1.05 * radius / math.sin(half_fov)
+    camera = UsdGeom.Camera.Define(stage, "/World/OrbitCamera")
+    camera.CreateProjectionAttr(UsdGeom.Tokens.perspective)
+    camera.CreateHorizontalApertureAttr(_APERTURE_MM)
+    camera.CreateVerticalApertureAttr(_APERTURE_MM)
+    camera.CreateFocalLengthAttr(_APERTURE_MM / (2 * math.tan(half_fov)))
+    camera.CreateClippingRangeAttr(
+        Gf.Vec2f(max(distance - 1.5 * radius, 1e-3 * distance), distance + 1.5 * radius)
+    )
+    op = camera.AddTransformOp()
+    for frame, pose in enumerate(orbit_poses(directions, centre, distance, roll_deg)):
+        op.Set(Gf.Matrix4d(pose.T.tolist()), Usd.TimeCode(frame))  # USD: row vectors
+    return len(directions), []
+
+
+def _write_stage(
+    scene: Scene,
+    output: Path,
+    fps: float,
+    frames: int,
+    pivot: str,
+    author: Callable[[Usd.Stage], tuple[int, list[str]]],
+    about: Mapping[str, Any],
+) -> WrittenAnimation:
+    """The stage every animation shares: ``/World/Object`` over the scene's model, the
+    environment, the time range; ``author`` adds the motion once the scene is composed."""
+    if output.suffix.lstrip(".") not in FORMATS:
+        raise UsdWriteError(f"{output}: the output must end in .usda or .usdc")
     folder = output.parent.resolve()
     temporary = folder / f".{output.stem}.{secrets.token_hex(4)}{output.suffix}"
     try:
@@ -292,11 +405,10 @@ def write_animation(
             f"{output}: cannot write there ({getattr(exc, 'strerror', None) or exc})"
         ) from None
     try:
-        frames = len(animation.frame_times)
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-        stage.SetTimeCodesPerSecond(animation.fps)
-        stage.SetFramesPerSecond(animation.fps)
+        stage.SetTimeCodesPerSecond(fps)
+        stage.SetFramesPerSecond(fps)
         stage.SetStartTimeCode(0)
         stage.SetEndTimeCode(frames - 1)
         world = UsdGeom.Xform.Define(stage, "/World")
@@ -304,31 +416,20 @@ def write_animation(
         Usd.ModelAPI(world).SetKind(Kind.Tokens.assembly)
         xform = UsdGeom.Xform.Define(stage, "/World/Object")
         Usd.ModelAPI(xform).SetKind(Kind.Tokens.group)
-        samples, warnings = _author_rotation(xform, animation, rotation_op)
         asset = _relative(scene_root, folder)
         model_root, notes = _model_root(scene)
         stage.DefinePrim("/World/Object/Model").GetReferences().AddReference(
             asset, Sdf.Path(model_root)
         )
         if scene.environment_prim is not None:
-            environment = stage.DefinePrim("/World/Environment")
+            environment = stage.DefinePrim(_ENVIRONMENT)
             environment.GetReferences().AddReference(asset, Sdf.Path(scene.environment_prim))
         else:
             shift = _pivot_at_origin(stage, scene) if pivot == "origin" else np.zeros(3)
             notes += _user_environment(stage, scene, asset, model_root, shift)
+        samples, warnings = author(stage)
         stage.GetRootLayer().customLayerData = {
-            "arcball": {
-                "version": __version__,
-                "scene": scene.name,
-                "mode": animation.mode,
-                "interpolation": animation.interpolation,
-                "rotation_op": rotation_op,
-                "fps": animation.fps,
-                "tolerance_deg": math.degrees(animation.tolerance),
-                "keyframes": len(animation.key_times),
-                "max_error_deg": math.degrees(animation.max_error),
-                **(provenance or {}),
-            }
+            "arcball": {"version": __version__, "scene": scene.name, **about}
         }
         stage.GetRootLayer().Save()
         os.replace(temporary, output)
