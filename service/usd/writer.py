@@ -175,8 +175,17 @@ def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> 
         ]
     )
     radius = float(np.max(np.linalg.norm(corners, axis=1))) or 1.0
-    half_fov = math.radians(_DEFAULT_FOV_DEG) / 2
-    distance = 1.05 * radius / math.sin(half_fov)  # the bounding sphere fits the view cone
+    camera, distance = _define_camera(stage, path, radius, _DEFAULT_FOV_DEG)
+    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, distance))
+
+
+def _define_camera(
+    stage: Usd.Stage, path: str, radius: float, fov_deg: float
+) -> tuple[UsdGeom.Camera, float]:
+    """A square-aperture perspective camera of ``fov_deg`` at ``path``, and the distance from
+    which a sphere of ``radius`` fits its view cone (its clipping range holds the sphere)."""
+    half_fov = math.radians(fov_deg) / 2
+    distance = 1.05 * radius / math.sin(half_fov)
     camera = UsdGeom.Camera.Define(stage, path)
     camera.CreateProjectionAttr(UsdGeom.Tokens.perspective)
     camera.CreateHorizontalApertureAttr(_APERTURE_MM)
@@ -185,7 +194,7 @@ def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> 
     camera.CreateClippingRangeAttr(
         Gf.Vec2f(max(distance - 1.5 * radius, 1e-3 * distance), distance + 1.5 * radius)
     )
-    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, distance))
+    return camera, distance
 
 
 def _default_lights(stage: Usd.Stage, parent: str) -> None:
@@ -365,16 +374,7 @@ def _author_orbit(stage: Usd.Stage, directions: Array, roll_deg: float) -> tuple
     box = bounds.ComputeWorldBound(stage.GetPrimAtPath("/World/Object")).ComputeAlignedRange()
     lower, upper = np.array(box.GetMin()), np.array(box.GetMax())
     centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
-    half_fov = math.radians(fov) / 2  # the tighter of the two: square frames
-    distance = 1.05 * radius / math.sin(half_fov)
-    camera = UsdGeom.Camera.Define(stage, "/World/OrbitCamera")
-    camera.CreateProjectionAttr(UsdGeom.Tokens.perspective)
-    camera.CreateHorizontalApertureAttr(_APERTURE_MM)
-    camera.CreateVerticalApertureAttr(_APERTURE_MM)
-    camera.CreateFocalLengthAttr(_APERTURE_MM / (2 * math.tan(half_fov)))
-    camera.CreateClippingRangeAttr(
-        Gf.Vec2f(max(distance - 1.5 * radius, 1e-3 * distance), distance + 1.5 * radius)
-    )
+    camera, distance = _define_camera(stage, "/World/OrbitCamera", radius, fov)
     op = camera.AddTransformOp()
     for frame, pose in enumerate(orbit_poses(directions, centre, distance, roll_deg)):
         op.Set(Gf.Matrix4d(pose.T.tolist()), Usd.TimeCode(frame))  # USD: row vectors
