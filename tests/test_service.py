@@ -653,3 +653,32 @@ def test_an_orbit_job_moves_the_camera_around_the_still_model(
         assert np.allclose(offsets, directions, atol=1e-6)
         usd = client.get(f"/v1/jobs/{job['id']}/animation.usda").text
         assert "OrbitCamera" in usd and "one camera time sample per view" in usd
+        assert client.get(f"/v1/jobs/{job['id']}/dataset.zip").status_code == 404  # none asked
+
+
+def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
+    with server.client() as client:
+        body = {
+            "orbit": {"pattern": "fibonacci", "views": 5},
+            "scene": "gnomon",
+            "render": {**TINY, "width": 32, "height": 32},
+            "dataset": {"format": ["nerfstudio", "colmap"], "points": 100, "seed": 2},
+        }
+        job = client.post("/v1/jobs", json=body).json()
+        wait_for(client, job["id"], ("succeeded",))
+        download = client.get(f"/v1/jobs/{job['id']}/dataset.zip")
+        assert download.headers["content-type"] == "application/zip"
+        archive = zipfile.ZipFile(io.BytesIO(download.content))
+        names = set(archive.namelist())
+        assert {"transforms.json", "points3D.ply", "colmap/images.txt"} <= names
+        assert not any(n.startswith("transforms_") for n in names)  # not asked for
+        transforms = json.loads(archive.read("transforms.json"))
+        assert len(transforms["frames"]) == 5 and transforms["w"] == 32
+        keyframes = client.get(f"/v1/jobs/{job['id']}/keyframes.json").json()
+        for frame, direction in zip(transforms["frames"], keyframes["directions"], strict=True):
+            backward = np.array(frame["transform_matrix"])[:3, 2]
+            assert np.allclose(backward, direction, atol=1e-6)  # each looks back at the model
+        assert archive.read("masks/frame_0000.png")[:4] == b"\x89PNG"
+        bad = {**body, "dataset": {"split": [0.5, 0.5, 0.5]}}
+        refused = client.post("/v1/jobs", json=bad)
+        assert refused.status_code == 422 and "dataset.split" in refused.text

@@ -27,7 +27,7 @@ class Job(_Answer):
 
     id: str
     owner: str
-    kind: Literal["drag", "turntable"]
+    kind: Literal["drag", "turntable", "orbit"]
     status: JobStatus
     cancel_requested: bool
     scene: str

@@ -76,6 +76,14 @@ def preview(request: Request, job: Job, state: State, redirect: Redirect = False
     return _job_file(request, job, state, "preview.gif", redirect)
 
 
+@router.get("/dataset.zip", **download("application/zip"))
+def dataset_zip(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
+    """The frames exported for NeRF and Gaussian splatting (a job that asked for ``dataset``,
+    once it has succeeded): ``transforms.json`` (nerfstudio), ``transforms_train|val|test
+    .json`` (NeRF-synthetic), ``colmap/*.txt``, ``images/``, ``masks/``, ``points3D.ply``."""
+    return _job_file(request, job, state, "dataset.zip", redirect)
+
+
 @router.get("/preview.mp4", **download("video/mp4"))
 def preview_video(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
     """The frames as an H.264 video at their size, at most 1 280 pixels on the long side (once

@@ -24,6 +24,7 @@ MEDIA_TYPES = {
     ".png": "image/png",
     ".gif": "image/gif",
     ".mp4": "video/mp4",
+    ".zip": "application/zip",
 }
 
 #: How long a presigned URL stays valid.

@@ -9,6 +9,7 @@ import typer
 from .. import __version__
 from .analyze import analyze
 from .client import assets, cancel, delete, download, job, jobs, retry, submit, upload
+from .dataset import dataset
 from .keyframes import keyframes
 from .render import make, orbit, render, turntable
 from .serve import serve
@@ -30,6 +31,7 @@ for command in (
     animate,
     turntable,
     orbit,
+    dataset,
     render,
     make,
     validate,

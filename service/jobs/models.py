@@ -8,6 +8,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ..datasets import FORMATS as DATASET_FORMATS
+from ..datasets import Format as DatasetFormat
 from ..jsontypes import JsonBool, JsonFloat, JsonInt
 from ..motion import (
     DEFAULT_FPS,
@@ -28,6 +30,7 @@ __all__ = [
     "AnimationSettings",
     "BatchCreate",
     "BatchPublic",
+    "DatasetSpec",
     "FramePublic",
     "FrameStatus",
     "JobBase",
@@ -225,6 +228,26 @@ class OrbitSpec(_Strict):
         )
 
 
+class DatasetSpec(_Strict):
+    """The job's views exported for 3D reconstruction, as ``dataset.zip``."""
+
+    format: list[DatasetFormat] = Field(
+        default_factory=lambda: list(DATASET_FORMATS), min_length=1, max_length=3
+    )
+    split: tuple[JsonFloat, JsonFloat, JsonFloat] = Field(
+        (0.8, 0.1, 0.1), description="Train, val and test fractions (NeRF-synthetic's files)."
+    )
+    seed: JsonInt = Field(0, ge=0, le=2**32 - 1, description="For the split and the points.")
+    points: JsonInt = Field(10_000, ge=1, le=1_000_000, description="Surface points sampled.")
+
+    @field_validator("split")
+    @classmethod
+    def _whole(cls, split: tuple[float, float, float]) -> tuple[float, float, float]:
+        if min(split) < 0 or abs(sum(split) - 1.0) > 1e-9:
+            raise ValueError("give train, val and test fractions summing to 1")
+        return split
+
+
 Ending = Literal["succeeded", "failed", "canceled"]
 ENDINGS: tuple[Ending, ...] = ("succeeded", "failed", "canceled")
 
@@ -254,6 +277,12 @@ class JobCreate(_Strict):
     render: RenderSettings = Field(default_factory=RenderSettings)
     priority: JsonInt = Field(50, ge=0, le=100, description="Higher runs first.")
     notify: Notify | None = Field(None, description="A webhook for when the job ends.")
+    dataset: DatasetSpec | None = Field(
+        None,
+        description="Export the frames for NeRF and Gaussian splatting (dataset.zip): "
+        "camera-to-world poses in the model's coordinates, images with alpha, masks, "
+        "surface points.",
+    )
     progressive: JsonBool = Field(
         False,
         description="Render every frame as a draft first (the draft preset at this size, "

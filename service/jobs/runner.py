@@ -22,6 +22,7 @@ import shutil
 import tempfile
 import threading
 import time
+import zipfile
 from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
@@ -30,6 +31,7 @@ from typing import Any
 
 from distributed import Client, Future, wait
 
+from ..datasets import export_dataset
 from ..motion import Animation, animation_document, animation_from_plan, turntable_animation
 from ..render import RenderOptions, write_previews
 from ..render.output import read_png
@@ -42,7 +44,7 @@ from .artifacts import JobArtifacts, JobInputs
 from .assets import AssetLibrary, asset_id_of
 from .chunks import chunk_frames, frame_seconds
 from .failpoints import failpoint
-from .models import FrameStatus, JobCreate, JobStatus
+from .models import DatasetSpec, FrameStatus, JobCreate, JobStatus
 from .retention import Retention
 from .store import JobRow, JobStore, StoredFrame
 from .tasks import CHUNK_STARTED, FRAMES_STORING, render_chunk
@@ -454,7 +456,42 @@ class JobRunner:
         self.store.set_activity(job_id, "making the contact sheet and the GIF")
         self._previews(job_id, running.request.animation.fps)
         failpoint("previews-written")
+        if running.request.dataset is not None:
+            self.store.set_activity(job_id, "exporting the dataset")
+            self._dataset(job_id, running.request.dataset)
         self._end(running, JobStatus.succeeded, None)
+
+    def _dataset(self, job_id: str, spec: DatasetSpec) -> None:
+        """``dataset.zip`` of a finished job: its inputs and frames fetched to a staging
+        folder (files, not memory), exported, zipped and stored beside its previews."""
+        self.staging_dir.mkdir(parents=True, exist_ok=True)
+        folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
+        try:
+            inputs = self.artifacts.inputs(job_id)
+            pairs = [(key, folder / "job" / name) for name, key in inputs.keys.items()]
+            for frame in self.store.frames(job_id):
+                assert frame.exr is not None
+                target = folder / "job" / "frames" / f"frame.{frame.index:04d}.exr"
+                pairs.append((self.artifacts.frames.key(frame.exr), target))
+            for _, path in pairs:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            self.artifacts.store.get_files(pairs)
+            written = export_dataset(
+                folder / "job" / "frames",
+                folder / "job" / "animation.usda",
+                folder / "dataset",
+                formats=spec.format,
+                split=spec.split,
+                seed=spec.seed,
+                points=spec.points,
+            )
+            archive = folder / "dataset.zip"
+            with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zipped:
+                for name in written.files:
+                    zipped.write(written.folder / name, name)
+            self.artifacts.store.put_file(archive, self.artifacts.key(job_id, archive.name))
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
 
     def _previews(self, job_id: str, fps: float) -> None:
         """The contact sheet, animated GIF and MP4 of a finished job: the first two from its

@@ -1,0 +1,50 @@
+"""``arcball-render dataset``: rendered views as nerfstudio, NeRF-synthetic and COLMAP data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ..datasets import FORMATS, export_dataset
+from .common import fail
+
+__all__ = ["dataset"]
+
+
+def dataset(
+    frames: Annotated[
+        Path, typer.Argument(help="A folder of rendered frames (OUT/frames of orbit, turntable …).")
+    ],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the dataset.")] = Path(
+        "dataset"
+    ),
+    usd: Annotated[
+        Path | None,
+        typer.Option(help="The USD they were rendered from (default: ../animation.usda)."),
+    ] = None,
+    formats: Annotated[
+        str, typer.Option("--format", help=f"Any of {','.join(FORMATS)}.")
+    ] = ",".join(FORMATS),
+    split: Annotated[str, typer.Option(help="Train, val and test fractions.")] = "0.8,0.1,0.1",
+    seed: Annotated[int, typer.Option(help="For the split and the surface points.")] = 0,
+    points: Annotated[int, typer.Option(min=1, max=10_000_000, help="Surface points.")] = 10_000,
+) -> None:
+    """Export rendered views for NeRF and Gaussian splatting: camera-to-world poses in the
+    model's own coordinates, images with alpha, masks, surface points."""
+    try:
+        fractions = [float(f) for f in split.split(",")]
+        written = export_dataset(
+            frames,
+            usd or frames.parent / "animation.usda",
+            output,
+            formats=[f.strip() for f in formats.split(",") if f.strip()],
+            split=fractions,
+            seed=seed,
+            points=points,
+        )
+    except (ValueError, OSError) as exc:
+        fail(str(exc))
+    sizes = ", ".join(f"{name} {len(views)}" for name, views in written.splits.items())
+    typer.echo(f"wrote {len(written.files)} files to {output} ({sizes})")
