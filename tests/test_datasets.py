@@ -22,6 +22,7 @@ from service.usd import resolve_scene, write_orbit
 from .helpers import cli
 
 SIZE = 96
+VIEWS = 50
 #: The tips of the gnomon's arrows, by the channel of their colour (X red, Y green, Z blue).
 TIPS = {0: (0.9, 0.0, 0.0), 1: (0.0, 0.9, 0.0), 2: (0.0, 0.0, 0.9)}
 GL_TO_CV = np.diag([1.0, -1.0, -1.0])
@@ -30,7 +31,7 @@ GL_TO_CV = np.diag([1.0, -1.0, -1.0])
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("dataset")
-    directions = orbit_directions("fibonacci", 10, elevation_deg=(-60.0, 60.0))
+    directions = orbit_directions("fibonacci", VIEWS)
     usd = write_orbit(directions, resolve_scene("gnomon"), folder / "orbit.usda").path
     options = RenderOptions(width=SIZE, height=SIZE, spp=16, max_depth=3)
     render_animation(Usd.Stage.Open(str(usd)), folder / "frames", options)
@@ -106,13 +107,11 @@ def test_every_formats_cameras_see_the_arrow_tips_where_the_images_show_them(
     dataset: Path, views: Any
 ) -> None:
     listed = views(dataset)
-    assert len(listed) == 10
-    hits = sum(
-        found(image(dataset / name), project(tip), channel)
-        for name, project in listed
-        for channel, tip in TIPS.items()
-    )
-    assert hits >= 0.9 * 3 * len(listed)  # a tip may hide behind the sphere
+    assert len(listed) == VIEWS
+    for name, project in listed:
+        rgba = image(dataset / name)
+        hits = [found(rgba, project(tip), channel) for channel, tip in TIPS.items()]
+        assert sum(hits) >= 2, name  # one tip may hide behind the sphere or another arrow
 
 
 def test_surface_points_land_inside_every_views_mask(dataset: Path) -> None:
