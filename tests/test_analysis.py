@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from service.analysis import analyze_drag
-from service.analysis.report import PLOTS
+from service.analysis.report import PLOTS, report_page
 from service.motion import parse_drag_path
 
 from .helpers import ROOT, cli
@@ -87,3 +87,16 @@ def test_the_report_has_its_plots_and_the_numbers(tmp_path: Path) -> None:
     assert all(f'src="{name}.svg"' in page for name in PLOTS) and "closed-loop drift" in page
     refused = cli("analyze", str(ROOT / "examples" / "missing.json"))
     assert refused.returncode == 2 and "no such file" in refused.stderr
+
+
+def test_a_drag_without_strokes_or_with_one_sample_measures_as_nothing() -> None:
+    empty = analyze_drag(parse_drag_path({"viewport": {"width": 1.0, "height": 1.0}}))
+    assert empty.strokes == [] and empty.duration_s == 0.0 and empty.rotation_deg == 0.0
+    assert [r.final_orientation for r in empty.replays] == [[1.0, 0.0, 0.0, 0.0]] * 4
+    one_sample = {
+        "viewport": {"width": 800, "height": 600},
+        "strokes": [{"samples": [[0, 400, 300]]}],
+    }
+    (still,) = analysed(one_sample).strokes
+    assert (still.rotation_deg, still.path_px, still.deg_per_px) == (0.0, 0.0, None)
+    assert report_page(parse_drag_path({"viewport": {"width": 8, "height": 8}})).count("<svg") == 3

@@ -176,9 +176,11 @@ def replayed(drag: DragPath, mode: Mode) -> tuple[Array, Array]:
     orientations : ndarray, shape (N, 4)
     """
     strokes = [s.model_copy(update={"spin": None}) for s in drag.strokes]
-    pieces = plan_motion(drag.model_copy(update={"mode": mode, "strokes": strokes})).pieces
-    times = np.concatenate([piece[0] for piece in pieces])  # type: ignore[index]
-    return times, np.concatenate([piece[1] for piece in pieces])  # type: ignore[index]
+    plan = plan_motion(drag.model_copy(update={"mode": mode, "strokes": strokes}))
+    if not plan.pieces:  # no strokes: the object rests where it starts
+        return np.zeros(1), plan.rest[None]
+    times = np.concatenate([piece[0] for piece in plan.pieces])  # type: ignore[index]
+    return times, np.concatenate([piece[1] for piece in plan.pieces])  # type: ignore[index]
 
 
 def analyze_drag(drag: DragPath) -> DragAnalysis:
@@ -199,11 +201,11 @@ def analyze_drag(drag: DragPath) -> DragAnalysis:
         for mode in MODES
     }
     own = strokes[drag.mode]
-    first, last = drag.strokes[0].samples[0][0], drag.strokes[-1].samples[-1][0]
+    times = [t for s in drag.strokes for t in (s.samples[0][0], s.samples[-1][0])]
     return DragAnalysis(
         mode=drag.mode,
         strokes=own,
-        duration_s=float(last - first),
+        duration_s=float(max(times) - min(times)) if times else 0.0,
         path_px=sum(s.path_px for s in own),
         rotation_deg=sum(s.rotation_deg for s in own),
         replays=[

@@ -114,7 +114,8 @@ def _axes_plot(drag: DragPath, series: Series, figure: Figure) -> None:
     axes.set_ylim(-1.1, 1.1)
     axes.set_xlabel("axis x")
     axes.set_ylabel("axis y")
-    axes.legend(loc="upper right", fontsize="small")
+    if axes.collections:  # a drag that never turns has no axes to show
+        axes.legend(loc="upper right", fontsize="small")
 
 
 def _step_axes(q: Array) -> Array:
