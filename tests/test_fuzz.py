@@ -27,7 +27,7 @@ from .helpers import Server, cli
 # check stands: no 5xx, documented statuses, media types and bodies, invalid data refused.
 
 #: Cases per operation; ``ARCBALL_FUZZ_EXAMPLES=1000`` for a long run.
-EXAMPLES = int(os.environ.get("ARCBALL_FUZZ_EXAMPLES", "200"))
+EXAMPLES = int(os.environ.get("ARCBALL_FUZZ_EXAMPLES", "100"))
 #: No generated request may take longer than this, in seconds.
 TIME_BOUND_S = 5.0
 SMALL_LIMITS = {

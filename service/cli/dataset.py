@@ -29,7 +29,7 @@ def dataset(
     ] = ",".join(FORMATS),
     split: Annotated[str, typer.Option(help="Train, val and test fractions.")] = "0.8,0.1,0.1",
     seed: Annotated[int, typer.Option(help="For the split and the surface points.")] = 0,
-    points: Annotated[int, typer.Option(min=1, max=10_000_000, help="Surface points.")] = 10_000,
+    points: Annotated[int, typer.Option(min=1, max=1_000_000, help="Surface points.")] = 10_000,
 ) -> None:
     """Export rendered views for NeRF and Gaussian splatting: camera-to-world poses in the
     model's own coordinates, images with alpha, masks, surface points."""

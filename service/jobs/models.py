@@ -238,7 +238,7 @@ class DatasetSpec(_Strict):
         (0.8, 0.1, 0.1), description="Train, val and test fractions (NeRF-synthetic's files)."
     )
     seed: JsonInt = Field(0, ge=0, le=2**32 - 1, description="For the split and the points.")
-    points: JsonInt = Field(10_000, ge=1, le=1_000_000, description="Surface points sampled.")
+    points: JsonInt = Field(10_000, ge=1, le=100_000, description="Surface points sampled.")
 
     @field_validator("split")
     @classmethod
