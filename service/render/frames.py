@@ -22,9 +22,8 @@ from pxr import Usd
 
 from ..rotation import quaternion_from_matrix
 from ..rotation.quaternion import Array
-from ..usd import read_animation
+from ..usd import animated_prims, read_animation
 from ..usd.geometry import transform_normals, transform_points
-from ..usd.reader import animated_prims
 from .denoise import denoise
 from .noise import PASS_SPP, relative_noise
 from .options import RENDERED_AOVS, RenderOptions
