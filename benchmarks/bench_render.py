@@ -92,7 +92,7 @@ def main() -> None:
         pixels = np.asarray(mi.render(translation.scene, spp=args.spp, seed=i), dtype=np.float32)
         write_exr(
             work / "naive" / f"{i}.exr",
-            exr_pixels(pixels, options, translation.camera.to_world),
+            exr_pixels(pixels, options, None, translation.camera.to_world),
             options.channel_names(),
             {},
         )

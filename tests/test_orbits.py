@@ -109,7 +109,9 @@ def test_an_orbit_moves_the_camera_and_each_frame_sees_the_model_where_its_camer
         stage.GetRootLayer().customLayerData["arcball"]["interpolation"]
     )
     size = 128
-    options = RenderOptions(width=size, height=size, spp=16, max_depth=3, png=True)
+    options = RenderOptions(
+        width=size, height=size, spp=16, max_depth=3, png=True, aovs=("depth", "normal")
+    )  # the surface pass too: with the camera moving, it must not compile again either
     renderer = FrameRenderer(stage, options)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()

@@ -22,9 +22,15 @@ from service.render import (
     render_animation,
     samples_taken,
 )
+from service.render.output import read_png
 from service.render.presets import DEFAULT_PRESET, preset_settings
 from service.render.variant import probe_variant, select_variant
-from service.rotation import angle_between, quaternion_from_axis_angle, rotate_vectors
+from service.rotation import (
+    angle_between,
+    matrix_from_quaternion,
+    quaternion_from_axis_angle,
+    rotate_vectors,
+)
 from service.usd import resolve_scene, write_animation
 from service.usd.geometry import mesh_arrays
 
@@ -179,21 +185,33 @@ def test_alpha_covers_the_model_and_aovs_are_plausible(tmp_path: Path) -> None:
     inside, outside = alpha > 0.999, alpha == 0.0
     assert 0.1 < inside.mean() < 0.9 and outside.mean() > 0.1
     assert np.all(depth[outside] == 0.0) and np.all(depth[inside] > 0.0)
+    seen = depth > 0  # the pixels whose centre sees the cube, edge pixels among them
+    assert seen[(alpha > 0) & (alpha < 1)].any() and not seen[outside].any()
     normal = np.stack([channel(pixels, spec, f"N.{c}") for c in "XYZ"], axis=-1)
-    lengths = np.linalg.norm(
-        normal[inside], axis=-1
-    )  # pixels across a cube edge average two normals
-    assert np.median(lengths) > 0.99 and np.mean(np.abs(lengths - 1.0) < 0.02) > 0.8
+    assert np.allclose(np.linalg.norm(normal[seen], axis=-1), 1.0, atol=1e-3)  # no blends
     albedo = np.stack([channel(pixels, spec, f"albedo.{c}") for c in "RGB"], axis=-1)
     assert np.allclose(albedo[inside].mean(axis=0), [0.2, 0.6, 0.3], atol=0.02)
-    # Z is the distance along the view axis: the camera is on +Z looking down −Z.
+    # Every seen pixel, lifted through the camera by its depth (the distance along the view
+    # axis), lands on the cube's surface where its position says.
+    camera = FrameRenderer(Usd.Stage.Open(str(usd)), TINY).translation.camera
+    focal = 32 / math.tan(math.radians(camera.fov_x_deg) / 2)
+    rows, columns = np.nonzero(seen)
+    z = depth[seen]
+    lifted_camera = np.stack(
+        [(columns + 0.5 - 32) / focal * z, -(rows + 0.5 - 32) / focal * z, -z, np.ones_like(z)]
+    )
+    lifted = (camera.to_world @ lifted_camera)[:3].T
     position = np.stack([channel(pixels, spec, f"P.{c}") for c in "XYZ"], axis=-1)
-    camera_z = FrameRenderer(Usd.Stage.Open(str(usd)), TINY).translation.camera.to_world[2, 3]
-    a = alpha[inside]  # every channel is premultiplied by alpha
-    assert np.allclose(depth[inside] / a, camera_z - position[inside][:, 2] / a, atol=1e-4)
-    assert (
-        camera_z - 0.9 < depth[inside].min() < depth[inside].max() < camera_z + 0.9
-    )  # within the bounding sphere
+    assert np.allclose(lifted, position[seen], atol=2e-4)
+    on_cube = lifted @ matrix_from_quaternion(result.frames[0].orientation)  # the cube's axes
+    assert np.allclose(np.abs(on_cube).max(axis=1), 0.5, atol=2e-4)
+    # Each normal is its face's (where a pixel's centre falls on an edge, either face's).
+    ranked = np.sort(np.abs(on_cube), axis=1)
+    off_edges = ranked[:, 1] < 0.5 - 1e-4
+    local_normal = normal[seen] @ matrix_from_quaternion(result.frames[0].orientation)
+    face = np.argmax(np.abs(on_cube), axis=1)
+    assert off_edges.mean() > 0.95
+    assert np.all((np.argmax(np.abs(local_normal), axis=1) == face)[off_edges])
 
 
 def test_depth_increases_away_from_the_camera(tmp_path: Path, tilted_turntable: Path) -> None:
@@ -348,6 +366,7 @@ def test_make_runs_the_whole_job(tmp_path: Path) -> None:
         "32",
         "--spp",
         "2",
+        "--compare-modes",
     )
     assert result.returncode == 0, result.stderr
     drag = parse_drag_path((ROOT / "examples" / "flick-spin.json").read_text())
@@ -357,6 +376,11 @@ def test_make_runs_the_whole_job(tmp_path: Path) -> None:
     for preview in ("contact-sheet.png", "preview.gif", "preview.mp4"):
         assert (out / "frames" / preview).is_file()
     assert (out / "animation.usda").is_file()
+    sheet = read_png(out / "compare-modes.png")  # 4 rows of 32-px tiles under 14-px labels
+    assert sheet.shape[:2] == (4 * (32 + 14), min(frames, 8) * 32)
+    assert {p.name for p in out.glob("compare-*.usda")} == {
+        f"compare-{mode}.usda" for mode in ("shoemake", "sphere", "bell", "holroyd")
+    }
 
 
 def test_turntable_renders_by_default(tmp_path: Path) -> None:

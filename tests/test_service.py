@@ -679,6 +679,39 @@ def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
             backward = np.array(frame["transform_matrix"])[:3, 2]
             assert np.allclose(backward, direction, atol=1e-6)  # each looks back at the model
         assert archive.read("masks/frame_0000.png")[:4] == b"\x89PNG"
+        assert transforms["depth_unit_scale_factor"] == 0.001  # depth and normals by default
+        assert {"depth/frame_0004.png", "depth/frame_0004.exr", "normals/frame_0004.png"} <= names
+        # A turntable with a dataset moves the camera, not the model: its views export too.
+        turn = {**body, "turntable": {"frames": 3, "degrees": 90}, "orbit": None}
+        turn["dataset"] = {"format": ["nerfstudio"], "points": 10, "normals": False}
+        job = client.post("/v1/jobs", json=turn).json()
+        wait_for(client, job["id"], ("succeeded",))
+        download = client.get(f"/v1/jobs/{job['id']}/dataset.zip")
+        archive = zipfile.ZipFile(io.BytesIO(download.content))
+        frames = json.loads(archive.read("transforms.json"))["frames"]
+        eyes = np.array([np.array(f["transform_matrix"])[:3, 3] for f in frames])
+        assert "depth_file_path" in frames[0] and "normal_file_path" not in frames[0]
+        assert np.allclose(np.linalg.norm(eyes, axis=1), np.linalg.norm(eyes[0]))
+        assert np.allclose(eyes[:, 1], eyes[0, 1]) and not np.allclose(eyes[0], eyes[2])  # about Y
         bad = {**body, "dataset": {"split": [0.5, 0.5, 0.5]}}
         refused = client.post("/v1/jobs", json=bad)
         assert refused.status_code == 422 and "dataset.split" in refused.text
+
+
+def test_a_drag_job_compares_its_mappings_one_row_each(server: Server, tmp_path: Path) -> None:
+    with server.client() as client:
+        body = {"drag": DRAG, "scene": "gnomon", "render": TINY, "compare_modes": True}
+        job = client.post("/v1/jobs", json=body).json()
+        wait_for(client, job["id"], ("succeeded",))
+        sheet = client.get(f"/v1/jobs/{job['id']}/compare-modes.png")
+        assert sheet.headers["content-type"] == "image/png"
+        (tmp_path / "compare.png").write_bytes(sheet.content)
+        pixels = np.asarray(oiio.ImageBuf(str(tmp_path / "compare.png")).get_pixels(oiio.UINT8))
+        frames = len(client.get(f"/v1/jobs/{job['id']}/frames").json())
+        columns, label = min(frames, 8), 14  # TINY's 24 px tiles, each under its label
+        assert pixels.shape[:2] == (4 * (24 + label), columns * 24)
+        rows = [pixels[r * (24 + label) + label : (r + 1) * (24 + label)] for r in range(4)]
+        last = [row[:, -24:].astype(int) for row in rows]  # where the drag has taken each
+        assert np.abs(last[0] - last[1]).max() > 40  # shoemake and sphere end apart
+        refused = client.post("/v1/jobs", json={**body, "drag": None, "turntable": {}})
+        assert refused.status_code == 422 and "compare_modes" in refused.text

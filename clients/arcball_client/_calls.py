@@ -39,12 +39,15 @@ MAX_WAIT_S = 30.0
 
 FINISHED = ("succeeded", "failed", "canceled")
 
+#: A job's own files, each fetched where it exists: the last two only for jobs that asked.
 PREVIEWS = (
     "animation.usda",
     "keyframes.json",
     "contact-sheet.png",
     "preview.gif",
     "preview.mp4",
+    "compare-modes.png",
+    "dataset.zip",
 )
 
 _FRAMES = TypeAdapter(list[Frame])

@@ -70,6 +70,13 @@ def contact_sheet(request: Request, job: Job, state: State, redirect: Redirect =
     return _job_file(request, job, state, "contact-sheet.png", redirect)
 
 
+@router.get("/compare-modes.png", **download("image/png"))
+def compare_modes(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
+    """The drag under every mapping, one row each, the same frames in each column (a drag
+    job that asked for ``compare_modes``, once it has succeeded)."""
+    return _job_file(request, job, state, "compare-modes.png", redirect)
+
+
 @router.get("/preview.gif", **download("image/gif"))
 def preview(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
     """An animated preview, 160 pixels on its long side (once the job has succeeded)."""
@@ -80,7 +87,8 @@ def preview(request: Request, job: Job, state: State, redirect: Redirect = False
 def dataset_zip(request: Request, job: Job, state: State, redirect: Redirect = False) -> Response:
     """The frames exported for NeRF and Gaussian splatting (a job that asked for ``dataset``,
     once it has succeeded): ``transforms.json`` (nerfstudio), ``transforms_train|val|test
-    .json`` (NeRF-synthetic), ``colmap/*.txt``, ``images/``, ``masks/``, ``points3D.ply``."""
+    .json`` (NeRF-synthetic), ``colmap/*.txt``, ``images/``, ``masks/``, ``depth/`` (EXR in
+    metres, 16-bit PNG in millimetres), ``normals/`` (camera space), ``points3D.ply``."""
     return _job_file(request, job, state, "dataset.zip", redirect)
 
 

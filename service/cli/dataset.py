@@ -30,9 +30,18 @@ def dataset(
     split: Annotated[str, typer.Option(help="Train, val and test fractions.")] = "0.8,0.1,0.1",
     seed: Annotated[int, typer.Option(help="For the split and the surface points.")] = 0,
     points: Annotated[int, typer.Option(min=1, max=1_000_000, help="Surface points.")] = 10_000,
+    masks: Annotated[bool, typer.Option(help="masks/ from the alpha.")] = True,
+    depth: Annotated[
+        bool | None,
+        typer.Option(help="depth/ (EXR, 16-bit PNG in mm); default: if the frames have Z."),
+    ] = None,
+    normals: Annotated[
+        bool | None,
+        typer.Option(help="normals/ in camera space; default: if the frames have N."),
+    ] = None,
 ) -> None:
     """Export rendered views for NeRF and Gaussian splatting: camera-to-world poses in the
-    model's own coordinates, images with alpha, masks, surface points."""
+    model's own coordinates, images with alpha, masks, depth and normals, surface points."""
     try:
         fractions = [float(f) for f in split.split(",")]
         written = export_dataset(
@@ -43,6 +52,9 @@ def dataset(
             split=fractions,
             seed=seed,
             points=points,
+            masks=masks,
+            depth=depth,
+            normals=normals,
         )
     except (ValueError, OSError) as exc:
         fail(str(exc))

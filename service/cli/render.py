@@ -12,7 +12,13 @@ import typer
 from pxr import Usd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, turntable_animation
+from ..analysis.compare import (
+    COMPARISON_SHEET,
+    comparison_frames,
+    render_comparison,
+    write_comparison_usds,
+)
+from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, parse_drag_path, turntable_animation
 from ..motion.orbits import orbit_directions
 from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
 from ..render.presets import DEFAULT_PRESET, PRESET_FIELDS, preset_settings
@@ -187,6 +193,16 @@ def _axis(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
+CameraMotion = Annotated[
+    bool,
+    typer.Option(
+        "--camera-motion",
+        help="Move the camera instead of the model (model and lights still, no ground), "
+        "so that arcball-render dataset can export the frames.",
+    ),
+]
+
+
 def turntable(
     scene: SceneOption = "gnomon",
     frames: Annotated[int, typer.Option(min=1, max=100_000, help="Frames in the turn.")] = 48,
@@ -200,6 +216,7 @@ def turntable(
     usd_only: Annotated[
         bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
     ] = False,
+    camera_motion: CameraMotion = False,
     width: Width = 512,
     height: Height = 512,
     preset: PresetOption = DEFAULT_PRESET,
@@ -226,7 +243,12 @@ def turntable(
         fail(str(exc))
     provenance = {"turntable": f"{frames} frames, {degrees:g}° about {axis}"}
     usd = write_usd(
-        animation, target, with_format(output / "animation.usda", file_format), "orient", provenance
+        animation,
+        target,
+        with_format(output / "animation.usda", file_format),
+        "orient",
+        provenance,
+        camera_motion,
     )
     if options is not None:
         _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview)
@@ -307,6 +329,15 @@ def make(
     fps: Fps = DEFAULT_FPS,
     tolerance_deg: ToleranceDeg = DEFAULT_TOLERANCE_DEG,
     interpolation: InterpolationOption = InterpolationChoice.slerp,
+    camera_motion: CameraMotion = False,
+    compare_modes: Annotated[
+        bool,
+        typer.Option(
+            "--compare-modes",
+            help="Also render the drag under every mapping at thumbnail size: "
+            "OUT/compare-modes.png, one row per mapping.",
+        ),
+    ] = False,
     width: Width = 512,
     height: Height = 512,
     preset: PresetOption = DEFAULT_PRESET,
@@ -331,5 +362,15 @@ def make(
         drag_path, fps, tolerance_deg, interpolation, read_limits(limits)
     )
     provenance = {"drag_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest()}
-    usd = write_usd(animation, target, output / "animation.usda", "orient", provenance)
+    usd = write_usd(
+        animation, target, output / "animation.usda", "orient", provenance, camera_motion
+    )
     _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview=True)
+    if compare_modes:
+        write_comparison_usds(
+            parse_drag_path(text), target, output, fps=fps, tolerance_deg=tolerance_deg,
+            interpolation=interpolation.value, pivot="center",
+        )  # fmt: skip
+        frames = comparison_frames(len(animation.frame_times))
+        sheet = render_comparison(output, frames, options, output / COMPARISON_SHEET)
+        typer.echo(f"wrote {sheet} ({len(frames)} frames under each mapping)")

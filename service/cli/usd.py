@@ -83,12 +83,22 @@ def scene_or_exit(spec: str) -> Scene:
 
 
 def write_usd(
-    animation: Animation, scene: Scene, output: Path, rotation_op: str, provenance: dict[str, str]
+    animation: Animation,
+    scene: Scene,
+    output: Path,
+    rotation_op: str,
+    provenance: dict[str, str],
+    camera_motion: bool = False,
 ) -> Path:
     """Write the animation, print a summary line (and warnings); exit 2 if it cannot be written."""
     try:
         written = write_animation(
-            animation, scene, output, rotation_op=rotation_op, provenance=provenance
+            animation,
+            scene,
+            output,
+            rotation_op=rotation_op,
+            provenance=provenance,
+            camera_motion=camera_motion,
         )
     except (UsdWriteError, SceneError) as exc:
         fail(str(exc))

@@ -24,6 +24,7 @@ from ..usd.geometry import mesh_arrays, transform_points, usd_matrix
 from .cameras import FrameCamera, colmap_pose, focal_length_px, read_frame_camera
 
 __all__ = [
+    "DEPTH_UNIT_M",
     "FORMATS",
     "SPLITS",
     "DatasetExport",
@@ -102,11 +103,18 @@ def _srgb(linear: Array) -> NDArray[np.uint8]:
     return np.clip(np.round(encoded * 255.0), 0, 255).astype(np.uint8)
 
 
-def _write_png(path: Path, pixels: NDArray[np.uint8]) -> None:
+def _write_image(path: Path, pixels: NDArray[np.generic], names: Sequence[str] = ()) -> None:
+    """A PNG of 8 or 16 bits (as ``pixels``' type), or a float EXR with channel ``names``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     height, width, channels = pixels.shape
+    kind = {np.dtype(np.uint8): oiio.UINT8, np.dtype(np.uint16): oiio.UINT16}.get(
+        pixels.dtype, oiio.FLOAT
+    )
+    spec = oiio.ImageSpec(width, height, channels, kind)
+    if names:
+        spec.channelnames = tuple(names)
     out = oiio.ImageOutput.create(str(path))
-    if out is None or not out.open(str(path), oiio.ImageSpec(width, height, channels, oiio.UINT8)):
+    if out is None or not out.open(str(path), spec):
         raise OSError(f"{path}: {oiio.geterror()}")
     try:
         if not out.write_image(np.ascontiguousarray(pixels)):
@@ -115,22 +123,82 @@ def _write_png(path: Path, pixels: NDArray[np.uint8]) -> None:
         out.close()
 
 
-def _images(frame: Path, index: int, folder: Path) -> tuple[str, str]:
-    """``images/frame_NNNN.png`` (sRGB, straight alpha over a transparent background) and
-    ``masks/frame_NNNN.png`` (the alpha, 8 bits) from a premultiplied linear EXR."""
-    pixels = np.asarray(oiio.ImageBuf(str(frame)).get_pixels(oiio.FLOAT), dtype=np.float64)
+#: Depth PNGs hold millimetres (``depth_unit_scale_factor`` metres per unit), as nerfstudio
+#: reads them; 0 is no depth, as is anything past 65.535 m.
+DEPTH_UNIT_M = 0.001
+
+
+@dataclass(frozen=True)
+class _View:
+    """One view's files, relative to the dataset's folder."""
+
+    image: str
+    mask: str | None
+    depth: str | None  # the 16-bit PNG; the EXR beside it has the same name
+    normal: str | None
+
+
+def _channel(pixels: Array, names: list[str], wanted: Sequence[str], frame: Path) -> Array:
+    missing = [c for c in wanted if c not in names]
+    if missing:
+        aov = "depth" if missing[0] == "Z" else "normal"
+        raise ValueError(
+            f"{frame}: no {missing[0]} channel: render the frames with the {aov} AOV "
+            f"(--aov {aov}) to export {aov}s"
+        )
+    return pixels[..., [names.index(c) for c in wanted]]
+
+
+def _view(
+    frame: Path, camera: FrameCamera, folder: Path, *, masks: bool, depth: bool, normals: bool
+) -> _View:
+    """A view's files from its premultiplied linear EXR: ``images/frame_NNNN.png`` (sRGB,
+    straight alpha over a transparent background), and as asked ``masks/`` (the alpha, 8
+    bits), ``depth/`` (EXR in metres and 16-bit PNG in millimetres, along the view axis) and
+    ``normals/`` (camera space, OpenGL axes, ``(n + 1) / 2`` in 8 bits; black where the pixel
+    sees nothing)."""
+    buffer = oiio.ImageBuf(str(frame))
+    names = list(buffer.spec().channelnames)
+    pixels = np.asarray(buffer.get_pixels(oiio.FLOAT), dtype=np.float64)
     rgb, alpha = pixels[..., :3], np.clip(pixels[..., 3:4], 0.0, 1.0)
     straight = np.divide(rgb, alpha, out=np.zeros_like(rgb), where=alpha > 1e-6)
     alpha8 = np.round(alpha * 255).astype(np.uint8)
-    image, mask = f"images/frame_{index:04d}.png", f"masks/frame_{index:04d}.png"
-    _write_png(folder / image, np.concatenate([_srgb(straight), alpha8], axis=-1))
-    _write_png(folder / mask, alpha8)
-    return image, mask
+    stem = f"frame_{camera.index:04d}"
+    view = _View(
+        f"images/{stem}.png",
+        f"masks/{stem}.png" if masks else None,
+        f"depth/{stem}.png" if depth else None,
+        f"normals/{stem}.png" if normals else None,
+    )
+    _write_image(folder / view.image, np.concatenate([_srgb(straight), alpha8], axis=-1))
+    if view.mask:
+        _write_image(folder / view.mask, alpha8)
+    if view.depth:
+        metres = _channel(pixels, names, ["Z"], frame)
+        _write_image(folder / view.depth.replace(".png", ".exr"), metres.astype(np.float32), ["Z"])
+        units = np.round(metres / DEPTH_UNIT_M)
+        _write_image(folder / view.depth, np.where(units <= 65535, units, 0).astype(np.uint16))
+    if view.normal:
+        world = _channel(pixels, names, ["N.X", "N.Y", "N.Z"], frame)
+        seen = np.linalg.norm(world, axis=-1, keepdims=True) > 0.5
+        camera_space = world @ camera.camera_to_world[:3, :3]  # the rotation's inverse
+        encoded = np.round((camera_space + 1.0) * 127.5) * seen
+        _write_image(folder / view.normal, np.clip(encoded, 0, 255).astype(np.uint8))
+    return view
 
 
-def _nerfstudio(cameras: list[FrameCamera], images: list[tuple[str, str]]) -> dict[str, object]:
+def _nerfstudio(cameras: list[FrameCamera], views: list[_View]) -> dict[str, object]:
     first = cameras[0]
     focal = focal_length_px(first)
+    frames = []
+    for camera, view in zip(cameras, views, strict=True):
+        frame: dict[str, object] = {
+            "file_path": view.image,
+            "transform_matrix": camera.camera_to_world.tolist(),
+        }
+        paths = {"mask_path": view.mask, "depth_file_path": view.depth,
+                 "normal_file_path": view.normal}  # fmt: skip
+        frames.append(frame | {key: path for key, path in paths.items() if path})
     return {
         "camera_model": "OPENCV",
         "fl_x": focal,
@@ -140,35 +208,29 @@ def _nerfstudio(cameras: list[FrameCamera], images: list[tuple[str, str]]) -> di
         "w": first.width,
         "h": first.height,
         "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
+        **({"depth_unit_scale_factor": DEPTH_UNIT_M} if views[0].depth else {}),
         "ply_file_path": "points3D.ply",
-        "frames": [
-            {
-                "file_path": image,
-                "mask_path": mask,
-                "transform_matrix": camera.camera_to_world.tolist(),
-            }
-            for camera, (image, mask) in zip(cameras, images, strict=True)
-        ],
+        "frames": frames,
     }  # fmt: skip
 
 
 def _nerf_synthetic(
-    cameras: list[FrameCamera], images: list[tuple[str, str]], views: list[int]
+    cameras: list[FrameCamera], views: list[_View], chosen: list[int]
 ) -> dict[str, object]:
     return {
         "camera_angle_x": math.radians(cameras[0].fov_x_deg),
         "frames": [
             {
-                "file_path": "./" + images[i][0].removesuffix(".png"),
+                "file_path": "./" + views[i].image.removesuffix(".png"),
                 "transform_matrix": cameras[i].camera_to_world.tolist(),
             }
-            for i in views
+            for i in chosen
         ],
     }
 
 
 def _colmap(
-    folder: Path, cameras: list[FrameCamera], images: list[tuple[str, str]], points: Array
+    folder: Path, cameras: list[FrameCamera], views: list[_View], points: Array
 ) -> list[str]:
     first = cameras[0]
     focal = focal_length_px(first)
@@ -179,10 +241,10 @@ def _colmap(
         encoding="utf-8",
     )
     lines = ["# IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME, then its (empty) POINTS2D"]
-    for number, (camera, (image, _)) in enumerate(zip(cameras, images, strict=True), start=1):
+    for number, (camera, view) in enumerate(zip(cameras, views, strict=True), start=1):
         q, t = colmap_pose(camera.camera_to_world)
         values = " ".join(repr(float(v)) for v in (*q, *t))
-        lines += [f"{number} {values} 1 {Path(image).name}", ""]
+        lines += [f"{number} {values} 1 {Path(view.image).name}", ""]
     (folder / "colmap" / "images.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
     rows = [
         f"{n} {x!r} {y!r} {z!r} 128 128 128 0"
@@ -205,6 +267,15 @@ def _ply(path: Path, points: Array) -> None:
     path.write_text(header + body, encoding="utf-8")
 
 
+def _has_channel(frame: Path, name: str) -> bool:
+    image = oiio.ImageInput.open(str(frame))
+    if image is None:
+        raise ValueError(f"{frame}: {oiio.geterror()}")
+    names = list(image.spec().channelnames)
+    image.close()
+    return name in names
+
+
 def export_dataset(
     frames: Path,
     usd: Path,
@@ -214,6 +285,9 @@ def export_dataset(
     split: Sequence[float] = (0.8, 0.1, 0.1),
     seed: int = 0,
     points: int = 10_000,
+    masks: bool = True,
+    depth: bool | None = None,
+    normals: bool | None = None,
 ) -> DatasetExport:
     """Write the rendered views in ``frames`` (``frame.NNNN.exr``) as a dataset in ``output``.
 
@@ -231,12 +305,18 @@ def export_dataset(
         For the split and the surface points.
     points : int
         Surface points for ``points3D.ply`` and COLMAP's ``points3D.txt``.
+    masks : bool
+        ``masks/``, from the alpha.
+    depth, normals : bool, optional
+        ``depth/`` and ``normals/``, from the frames' ``Z`` and ``N`` channels (the ``depth``
+        and ``normal`` AOVs); None: where the first frame has them.
 
     Raises
     ------
     ValueError
-        An unknown format, a split that does not sum to 1, no frames, or frames in which
-        the model turns (a drag's or a turntable's: only an orbit's views are exported).
+        An unknown format, a split that does not sum to 1, no frames, depth or normals asked
+        of frames without them, or frames in which the model turns (a drag's or a
+        turntable's rendered as such: their one camera does not say where each view is).
     """
     unknown = [f for f in formats if f not in FORMATS]
     if unknown:
@@ -251,23 +331,33 @@ def export_dataset(
     if turned:
         raise ValueError(
             f"{frames}: the model turns in these frames (frame {turned[0]} first), so their "
-            "cameras do not say where the views are: render an orbit (arcball-render orbit)"
+            "one camera does not say where each view is: render an orbit (arcball-render "
+            "orbit), or a drag or turntable job with a dataset, which moves the camera instead"
         )
+    depth = _has_channel(paths[0], "Z") if depth is None else depth
+    normals = _has_channel(paths[0], "N.X") if normals is None else normals
     output.mkdir(parents=True, exist_ok=True)
-    images = [_images(p, c.index, output) for p, c in zip(paths, cameras, strict=True)]
-    files = [name for pair in images for name in pair]
+    views = [
+        _view(p, c, output, masks=masks, depth=depth, normals=normals)
+        for p, c in zip(paths, cameras, strict=True)
+    ]
+    files = []
+    for view in views:
+        files += [name for name in (view.image, view.mask, view.normal) if name]
+        if view.depth:
+            files += [view.depth, view.depth.replace(".png", ".exr")]
     surface = surface_points(Usd.Stage.Open(str(usd)), points, seed)
     _ply(output / "points3D.ply", surface)
     files.append("points3D.ply")
     splits = split_views(len(cameras), split, seed)
     if "nerfstudio" in formats:
-        (output / "transforms.json").write_text(json.dumps(_nerfstudio(cameras, images), indent=1))
+        (output / "transforms.json").write_text(json.dumps(_nerfstudio(cameras, views), indent=1))
         files.append("transforms.json")
     if "nerf-synthetic" in formats:
-        for name, views in splits.items():
-            document = _nerf_synthetic(cameras, images, views)
+        for name, chosen in splits.items():
+            document = _nerf_synthetic(cameras, views, chosen)
             (output / f"transforms_{name}.json").write_text(json.dumps(document, indent=1))
             files.append(f"transforms_{name}.json")
     if "colmap" in formats:
-        files += _colmap(output, cameras, images, surface)
+        files += _colmap(output, cameras, views, surface)
     return DatasetExport(output, files, splits)

@@ -20,6 +20,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..analysis.compare import comparison_frames, comparison_options
 from ..assets import IngestLimits
 from ..motion import (
     DEFAULT_MAX_SAMPLES,
@@ -34,7 +35,7 @@ from ..motion import (
     plan_motion,
 )
 from ..render import samples_taken
-from ..rotation import frames_for
+from ..rotation import MODES, frames_for
 from ..usd import shipped_scenes
 from .assets import asset_id_of
 from .models import JobCreate
@@ -156,11 +157,13 @@ class JobCost:
     frames: int
     pixels: int
     spp: int
+    #: Pixel samples of the frames rendered besides the job's own (``compare_modes``).
+    extra: int = 0
 
     @property
     def budget(self) -> int:
-        """Pixels × spp × frames."""
-        return self.pixels * self.spp * self.frames
+        """Pixels × spp × frames, and the extra frames' pixel samples."""
+        return self.pixels * self.spp * self.frames + self.extra
 
 
 def _join(prefix: str, path: str) -> str:
@@ -296,7 +299,14 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
             raise AdmissionError([(field, message)])
     render = request.render
     spp = samples_taken(render.spp, render.sampler)
-    cost = JobCost(frames=frames, pixels=render.width * render.height, spp=spp)
+    extra = 0
+    if request.compare_modes:
+        if request.drag is None:
+            message = "only a drag has mappings to compare: leave it out of turntables and orbits"
+            raise AdmissionError([("compare_modes", message)])
+        small = comparison_options(request.render_options())
+        extra = len(MODES) * len(comparison_frames(frames)) * small.width * small.height * spp
+    cost = JobCost(frames=frames, pixels=render.width * render.height, spp=spp, extra=extra)
     checks = [
         (
             cost.pixels <= limits.max_pixels,

@@ -45,7 +45,7 @@ class JobArtifacts:
         digests = {
             relative: file_digest(folder / relative)
             for relative in keys
-            if relative == "animation.usda" or relative.startswith("scenes/")
+            if relative == "animation.usda" or relative.startswith(("scenes/", "compare-"))
         }
         self.store.put_bytes(self.key(job_id, INPUTS), json.dumps(digests).encode())
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from datetime import datetime
 from enum import StrEnum
 from typing import Annotated, Literal
@@ -239,6 +240,22 @@ class DatasetSpec(_Strict):
     )
     seed: JsonInt = Field(0, ge=0, le=2**32 - 1, description="For the split and the points.")
     points: JsonInt = Field(10_000, ge=1, le=100_000, description="Surface points sampled.")
+    masks: JsonBool = Field(True, description="masks/: the alpha, 8 bits.")
+    depth: JsonBool = Field(
+        True,
+        description="depth/: distance along the view axis of the surface each pixel's centre "
+        "sees, as EXR (metres) and 16-bit PNG (millimetres; 0: none). Renders the depth AOV.",
+    )
+    normals: JsonBool = Field(
+        True,
+        description="normals/: that surface's normal in camera space (OpenGL axes), "
+        "(n + 1) / 2 as 8-bit RGB; black: none. Renders the normal AOV.",
+    )
+
+    @property
+    def aovs(self) -> tuple[str, ...]:
+        """The AOVs the frames need for this export."""
+        return tuple(a for a, wanted in (("depth", self.depth), ("normal", self.normals)) if wanted)
 
     @field_validator("split")
     @classmethod
@@ -283,6 +300,12 @@ class JobCreate(_Strict):
         "camera-to-world poses in the model's coordinates, images with alpha, masks, "
         "surface points.",
     )
+    compare_modes: JsonBool = Field(
+        False,
+        description="A drag's only: also render it under every mapping (shoemake, sphere, "
+        "bell, holroyd) at thumbnail size, as compare-modes.png: one row per mapping, the "
+        "same 8 frames in each column.",
+    )
     progressive: JsonBool = Field(
         False,
         description="Render every frame as a draft first (the draft preset at this size, "
@@ -295,6 +318,13 @@ class JobCreate(_Strict):
         if [self.drag, self.turntable, self.orbit].count(None) != 2:
             raise ValueError("give exactly one of drag, turntable and orbit")
         return self
+
+    def render_options(self) -> RenderOptions:
+        """How the frames render: the render settings, with the AOVs the dataset needs."""
+        options = self.render.options()
+        if self.dataset is None:
+            return options
+        return replace(options, aovs=tuple(dict.fromkeys(options.aovs + self.dataset.aovs)))
 
     @property
     def kind(self) -> JobKind:

@@ -31,6 +31,7 @@ from typing import Any
 
 from distributed import Client, Future, wait
 
+from ..analysis.compare import COMPARISON_SHEET, comparison_frames, write_comparison_usds
 from ..datasets import export_dataset
 from ..motion import Animation, animation_document, animation_from_plan, turntable_animation
 from ..render import RenderOptions, write_previews
@@ -47,7 +48,7 @@ from .failpoints import failpoint
 from .models import DatasetSpec, FrameStatus, JobCreate, JobStatus
 from .retention import Retention
 from .store import JobRow, JobStore, StoredFrame
-from .tasks import CHUNK_STARTED, FRAMES_STORING, render_chunk
+from .tasks import CHUNK_STARTED, FRAMES_STORING, render_chunk, render_comparison_chunk
 
 __all__ = ["JobRunner"]
 
@@ -64,10 +65,12 @@ Outcome = tuple[JobStatus, str | None]
 
 @dataclass(frozen=True)
 class _Chunk:
-    """Frames rendered together, as drafts (a progressive job's first look) or finals."""
+    """Frames rendered together, as drafts (a progressive job's first look) or finals, or
+    the frames of a drag job's mapping comparison (its ``compare-modes.png``)."""
 
     frames: list[int]
     draft: bool = False
+    comparison: bool = False
 
 
 @dataclass
@@ -272,7 +275,7 @@ class JobRunner:
             running = min(ready, key=lambda r: r.rank)
             chunk, options = running.next_chunk()
             future = self.client.submit(
-                render_chunk,
+                render_comparison_chunk if chunk.comparison else render_chunk,
                 running.job.id,
                 running.inputs,
                 chunk.frames,
@@ -307,6 +310,9 @@ class JobRunner:
             results = future.result()
         except Exception as exc:
             error = f"{exc.__class__.__name__}: {exc}"
+            if chunk.comparison:
+                running.failures.append(f"compare_modes: {error}")
+                return
             if chunk.draft:  # the finals are still to come, and say what failed if they do
                 self.store.log_event(
                     running.job.id, "warning", {"drafts": chunk.frames, "error": error}
@@ -412,20 +418,36 @@ class JobRunner:
             )  # fmt: skip
             return written.time_samples
         animation = self._animation(request)
+        if request.compare_modes:
+            assert request.drag is not None
+            settings = request.animation
+            write_comparison_usds(
+                request.drag, scene, folder, fps=settings.fps,
+                tolerance_deg=settings.tolerance_deg, interpolation=settings.interpolation,
+                pivot=request.pivot,
+            )  # fmt: skip
         keyframes.write_text(json.dumps(animation_document(animation)), encoding="utf-8")
         failpoint("keyframes-written")
-        write_animation(animation, scene, usd, pivot=request.pivot, provenance=provenance)
+        # A dataset needs every frame's camera to say where its view is: the turn moves the
+        # camera instead of the model.
+        write_animation(
+            animation, scene, usd, pivot=request.pivot, provenance=provenance,
+            camera_motion=request.dataset is not None,
+        )  # fmt: skip
         return len(animation.frame_times)
 
     def _start(self, job: JobRow, request: JobCreate) -> _Running:
         """Prepare a job taken from the queue and split its outstanding frames into chunks."""
         if not job.prepared:
             self._prepare(job, request)
-        options = request.render.options()
+        options = request.render_options()
         frames = self.store.frames(job.id)
         pending = [f.index for f in frames if f.status != FrameStatus.done]
         chunks = self._chunks(pending, options)
         running = _Running(job, request, self.artifacts.inputs(job.id), _payload(options), chunks)
+        stored = self.artifacts.store.size(self.artifacts.key(job.id, COMPARISON_SHEET))
+        if request.compare_modes and stored is None:  # last: the job's own frames come first
+            chunks.append(_Chunk(comparison_frames(len(frames)), comparison=True))
         undrafted = [f.index for f in frames if f.version is None]
         activity = f"rendering {len(pending)} frames in {len(chunks)} chunks"
         if request.progressive and undrafted:
@@ -484,6 +506,9 @@ class JobRunner:
                 split=spec.split,
                 seed=spec.seed,
                 points=spec.points,
+                masks=spec.masks,
+                depth=spec.depth,
+                normals=spec.normals,
             )
             archive = folder / "dataset.zip"
             with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zipped:

@@ -19,12 +19,19 @@ from distributed import get_worker
 from distributed.utils import sync
 from pxr import Sdf, Usd
 
+from ..analysis.compare import COMPARISON_SHEET, render_comparison
 from ..render import THUMBNAIL_SUFFIX, FrameRenderer, RenderOptions, frame_path, render_animation
 from ..storage import InputCache, Store, StoreSpec
 from ..storage.artifacts import file_digest
 from .artifacts import JobArtifacts, JobInputs
 
-__all__ = ["CACHE_BYTES_ENV", "CHUNK_STARTED", "FRAMES_STORING", "render_chunk"]
+__all__ = [
+    "CACHE_BYTES_ENV",
+    "CHUNK_STARTED",
+    "FRAMES_STORING",
+    "render_chunk",
+    "render_comparison_chunk",
+]
 
 #: The Dask event topic on which a worker says it has begun a chunk: ``{"job", "frames"}``.
 #: The runner counts attempts from these, so a retry on another worker counts too.
@@ -65,6 +72,10 @@ def _renderer(usd_path: str, options: RenderOptions) -> tuple[Usd.Stage, FrameRe
     return _RENDERERS[key]
 
 
+def _render_options(options: dict[str, Any]) -> RenderOptions:
+    return RenderOptions(**{**options, "aovs": tuple(options["aovs"])})
+
+
 def render_chunk(
     job_id: str,
     inputs: JobInputs,
@@ -90,7 +101,7 @@ def render_chunk(
     worker.log_event(CHUNK_STARTED, {"job": job_id, "frames": indices, "draft": draft})
     store = _store(spec)
     folder = _cache().fetch(store, inputs.keys, inputs.digests)
-    render_options = RenderOptions(**{**options, "aovs": tuple(options["aovs"])})
+    render_options = _render_options(options)
     stage, renderer = _renderer(str(folder / "animation.usda"), render_options)
     scratch = Path(tempfile.mkdtemp(prefix="chunk-", dir=worker.local_directory))
     try:
@@ -122,5 +133,33 @@ def render_chunk(
         for digest, path in files.items():
             content.put(path, digest)
         return {"frames": frames, "report": list(result.report)}
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def render_comparison_chunk(
+    job_id: str,
+    inputs: JobInputs,
+    indices: list[int],
+    options: dict[str, Any],
+    spec: StoreSpec,
+    draft: bool = False,
+) -> dict[str, Any]:
+    """Render frames ``indices`` of a drag job under every mapping (its ``compare-MODE.usda``)
+    and store the sheet as its ``compare-modes.png``; called as :func:`render_chunk` is.
+
+    Returns
+    -------
+    dict
+        No frames, and no report (the job's own chunks give it).
+    """
+    worker = get_worker()
+    store = _store(spec)
+    folder = _cache().fetch(store, inputs.keys, inputs.digests)
+    scratch = Path(tempfile.mkdtemp(prefix="compare-", dir=worker.local_directory))
+    try:
+        sheet = render_comparison(folder, indices, _render_options(options), scratch / "sheet.png")
+        store.put_file(sheet, JobArtifacts(store).key(job_id, COMPARISON_SHEET))
+        return {"frames": [], "report": []}
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

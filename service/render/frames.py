@@ -26,7 +26,7 @@ from ..usd import animated_prims, read_animation
 from ..usd.geometry import transform_normals, transform_points
 from .denoise import denoise
 from .noise import PASS_SPP, relative_noise
-from .options import RENDERED_AOVS, RenderOptions
+from .options import RENDERED_AOVS, SURFACE_AOVS, RenderOptions
 from .output import (
     read_png,
     srgb_preview,
@@ -44,6 +44,7 @@ __all__ = [
     "FrameResult",
     "RenderResult",
     "Rendered",
+    "Surfaces",
     "frame_count",
     "frame_path",
     "render_animation",
@@ -88,6 +89,21 @@ class Rendered:
     pixels: Image
     spp: int
     noise: float | None
+
+
+@dataclass(frozen=True)
+class Surfaces:
+    """The surface each pixel's centre sees, in world space; zeros where it sees none."""
+
+    hit: NDArray[np.bool_]  # (H, W)
+    position: Image  # (H, W, 3)
+    normal: Image  # (H, W, 3), unit shading normals
+
+    def depth(self, camera_to_world: Array) -> Image:
+        """Distance along the view axis, (H, W); 0 where nothing is seen."""
+        world_to_camera = np.linalg.inv(camera_to_world)
+        camera_z = self.position @ world_to_camera[2, :3] + world_to_camera[2, 3]
+        return np.where(self.hit, -camera_z, 0.0).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -141,18 +157,23 @@ class FrameRenderer:
             else None
         )
         camera = self.translation.camera
+        surface = self.translation.surface_sensor
+        self._surface_params = None if surface is None else mi.traverse(surface)
         #: The camera-to-world matrix of the frame placed last (an orbit moves the camera).
         self.camera_to_world = camera.to_world
         self._camera_moves = camera.prim_path in {str(p.GetPath()) for p in animated_prims(stage)}
         if self._camera_moves:  # set as a parameter before frame 0, so no later frame compiles
             self._place_camera(camera.to_world)
-            self.params.update()
 
     def _place_camera(self, to_world: Array) -> None:
         # Mitsuba's camera looks down +Z with +X to the left of the image: USD's −X and −Z.
         self.camera_to_world = to_world
-        flipped = to_world @ np.diag([-1.0, 1.0, -1.0, 1.0])
-        self.params["sensor.to_world"] = self.mi.ScalarTransform4f(flipped.tolist())
+        flipped = self.mi.ScalarTransform4f((to_world @ np.diag([-1.0, 1.0, -1.0, 1.0])).tolist())
+        self.params["sensor.to_world"] = flipped
+        if self._surface_params is not None:
+            self._surface_params["to_world"] = flipped
+            self._surface_params.update()
+        self.params.update()
 
     @property
     def fps(self) -> float:
@@ -164,7 +185,6 @@ class FrameRenderer:
         if self._camera_moves and camera is not None:
             self._place_camera(transforms[camera])
         if not self.translation.moving:
-            self.params.update()
             return
         assert self._float is not None
         for mesh in self.translation.moving:
@@ -196,6 +216,22 @@ class FrameRenderer:
             return beauty
         aovs = mi.render(scene, spp=spp, seed=opaque, integrator=self.translation.aov_integrator)
         return np.concatenate([beauty, np.asarray(aovs, dtype=np.float32)], axis=-1)
+
+    def surfaces(self) -> Surfaces:
+        """What each pixel's centre sees, for the frame placed last: one surface per pixel,
+        no filter, no blend (``options.surface_aovs`` asks for this pass)."""
+        mi, translation = self.mi, self.translation
+        pixels = np.asarray(
+            mi.render(
+                translation.scene,
+                sensor=translation.surface_sensor,
+                integrator=translation.surface_integrator,
+                spp=1,
+            ),
+            dtype=np.float32,
+        )
+        hit = pixels[..., 0] > 0
+        return Surfaces(hit, pixels[..., 1:4] * hit[..., None], pixels[..., 4:7] * hit[..., None])
 
     def render_frame(self, index: int) -> Rendered:
         """Frame ``index`` as the options ask: ``spp`` samples, or passes of
@@ -262,20 +298,22 @@ def rendered_aov(pixels: Image, options: RenderOptions, name: str) -> Image:
     raise KeyError(name)
 
 
-def exr_pixels(pixels: Image, options: RenderOptions, camera_to_world: Array) -> Image:
+def exr_pixels(
+    pixels: Image, options: RenderOptions, surfaces: Surfaces | None, camera_to_world: Array
+) -> Image:
     """RGBA and the asked-for AOVs, in ``options.channel_names()`` order.
 
-    Every channel stays premultiplied by alpha, as Mitsuba filters them; depth is the
-    distance along the view axis, affine in the position, so it is premultiplied too.
+    RGBA and the albedo are filtered and premultiplied by alpha, as Mitsuba renders them;
+    depth, normals and positions are the surface's at each pixel's centre (:class:`Surfaces`).
     """
     layers = [pixels[..., :4]]
     for aov in options.aovs:
         if aov == "depth":
-            position = rendered_aov(pixels, options, "position")
-            world_to_camera = np.linalg.inv(camera_to_world)
-            alpha = pixels[..., 3:4]
-            camera_z = position @ world_to_camera[2, :3] + alpha[..., 0] * world_to_camera[2, 3]
-            layers.append(-camera_z[..., None])
+            assert surfaces is not None
+            layers.append(surfaces.depth(camera_to_world)[..., None])
+        elif aov in SURFACE_AOVS:
+            assert surfaces is not None
+            layers.append(getattr(surfaces, aov))
         else:
             layers.append(rendered_aov(pixels, options, aov))
     return np.concatenate(layers, axis=-1)
@@ -412,9 +450,16 @@ def render_animation(
                 **({"arcball:noise": rendered.noise} if rendered.noise is not None else {}),
             }
             path = frame_path(folder, index)
-            exr = exr_pixels(pixels, options, renderer.camera_to_world)
+            surfaces = renderer.surfaces() if options.surface_aovs else None
+            exr = exr_pixels(pixels, options, surfaces, renderer.camera_to_world)
             writer.submit(
-                write_exr, path, exr, options.channel_names(), metadata, float32=options.float32
+                write_exr,
+                path,
+                exr,
+                options.channel_names(),
+                metadata,
+                float32=options.float32,
+                float32_channels=options.float32_channels(),
             )
             if options.png or preview or thumbnails:
                 image = srgb_preview(pixels[..., :4])

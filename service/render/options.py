@@ -12,6 +12,7 @@ __all__ = [
     "MAX_SPP",
     "RENDERED_AOVS",
     "SAMPLERS",
+    "SURFACE_AOVS",
     "RenderOptions",
     "parse_frame_range",
     "samples_taken",
@@ -33,12 +34,16 @@ AOVS: dict[str, tuple[str, ...]] = {
     "albedo": ("albedo.R", "albedo.G", "albedo.B"),
     "position": ("P.X", "P.Y", "P.Z"),
 }
-#: What Mitsuba's ``aov`` integrator renders for them. Depth is not Mitsuba's ``depth``
-#: (measured from the near clipping plane) but the view-axis distance, from the position.
+#: Data rather than pictures: each pixel's value is that of the one surface its centre sees
+#: (0 where it sees none), never a blend across a silhouette, so that depth lifts a pixel onto
+#: the model. Depth is the distance along the view axis (from the position), not Mitsuba's
+#: ``depth`` (along the ray).
+SURFACE_AOVS = ("depth", "normal", "position")
+#: What Mitsuba's ``aov`` integrator renders, filtered and premultiplied like the beauty pass:
+#: the albedo, and the denoiser's guides (which must be filtered as the noisy image is).
 RENDERED_AOVS: dict[str, tuple[str, int]] = {
-    "normal": ("sh_normal", 3),
     "albedo": ("albedo", 3),
-    "position": ("position", 3),
+    "normal": ("sh_normal", 3),
 }
 
 
@@ -105,11 +110,17 @@ class RenderOptions:
 
     @property
     def render_aovs(self) -> tuple[str, ...]:
-        """The AOVs Mitsuba renders: for those asked, and albedo and normals to denoise with."""
-        wanted = ["position" if a == "depth" else a for a in self.aovs]
+        """The filtered AOVs Mitsuba renders: the albedo if asked, and albedo and normals to
+        denoise with."""
+        wanted = [a for a in self.aovs if a not in SURFACE_AOVS]
         if self.denoise:
             wanted += ["albedo", "normal"]
         return tuple(dict.fromkeys(wanted))
+
+    @property
+    def surface_aovs(self) -> tuple[str, ...]:
+        """The asked-for AOVs read from the surface each pixel's centre sees."""
+        return tuple(a for a in self.aovs if a in SURFACE_AOVS)
 
     @property
     def adaptive(self) -> bool:
@@ -131,6 +142,11 @@ class RenderOptions:
     def channel_names(self) -> list[str]:
         """The EXR's channels: RGBA, then each asked-for AOV's."""
         return ["R", "G", "B", "A", *(c for a in self.aovs for c in AOVS[a])]
+
+    def float32_channels(self) -> list[str]:
+        """The channels kept in 32 bits whatever ``float32`` says: depth and position, which
+        are measurements (half float has 2 mm steps at 3 m)."""
+        return [c for a in self.aovs if a in ("depth", "position") for c in AOVS[a]]
 
 
 def samples_taken(spp: int, sampler: str) -> int:

@@ -60,6 +60,7 @@ def write_exr(
     metadata: Mapping[str, Any],
     *,
     float32: bool = False,
+    float32_channels: Sequence[str] = (),
 ) -> None:
     """One OpenEXR frame: half float (or 32-bit), zip compressed, alpha, metadata.
 
@@ -72,10 +73,17 @@ def write_exr(
     metadata : mapping
         Attribute name → int, float, str, or a 4×4 array (written as a matrix).
     float32 : bool
+    float32_channels : sequence of str
+        Channels kept in 32 bits even in a half-float file (depth: half float has 2 mm
+        steps at 3 m).
     """
     height, width, count = pixels.shape
     spec = oiio.ImageSpec(width, height, count, oiio.FLOAT if float32 else oiio.HALF)
     spec.channelnames = tuple(channels)
+    if float32_channels and not float32:
+        spec.channelformats = tuple(
+            oiio.TypeDesc(oiio.FLOAT if c in float32_channels else oiio.HALF) for c in channels
+        )
     spec.alpha_channel = 3
     spec.attribute("compression", "zip")
     for name, value in metadata.items():

@@ -62,6 +62,10 @@ class Translation:
     camera: CameraSetup
     report: list[str] = field(default_factory=list)
     triangles: int = 0
+    #: The camera and integrator of the surface pass (:func:`_surface_pass`); None without
+    #: surface AOVs.
+    surface_sensor: Any = None
+    surface_integrator: Any = None
 
 
 class _Materials:
@@ -231,6 +235,22 @@ def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
     return mi.load_dict({"type": "aov", "aovs": aovs})
 
 
+#: What the surface pass reads: Mitsuba's ``depth`` (along the ray, 0 where nothing is hit)
+#: tells a hit, and the view-axis depth comes from the position.
+SURFACE_CHANNELS = "hit:depth,position:position,normal:sh_normal"
+
+
+def _surface_pass(mi: Any, camera: CameraSetup, options: RenderOptions) -> tuple[Any, Any]:
+    """The scene's camera again, sampling each pixel once at its centre (a stratified sampler
+    without jitter) into a box-filtered film: every pixel holds the surface its centre sees."""
+    if not options.surface_aovs:
+        return None, None
+    sensor = _sensor(mi, camera, options)
+    sensor["film"]["rfilter"] = {"type": "box"}
+    sensor["sampler"] = {"type": "stratified", "jitter": False, "sample_count": 1}
+    return mi.load_dict(sensor), mi.load_dict({"type": "aov", "aovs": SURFACE_CHANNELS})
+
+
 def _sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, Any]:
     m = camera.to_world
     origin = m[:3, 3]
@@ -352,6 +372,7 @@ def translate_stage(
             **lights,
         }
     )
+    surface_sensor, surface_integrator = _surface_pass(mi, camera, options)
     return Translation(
         scene=scene,
         aov_integrator=_aov_integrator(mi, options),
@@ -359,6 +380,8 @@ def translate_stage(
         camera=camera,
         report=report,
         triangles=triangles,
+        surface_sensor=surface_sensor,
+        surface_integrator=surface_integrator,
     )
 
 

@@ -27,7 +27,7 @@ from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux
 from .. import __version__
 from ..motion import MAX_KEY_STEP_DEG, Animation
 from ..motion.orbits import orbit_poses
-from ..rotation import angle_between, euler_curve_from_quaternions, slerp
+from ..rotation import angle_between, euler_curve_from_quaternions, matrix_from_quaternion, slerp
 from ..rotation.euler import SEQUENCES
 from ..rotation.quaternion import Array
 from .scenes import PIVOT_OP, Scene, copy_scene
@@ -54,6 +54,8 @@ _ROTATE_OPS = {
 }  # USD's rotateYZX turns about Y first, then Z, then X: scipy's extrinsic "yzx"
 _DEFAULT_FOV_DEG = 30.0
 _ENVIRONMENT = "/World/Environment"
+#: The camera an orbit, or a turn moved onto the camera, renders through.
+ORBIT_CAMERA = "/World/OrbitCamera"
 _APERTURE_MM = 24.0
 
 
@@ -164,8 +166,8 @@ def _model_root(scene: Scene) -> tuple[str, list[str]]:
     return str(roots[0].GetPath()), skipped
 
 
-def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> None:
-    """A camera on +Z looking down −Z that sees the model's bounds in every orientation."""
+def _turning_radius(lower: Array, upper: Array) -> float:
+    """The radius about the origin of the sphere a box stays in however it turns."""
     corners = np.array(
         [
             [x, y, z]
@@ -174,18 +176,24 @@ def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> 
             for z in (lower[2], upper[2])
         ]
     )
-    radius = float(np.max(np.linalg.norm(corners, axis=1))) or 1.0
+    return float(np.max(np.linalg.norm(corners, axis=1))) or 1.0
+
+
+def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> None:
+    """A camera on +Z looking down −Z that sees the model's bounds in every orientation."""
+    radius = _turning_radius(lower, upper)
     camera, distance = _define_camera(stage, path, radius, _DEFAULT_FOV_DEG)
     camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, distance))
 
 
 def _define_camera(
-    stage: Usd.Stage, path: str, radius: float, fov_deg: float
+    stage: Usd.Stage, path: str, radius: float, fov_deg: float, distance: float | None = None
 ) -> tuple[UsdGeom.Camera, float]:
     """A square-aperture perspective camera of ``fov_deg`` at ``path``, and the distance from
-    which a sphere of ``radius`` fits its view cone (its clipping range holds the sphere)."""
+    which a sphere of ``radius`` fits its view cone (or the ``distance`` given); its clipping
+    range holds the sphere seen from there."""
     half_fov = math.radians(fov_deg) / 2
-    distance = 1.05 * radius / math.sin(half_fov)
+    distance = 1.05 * radius / math.sin(half_fov) if distance is None else distance
     camera = UsdGeom.Camera.Define(stage, path)
     camera.CreateProjectionAttr(UsdGeom.Tokens.perspective)
     camera.CreateHorizontalApertureAttr(_APERTURE_MM)
@@ -257,6 +265,7 @@ def write_animation(
     rotation_op: str = "orient",
     pivot: str = "center",
     provenance: Mapping[str, Any] | None = None,
+    camera_motion: bool = False,
 ) -> WrittenAnimation:
     """Write ``animation`` on ``scene`` as a USD stage at ``output`` (``.usda`` or ``.usdc``).
 
@@ -276,6 +285,13 @@ def write_animation(
         layer places it; ``"origin"``: about its own origin. Shipped scenes turn as made.
     provenance : mapping, optional
         Extra entries for ``customLayerData["arcball"]``, e.g. ``drag_sha256``.
+    camera_motion : bool
+        Keep the model, its lights and the environment still and move the camera instead:
+        at each frame, the scene camera carried by the inverse of the object's turn (about
+        the world origin, as the object turns), as ``/World/OrbitCamera``. Each frame then
+        looks as it would with the object turned, lit as if the lights turned with it, and
+        every frame's camera says where its view is (a dataset's need). The ground is left
+        out: it would swing about the model.
 
     Returns
     -------
@@ -292,6 +308,9 @@ def write_animation(
         )
 
     def author(stage: Usd.Stage) -> tuple[int, list[str]]:
+        if camera_motion:
+            _hide_ground(stage)
+            return _author_camera_motion(stage, animation.frame_orientations)
         xform = UsdGeom.Xform(stage.GetPrimAtPath("/World/Object"))
         return _author_rotation(xform, animation, rotation_op)
 
@@ -304,7 +323,13 @@ def write_animation(
         "keyframes": len(animation.key_times),
         "max_error_deg": math.degrees(animation.max_error),
         **(provenance or {}),
-    }
+        **(
+            {"camera_motion": "the object's turn as the inverse motion of the camera, "
+             "one time sample per frame"}
+            if camera_motion
+            else {}
+        ),
+    }  # fmt: skip
     frames = len(animation.frame_times)
     return _write_stage(scene, Path(output), animation.fps, frames, pivot, author, about)
 
@@ -344,9 +369,7 @@ def write_orbit(
 
     def author(stage: Usd.Stage) -> tuple[int, list[str]]:
         if not ground:
-            floor = stage.GetPrimAtPath(f"{_ENVIRONMENT}/Ground")
-            if floor:
-                floor.SetActive(False)
+            _hide_ground(stage)
         return _author_orbit(stage, np.asarray(directions, dtype=np.float64), roll_deg)
 
     about = {
@@ -362,23 +385,57 @@ def write_orbit(
     return _write_stage(scene, Path(output), fps, len(directions), pivot, author, about)
 
 
-def _author_orbit(stage: Usd.Stage, directions: Array, roll_deg: float) -> tuple[int, list[str]]:
+def _hide_ground(stage: Usd.Stage) -> None:
+    floor = stage.GetPrimAtPath(f"{_ENVIRONMENT}/Ground")
+    if floor:
+        floor.SetActive(False)
+
+
+def _retire_cameras(stage: Usd.Stage) -> tuple[float, Array]:
+    """Deactivate the stage's cameras; return the first one's horizontal field of view in
+    degrees and its camera-to-world matrix (column vectors)."""
     cameras = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
-    fov = _DEFAULT_FOV_DEG
+    fov, to_world = _DEFAULT_FOV_DEG, np.eye(4)
     if cameras:
         gf = UsdGeom.Camera(cameras[0]).GetCamera(Usd.TimeCode.Default())
         fov = math.degrees(2.0 * math.atan(gf.horizontalAperture / (2.0 * gf.focalLength)))
+        to_world = np.array(gf.transform, dtype=np.float64).T  # USD: row vectors
     for prim in cameras:
         prim.SetActive(False)
+    return fov, to_world
+
+
+def _object_bounds(stage: Usd.Stage) -> tuple[Array, Array]:
     bounds = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
     box = bounds.ComputeWorldBound(stage.GetPrimAtPath("/World/Object")).ComputeAlignedRange()
-    lower, upper = np.array(box.GetMin()), np.array(box.GetMax())
-    centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
-    camera, distance = _define_camera(stage, "/World/OrbitCamera", radius, fov)
+    return np.array(box.GetMin()), np.array(box.GetMax())
+
+
+def _author_poses(camera: UsdGeom.Camera, poses: Array) -> int:
+    """One time sample per frame of ``poses`` (camera-to-world, shape (N, 4, 4))."""
     op = camera.AddTransformOp()
-    for frame, pose in enumerate(orbit_poses(directions, centre, distance, roll_deg)):
+    for frame, pose in enumerate(poses):
         op.Set(Gf.Matrix4d(pose.T.tolist()), Usd.TimeCode(frame))  # USD: row vectors
-    return len(directions), []
+    return len(poses)
+
+
+def _author_orbit(stage: Usd.Stage, directions: Array, roll_deg: float) -> tuple[int, list[str]]:
+    fov, _ = _retire_cameras(stage)
+    lower, upper = _object_bounds(stage)
+    centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
+    camera, distance = _define_camera(stage, ORBIT_CAMERA, radius, fov)
+    return _author_poses(camera, orbit_poses(directions, centre, distance, roll_deg)), []
+
+
+def _author_camera_motion(stage: Usd.Stage, orientations: Array) -> tuple[int, list[str]]:
+    """The scene camera carried about the origin by the inverse of each frame's turn."""
+    fov, to_world = _retire_cameras(stage)
+    radius = _turning_radius(*_object_bounds(stage))
+    distance = float(np.linalg.norm(to_world[:3, 3]))
+    camera, _ = _define_camera(stage, ORBIT_CAMERA, radius, fov, distance)
+    turns = np.tile(np.eye(4), (len(orientations), 1, 1))
+    turns[:, :3, :3] = matrix_from_quaternion(orientations)
+    return _author_poses(camera, np.swapaxes(turns, 1, 2) @ to_world), []
 
 
 def _write_stage(
