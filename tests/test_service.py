@@ -679,6 +679,11 @@ def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
             backward = np.array(frame["transform_matrix"])[:3, 2]
             assert np.allclose(backward, direction, atol=1e-6)  # each looks back at the model
         assert archive.read("masks/frame_0000.png")[:4] == b"\x89PNG"
+        one = client.get(f"/v1/jobs/{job['id']}/dataset/depth/frame_0001.exr")
+        assert one.headers["content-type"] == "image/x-exr"
+        assert one.content == archive.read("depth/frame_0001.exr")  # the files one by one too
+        missing = client.get(f"/v1/jobs/{job['id']}/dataset/depth/frame_0099.exr")
+        assert missing.status_code == 404 and "no file 'depth/frame_0099.exr'" in missing.text
         assert transforms["depth_unit_scale_factor"] == 0.001  # depth and normals by default
         assert {"depth/frame_0004.png", "depth/frame_0004.exr", "normals/frame_0004.png"} <= names
         # A turntable with a dataset moves the camera, not the model: its views export too.

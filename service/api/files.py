@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import zipfile
 from collections.abc import Iterator
+from pathlib import PurePosixPath
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
@@ -20,7 +21,7 @@ from ..storage import Store
 from .jobs import frame_public, frames_public
 from .problems import Problem, problems
 from .state import AppState, Job, State
-from .stored import stored_file
+from .stored import MEDIA_TYPES, stored_file
 
 __all__ = ["router"]
 
@@ -90,6 +91,36 @@ def dataset_zip(request: Request, job: Job, state: State, redirect: Redirect = F
     .json`` (NeRF-synthetic), ``colmap/*.txt``, ``images/``, ``masks/``, ``depth/`` (EXR in
     metres, 16-bit PNG in millimetres), ``normals/`` (camera space), ``points3D.ply``."""
     return _job_file(request, job, state, "dataset.zip", redirect)
+
+
+@router.get(
+    "/dataset/{name:path}",
+    response_class=Response,
+    responses={200: {"content": {"application/octet-stream": {}}, "description": "The file."}},
+)
+def dataset_file(job: Job, state: State, name: str) -> Response:
+    """One file of the job's ``dataset.zip`` by its path there (``transforms.json``,
+    ``images/frame_0000.png``, ``depth/frame_0000.exr`` …), read from the stored zip."""
+    store, key = state.artifacts.store, state.artifacts.key(job.id, "dataset.zip")
+    if store.size(key) is None:
+        raise Problem(404, f"job {job.id} has no dataset (it did not ask for one, or is not done)")
+    file = store.open(key)
+    archive = zipfile.ZipFile(file)
+    try:
+        member = archive.getinfo(name)
+    except KeyError:
+        archive.close()
+        file.close()
+        raise Problem(404, f"the dataset of job {job.id} has no file {name!r}") from None
+
+    def read() -> Iterator[bytes]:
+        with file, archive, archive.open(member) as data:
+            while block := data.read(1 << 20):
+                yield block
+
+    media_type = MEDIA_TYPES.get(PurePosixPath(name).suffix, "application/octet-stream")
+    headers = {"Content-Length": str(member.file_size)}
+    return StreamingResponse(read(), media_type=media_type, headers=headers)
 
 
 @router.get("/preview.mp4", **download("video/mp4"))

@@ -25,6 +25,7 @@ MEDIA_TYPES = {
     ".gif": "image/gif",
     ".mp4": "video/mp4",
     ".zip": "application/zip",
+    ".txt": "text/plain; charset=utf-8",
 }
 
 #: How long a presigned URL stays valid.

@@ -274,14 +274,15 @@ class JobRunner:
                 return
             running = min(ready, key=lambda r: r.rank)
             chunk, options = running.next_chunk()
+            job_id, inputs = running.job.id, running.inputs
+            task, arguments = (
+                (render_comparison_chunk, (self.spec, job_id, inputs, options, chunk.frames))
+                if chunk.comparison
+                else (render_chunk, (job_id, inputs, chunk.frames, options, self.spec, chunk.draft))
+            )
             future = self.client.submit(
-                render_comparison_chunk if chunk.comparison else render_chunk,
-                running.job.id,
-                running.inputs,
-                chunk.frames,
-                options,
-                self.spec,
-                chunk.draft,
+                task,
+                *arguments,
                 pure=False,
                 retries=self.retries,
                 priority=running.job.priority,

@@ -138,15 +138,10 @@ def render_chunk(
 
 
 def render_comparison_chunk(
-    job_id: str,
-    inputs: JobInputs,
-    indices: list[int],
-    options: dict[str, Any],
-    spec: StoreSpec,
-    draft: bool = False,
+    spec: StoreSpec, job_id: str, inputs: JobInputs, options: dict[str, Any], indices: list[int]
 ) -> dict[str, Any]:
     """Render frames ``indices`` of a drag job under every mapping (its ``compare-MODE.usda``)
-    and store the sheet as its ``compare-modes.png``; called as :func:`render_chunk` is.
+    and store the sheet as its ``compare-modes.png``.
 
     Returns
     -------
