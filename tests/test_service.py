@@ -181,6 +181,15 @@ def test_batch_of_three_turntables(server: Server) -> None:
         for job in current["jobs"]:
             assert client.get(f"/v1/jobs/{job['id']}/frames/2.exr").status_code == 200
         assert client.get("/v1/batches/0123456789abcdef").status_code == 404
+        # Orbits, each with its dataset, batch as turntables do.
+        orbits = {"scenes": ["die", "globe"], "orbit": {"views": 2}, "renders": [TINY],
+                  "dataset": {"format": ["colmap"], "points": 5}}  # fmt: skip
+        batch = client.post("/v1/batches", json=orbits).json()
+        for job in batch["jobs"]:
+            assert job["kind"] == "orbit"
+            wait_for(client, job["id"], ("succeeded",))
+            download = client.get(f"/v1/jobs/{job['id']}/dataset/colmap/images.txt")
+            assert download.status_code == 200 and "frame_0001.png" in download.text
 
 
 def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:

@@ -1,4 +1,5 @@
-"""Batches: many turntables (scenes × render settings) submitted at once, followed together."""
+"""Batches: many turntables or orbits (scenes × render settings) submitted at once, followed
+together."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Response
 
 from ..jobs.admission import AdmissionError
-from ..jobs.models import BatchCreate, BatchPublic, JobKind, JobStatus
+from ..jobs.models import BatchCreate, BatchPublic, JobStatus
 from ..jobs.store import JobRow, NewJob, request_digest
 from .jobs import (
     IdempotencyKey,
@@ -59,7 +60,8 @@ def submit_batch(
     response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> BatchPublic:
-    """Queue one turntable job per scene and render setting; each is priced as a job is."""
+    """Queue one turntable (or orbit) job per scene and render setting; each is priced as a
+    job is."""
     body = request.model_dump(mode="json")
     owner = caller.name
     found = (
@@ -75,9 +77,7 @@ def submit_batch(
                 raise _in_batch(exc, request, index) from None
         check_capacity_for(state, owner, [cost.frames for cost in costs])
         specs = [
-            NewJob(
-                job.model_dump(mode="json"), JobKind.turntable, job.scene, job.priority, c.frames
-            )
+            NewJob(job.model_dump(mode="json"), job.kind, job.scene, job.priority, c.frames)
             for job, c in zip(jobs, costs, strict=True)
         ]
         batch_id, created = state.store.create_batch(body, specs, idempotency_key, owner)

@@ -334,11 +334,13 @@ class JobCreate(_Strict):
 
 
 class BatchCreate(_Strict):
-    """Many turntables at once: every scene with every render setting."""
+    """Many turntables, or orbits, at once: every scene with every render setting."""
 
     scenes: list[SceneName] = Field(min_length=1, max_length=50)
     pivot: Pivot = Field("center", description=_PIVOT)
     turntable: TurntableSpec = Field(default_factory=TurntableSpec)
+    orbit: OrbitSpec | None = Field(None, description="Orbits instead of turntables.")
+    dataset: DatasetSpec | None = Field(None, description="A dataset.zip for each job.")
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
     renders: list[RenderSettings] = Field(
         default_factory=lambda: [RenderSettings()], min_length=1, max_length=20
@@ -349,7 +351,9 @@ class BatchCreate(_Strict):
     def jobs(self) -> list[JobCreate]:
         return [
             JobCreate(
-                turntable=self.turntable,
+                turntable=self.turntable if self.orbit is None else None,
+                orbit=self.orbit,
+                dataset=self.dataset,
                 scene=scene,
                 pivot=self.pivot,
                 animation=self.animation,
