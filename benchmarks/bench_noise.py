@@ -2,8 +2,10 @@
 
 For the knot and the globe, an 8-frame turntable at ``--size``²: each frame's reference is a
 ``--reference-spp`` frame with the same integrator and sampler (what the frames converge to,
-the clamp included: its bias is bench_fireflies' to measure; the reference's own error is
-a fraction of the smallest target). Each frame is then rendered to targets of 0.1, 0.05 and 0.02, plain
+the clamp included: its bias is bench_fireflies' to measure), rendered as two independent
+halves whose difference estimates its own error, which is taken out of each frame's (errors
+that are independent add in quadrature; at 4 096 spp the knot's is about 0.006, a third of
+the smallest target). Each frame is then rendered to targets of 0.1, 0.05 and 0.02, plain
 and with ``denoise`` (the target then holds for the denoised frame), and the run reports the
 samples frames took, their estimates, their true relative RMS error against the reference,
 the worst frame's error over the target, and the seconds per frame.
@@ -23,6 +25,7 @@ from pxr import Usd
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
 from service.render.frames import denoised_rgb
+from service.render.noise import relative_noise
 from service.usd import read_animation, resolve_scene, write_animation
 
 TARGETS = (0.1, 0.05, 0.02)
@@ -47,6 +50,28 @@ def frames(
     return out
 
 
+def references(stage: Usd.Stage, options: RenderOptions) -> list[tuple[np.ndarray, float]]:
+    """Each frame's reference, as two independent halves averaged, and its own relative
+    RMS error, estimated from them."""
+    start = stage.GetStartTimeCode()
+    motion = read_animation(stage, [start + i for i in range(FRAMES)])
+    renderer = FrameRenderer(stage, options)
+    out = []
+    for index in range(FRAMES):
+        renderer.move({path: m[index] for path, m in motion.transforms.items()})
+        a, b = (renderer.render(seed)[..., :3].astype(np.float64) for seed in (index, 1000 + index))
+        out.append(((a + b) / 2, relative_noise(a, b)))
+    return out
+
+
+def true_error(pixels: np.ndarray, truth: np.ndarray, truth_error: float) -> float:
+    """The relative RMS error of ``pixels``, the reference's own taken out: independent
+    errors add in quadrature."""
+    mean = float(truth.mean())
+    squared = float(np.mean((pixels - truth) ** 2)) - (truth_error * mean) ** 2
+    return float(np.sqrt(max(squared, 0.0))) / mean
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -64,9 +89,13 @@ def main() -> None:
         ).path
         stage = Usd.Stage.Open(str(usd))
 
-        reference = RenderOptions(**size, spp=args.reference_spp, pixel_filter="box")
-        truths = [pixels for pixels, *_ in frames(stage, reference)]
-        print(f"{scene}: {FRAMES} frames at {args.size}², each against its own reference")
+        half = RenderOptions(**size, spp=args.reference_spp // 2, pixel_filter="box")
+        truths = references(stage, half)
+        own = [e for _, e in truths]
+        print(
+            f"{scene}: {FRAMES} frames at {args.size}², each against its own reference, whose "
+            f"own error ({min(own):.4f}–{max(own):.4f}) is taken out"
+        )
         print(
             f"  {'target':>6s} {'denoise':>7s} {'spp':>11s} {'estimate':>13s} "
             f"{'true error':>13s} {'worst/target':>12s} {'s/frame':>7s}"
@@ -78,8 +107,8 @@ def main() -> None:
                 spp = [s for _, s, _, _ in rendered]
                 estimates = [e or 0.0 for _, _, e, _ in rendered]
                 errors = [
-                    float(np.sqrt(np.mean((pixels - truth) ** 2)) / truth.mean())
-                    for (pixels, *_), truth in zip(rendered, truths, strict=True)
+                    true_error(pixels, truth, truth_error)
+                    for (pixels, *_), (truth, truth_error) in zip(rendered, truths, strict=True)
                 ]
                 worst = max(errors, key=lambda e: abs(e / target - 1.0))
                 seconds = float(np.mean([t for *_, t in rendered[1:]]))

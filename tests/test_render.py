@@ -22,6 +22,7 @@ from service.render import (
     render_animation,
     samples_taken,
 )
+from service.render.noise import pass_noise, relative_noise
 from service.render.output import read_png
 from service.render.presets import DEFAULT_PRESET, preset_settings
 from service.render.variant import probe_variant, select_variant
@@ -545,6 +546,17 @@ def test_a_noise_target_is_reached_as_a_reference_measures_it(scene: str, tmp_pa
     assert 0.8 <= error / target <= 1.2, (
         f"{scene}: {frame.spp} spp, {error:.4f} against the reference"
     )
+
+
+def test_the_passes_spread_measures_what_two_halves_do_and_the_noise_one_knows() -> None:
+    rng = np.random.default_rng(4)
+    passes = rng.normal(1.0, 0.3, size=(2, 64, 64, 3))
+    total, squares = passes.sum(axis=0), np.square(passes).sum(axis=0)
+    assert pass_noise(total, squares, 2) == pytest.approx(relative_noise(*passes), rel=1e-12)
+    passes = rng.normal(1.0, 0.3, size=(16, 64, 64, 3))  # the mean of 16 has σ 0.3 / 4
+    total, squares = passes.sum(axis=0), np.square(passes).sum(axis=0)
+    assert pass_noise(total, squares, 16) == pytest.approx(0.3 / 4, rel=0.02)
+    assert pass_noise(np.zeros((4, 4, 3)), np.zeros((4, 4, 3)), 2) == 0.0  # black
 
 
 def test_a_time_budget_stops_a_frame(tilted_turntable: Path) -> None:

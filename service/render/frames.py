@@ -25,7 +25,7 @@ from ..rotation.quaternion import Array
 from ..usd import animated_prims, read_animation
 from ..usd.geometry import transform_normals, transform_points
 from .denoise import denoise
-from .noise import PASS_SPP, relative_noise
+from .noise import MIN_PASSES, PASS_SPP, pass_noise, relative_noise
 from .options import RENDERED_AOVS, SURFACE_AOVS, RenderOptions
 from .output import (
     read_png,
@@ -235,13 +235,16 @@ class FrameRenderer:
 
     def render_frame(self, index: int) -> Rendered:
         """Frame ``index`` as the options ask: ``spp`` samples, or passes of
-        :data:`~service.render.noise.PASS_SPP` until the noise target, the time budget or
-        ``spp`` is reached, whichever comes first.
+        :data:`~service.render.noise.PASS_SPP` until the noise target (from
+        :data:`~service.render.noise.MIN_PASSES` passes on), the time budget or ``spp`` is
+        reached, whichever comes first. The noise is estimated from the passes' spread
+        (:func:`~service.render.noise.pass_noise`) after each pair.
 
-        With ``denoise``, the target holds for the denoised frame: the two halves are
-        denoised and compared. OIDN costs more than a pass, so it runs only where the plain
-        estimate, scaled by what denoising did at the last comparison, says the target is
-        met; the first pair is always compared, to learn that ratio.
+        With ``denoise``, the target holds for the denoised frame: the two halves (even and
+        odd passes) are denoised and compared, and the ratio of their difference to the
+        plain halves' scales the estimate. OIDN costs more than a pass, so it runs only
+        where the estimate, scaled by the last ratio, says the target is met; the first pair
+        is always compared, to learn it.
         """
         options = self.options
         if not options.adaptive:
@@ -249,6 +252,7 @@ class FrameRenderer:
         per_pass = max(1, min(PASS_SPP, options.spp // 2))
         began = time.perf_counter()
         halves = [np.zeros(0), np.zeros(0)]
+        squares = np.zeros((options.height, options.width, 3))
         passes = 0
         gain: float | None = None  # denoised noise / plain noise, at the last comparison
         while True:
@@ -256,23 +260,24 @@ class FrameRenderer:
             pixels = self._render_pass(seed, per_pass).astype(np.float64)
             half = passes % 2
             halves[half] = pixels if passes < 2 else halves[half] + pixels
+            squares = squares + np.square(pixels[..., :3])
             passes += 1
             if half == 0:
                 continue
-            pairs = passes // 2
-            a, b = halves[0] / pairs, halves[1] / pairs
-            noise = relative_noise(a[..., :3], b[..., :3])
+            noise = pass_noise(halves[0][..., :3] + halves[1][..., :3], squares, passes)
             if options.denoise and (
                 gain is None or (options.noise is not None and noise * gain <= options.noise)
             ):
-                plain = noise
-                noise = relative_noise(denoised_rgb(a, options), denoised_rgb(b, options))
-                gain = noise / plain if plain > 0 else 1.0
-            elif gain is not None:
+                pairs = passes // 2
+                a, b = halves[0] / pairs, halves[1] / pairs
+                plain = relative_noise(a[..., :3], b[..., :3])
+                denoised = relative_noise(denoised_rgb(a, options), denoised_rgb(b, options))
+                gain = denoised / plain if plain > 0 else 1.0
+            if gain is not None:
                 noise *= gain  # the estimate on the denoised frame's terms
             spent = time.perf_counter() - began
             if (
-                (options.noise is not None and noise <= options.noise)
+                (options.noise is not None and noise <= options.noise and passes >= MIN_PASSES)
                 or (options.time_budget_s is not None and spent >= options.time_budget_s)
                 or (passes + 2) * per_pass > options.spp
             ):
