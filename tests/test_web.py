@@ -250,6 +250,7 @@ def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> No
     page.fill("#spp", "1")
     page.fill("#fps", "6")
     page.uncheck("#progressive")  # the frames are shown once the job is done
+    page.check("#compare")  # and the drag under every mapping, linked with them
     page.evaluate(
         """() => {
             window.statusLog = [];
@@ -270,7 +271,7 @@ def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> No
     frames = int(page.locator("#flip-frame").get_attribute("max") or 0) + 1
     assert frames == page.locator("#progress").evaluate("p => p.max") >= 2
     links = page.locator("#links a")
-    assert links.count() == 6
+    assert links.count() == 7 and links.nth(6).text_content() == "Every mapping side by side"
     for href in links.evaluate_all("links => links.map(a => a.href)"):
         assert httpx.get(href).status_code == 200, href
 

@@ -83,8 +83,9 @@ export function showFrames(job, frames, fps) {
  * @param {{id: string, links: Record<string, string>}} job
  * @param {{version?: string | null, links?: {png?: string}}[]} frames
  * @param {number} fps
+ * @param {boolean} compared whether the job rendered the drag under every mapping too
  */
-export function showResults(job, frames, fps) {
+export function showResults(job, frames, fps, compared) {
   if (!showFrames(job, frames, fps)) {
     showError(new Error(`Job ${job.id} finished without frames to show.`));
     return;
@@ -96,6 +97,7 @@ export function showResults(job, frames, fps) {
     ["Preview GIF", job.links.preview],
     ["Preview video (MP4)", job.links.video],
     ["Keyframes (JSON)", job.links.keyframes],
+    ...(compared ? [["Every mapping side by side", `${job.links.self}/compare-modes.png`]] : []),
   ];
   element("links").replaceChildren(
     ...links.map(([label, href]) => {

@@ -17,6 +17,7 @@ function renderRequest() {
     scene: select("scene").value,
     animation: { fps: Number(input("fps").value) },
     progressive: input("progressive").checked,
+    compare_modes: input("compare").checked,
     render: {
       width,
       height,
@@ -69,14 +70,15 @@ function showProgress(job, done, total) {
 /**
  * When the event stream is gone for good (the browser gave up on it), ask once a second.
  * @param {any} job
+ * @param {{compare_modes: boolean}} request
  */
-function pollJob(job) {
+function pollJob(job, request) {
   stopFollowing?.();
   const timer = setInterval(async () => {
     try {
       const now = await service.getJob(job.id);
       showProgress(job, now.frames_done, now.frames_total);
-      if (now.status !== "queued" && now.status !== "running") jobStatus(job, now);
+      if (now.status !== "queued" && now.status !== "running") jobStatus(job, now, request);
     } catch (error) {
       showError(error);
     }
@@ -87,14 +89,16 @@ function pollJob(job) {
 /**
  * @param {any} job
  * @param {{status: string, error?: string | null}} data
+ * @param {{compare_modes: boolean}} request
  */
-async function jobStatus(job, data) {
+async function jobStatus(job, data, request) {
   if (data.status === "running") setJobStatus(`Job ${job.id}: running.`);
   if (data.status === "succeeded") {
     endJob();
     setJobStatus(`Job ${job.id}: done.`);
     try {
-      showResults(job, await service.jobFrames(job.id), Number(input("fps").value));
+      const frames = await service.jobFrames(job.id);
+      showResults(job, frames, Number(input("fps").value), request.compare_modes);
     } catch (error) {
       showError(error);
     }
@@ -157,9 +161,9 @@ async function submit() {
     },
     frameError: (data) =>
       setJobStatus(`Job ${job.id}: frames ${data.frames.join(", ")} failed (${data.error}); retrying.`),
-    status: (data) => jobStatus(job, data),
+    status: (data) => jobStatus(job, data, request),
     shutdown: () => setJobStatus(`Job ${job.id}: the service is restarting; the job goes on when it is back.`),
-    lost: (closed) => closed && pollJob(job),
+    lost: (closed) => closed && pollJob(job, request),
   });
 }
 
