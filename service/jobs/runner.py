@@ -446,8 +446,9 @@ class JobRunner:
         pending = [f.index for f in frames if f.status != FrameStatus.done]
         chunks = self._chunks(pending, options)
         running = _Running(job, request, self.artifacts.inputs(job.id), _payload(options), chunks)
-        stored = self.artifacts.store.size(self.artifacts.key(job.id, COMPARISON_SHEET))
-        if request.compare_modes and stored is None:  # last: the job's own frames come first
+        sheet = self.artifacts.key(job.id, COMPARISON_SHEET)
+        if request.compare_modes and self.artifacts.store.size(sheet) is None:
+            # Last: the job's own frames come first.
             chunks.append(_Chunk(comparison_frames(len(frames)), comparison=True))
         undrafted = [f.index for f in frames if f.version is None]
         activity = f"rendering {len(pending)} frames in {len(chunks)} chunks"
