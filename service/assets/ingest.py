@@ -24,7 +24,6 @@ from ..storage.artifacts import file_digest
 from ..usd import Scene, validate_stage
 from ..usd.geometry import gprim_arrays
 from .archive import unpack
-from .convert import mesh_to_usd
 from .formats import FORMATS, MESH_FORMATS, check_format
 from .limits import AssetError, IngestLimits
 from .normalise import WRAPPER, asset_scene, write_wrapper
@@ -210,6 +209,9 @@ def ingest(
     warnings: list[str] = []
     converted: set[str] = set()
     if root_format in MESH_FORMATS:
+        # trimesh (with networkx) takes a third of a second to import: only for meshes.
+        from .convert import mesh_to_usd
+
         root, converted, warnings = mesh_to_usd(folder, root, root_format, limits)
         if root_format in _UNITLESS and up_axis is None and meters_per_unit is None:
             warnings.append(
