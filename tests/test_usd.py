@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -302,6 +303,24 @@ def test_user_model_without_camera_gets_one_that_sees_it(tmp_path: Path) -> None
             point = object_world @ corner
             assert frustum.Intersects(Gf.Vec3d(*point[:3]))
     assert [p for p in stage.Traverse() if p.HasAPI(UsdLux.LightAPI)]
+
+
+def test_animations_side_by_side_copy_a_users_scene_once(tmp_path: Path) -> None:
+    (tmp_path / "model").mkdir()
+    scene = resolve_scene(user_model(tmp_path / "model" / "thing.usda"))
+    animation = turntable_animation(frames=2)
+    write_animation(animation, scene, tmp_path / "out" / "a.usda")
+    copied = tmp_path / "out" / "scenes" / scene.name / "thing.usda"
+    stamp = copied.stat()
+    marked = copied.read_bytes().replace(b"Thing", b"THING")  # same size, same mtime
+    copied.write_bytes(marked)
+    os.utime(copied, ns=(stamp.st_atime_ns, stamp.st_mtime_ns))
+    write_animation(animation, scene, tmp_path / "out" / "b.usda")
+    assert copied.read_bytes() == marked  # left alone: a copy of the same file already
+    (tmp_path / "model" / "thing.usda").touch()  # the user's file changed: copied again
+    write_animation(animation, resolve_scene(tmp_path / "model" / "thing.usda"),
+                    tmp_path / "out" / "c.usda")  # fmt: skip
+    assert copied.read_bytes() != marked
 
 
 def test_user_cameras_and_lights_stay_put_outside_the_turning_object(tmp_path: Path) -> None:

@@ -174,6 +174,17 @@ def copy_scene(scene: Scene, folder: Path) -> Path:
         except ValueError:
             continue
         target = folder / relative
+        if _same_file(source, target):  # copied already, for another animation beside it
+            continue
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(source, target)
     return folder / scene.path.name
+
+
+def _same_file(source: Path, target: Path) -> bool:
+    """Whether ``target`` is a copy of ``source`` by ``copy2``: its size and mtime."""
+    try:
+        theirs, ours = target.stat(), source.stat()
+    except FileNotFoundError:
+        return False
+    return theirs.st_size == ours.st_size and theirs.st_mtime_ns == ours.st_mtime_ns
