@@ -23,7 +23,7 @@ from service.jobs.admission import (
     check_capacity,
     frames_for,
 )
-from service.jobs.models import JobCreate
+from service.jobs.models import JobCreate, RenderSettings
 from service.motion import animation_from_plan, parse_drag_path, plan_motion
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
@@ -111,6 +111,11 @@ def test_a_job_is_priced_by_its_frames_pixels_and_samples() -> None:
     with pytest.raises(AdmissionError) as info:
         admit_job(job.model_copy(update={"scene": "teapot"}), Limits())
     assert info.value.problems[0][0] == "scene"
+    # What the sampler takes is what is priced: 50 orthogonal samples are 11².
+    rounded = job.model_copy(update={"render": RenderSettings(spp=50, sampler="orthogonal")})
+    assert admit_job(rounded, Limits()).spp == 121
+    compared = job.model_copy(update={"compare_modes": True})  # 4 mappings × 8 thumbnails more
+    assert admit_job(compared, Limits()).budget > cost.budget
 
 
 def test_capacity() -> None:

@@ -600,10 +600,13 @@ def test_samples_taken_is_what_mitsubas_samplers_take() -> None:
 def test_stratified_samples_are_closer_to_the_reference(knot_stage: Usd.Stage) -> None:
     reference = knot_frame(knot_stage, 1024, 99, integrator="path")
     errors = {
-        sampler: rmse(knot_frame(knot_stage, 16, 1, sampler=sampler), reference)
+        sampler: np.mean(
+            [rmse(knot_frame(knot_stage, 25, s, sampler=sampler), reference) for s in (1, 2)]
+        )
         for sampler in SAMPLERS
     }
     assert errors["multijitter"] < 0.8 * errors["independent"], errors
+    assert errors["orthogonal"] < 0.9 * errors["multijitter"], errors  # 25 = 5²: as many
 
 
 def test_a_frame_records_the_samples_the_sampler_took(

@@ -62,8 +62,9 @@ Integrator = Annotated[
 Sampler = Annotated[
     str,
     typer.Option(
-        help="multijitter (stratified in each pixel; may round --spp up: 50 takes 56) or "
-        "independent."
+        help="multijitter (stratified in each pixel; may round --spp up: 50 takes 56), "
+        "independent, or orthogonal (the least noise per second from 25 spp; takes p² "
+        "samples, p prime: 48 takes 49, 50 takes 121)."
     ),
 ]
 ClampIndirect = Annotated[

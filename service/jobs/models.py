@@ -130,10 +130,12 @@ class RenderSettings(_Strict):
         "clamped_path",
         description="clamped_path: firefly control; path: Mitsuba's, unbiased (for references).",
     )
-    sampler: Literal["multijitter", "independent"] = Field(
+    sampler: Literal["multijitter", "independent", "orthogonal"] = Field(
         "multijitter",
         description="multijitter: stratified within each pixel (less noise at equal spp, which "
-        "it may round up: 50 takes 56); independent: uniform random samples.",
+        "it may round up: 50 takes 56); independent: uniform random samples; orthogonal: "
+        "stratified in every pair of dimensions, the least noise per second at 25 spp and "
+        "more, taking p² samples for a prime p (48 takes 49, 50 takes 121).",
     )
     clamp_indirect: JsonFloat = Field(
         10.0, ge=0, le=1e6, description="Most light an indirect path may carry; 0: no clamping."

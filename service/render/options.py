@@ -24,9 +24,12 @@ MAX_SPP = 65536
 #: Mitsuba's unbiased ``path``, for reference renders.
 INTEGRATORS = ("clamped_path", "path")
 #: ``multijitter`` (the default: correlated multi-jittered samples, stratified within each
-#: pixel; on the knot at 64 spp it has a third of ``independent``'s RMSE in the same time) or
-#: ``independent`` (uniform random samples).
-SAMPLERS = ("multijitter", "independent")
+#: pixel; on the knot at 64 spp it has a third of ``independent``'s RMSE in the same time),
+#: ``independent`` (uniform random samples) or ``orthogonal`` (orthogonal-array samples,
+#: stratified in every pair of dimensions; ``p²`` of them for a prime ``p``, and each costs
+#: more: for one frame's samples, not for a noise target's passes of 4; see
+#: ``benchmarks/bench_samplers.py``).
+SAMPLERS = ("multijitter", "independent", "orthogonal")
 #: AOV name → the channel names compositors expect.
 AOVS: dict[str, tuple[str, ...]] = {
     "depth": ("Z",),
@@ -154,11 +157,17 @@ def samples_taken(spp: int, sampler: str) -> int:
 
     ``multijitter`` stratifies a pixel on a grid of ``b`` rows, ``b = ⌊√spp⌋``, and rounds
     ``spp`` up to fill it (7 → 8, 50 → 56); squares and counts up to 4 are taken as asked.
+    ``orthogonal`` takes ``p²`` for the least prime ``p ≥ √spp`` (48 → 49, 50 → 121).
     """
-    if sampler != "multijitter":
-        return spp
-    rows = math.isqrt(spp)
-    return -(-spp // rows) * rows
+    if sampler == "multijitter":
+        rows = math.isqrt(spp)
+        return -(-spp // rows) * rows
+    if sampler == "orthogonal":
+        prime = max(2, math.isqrt(spp - 1) + 1)
+        while any(prime % d == 0 for d in range(2, math.isqrt(prime) + 1)):
+            prime += 1
+        return prime * prime
+    return spp
 
 
 def parse_frame_range(text: str | None, frame_count: int) -> list[int]:
