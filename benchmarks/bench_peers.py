@@ -10,7 +10,8 @@ and indirect clamp, no denoiser and no adaptive sampling, and reports:
     with 4 … 512 spp and once with ``--reference-spp`` (its own reference); the error a frame
     has is its RMS difference from that reference over the reference's mean, and the time
     each renderer needs to reach the error arcball-render's ``--spp`` frame has is read off
-    its curve (interpolated on log–log axes, or extrapolated as 1/√spp past its last point);
+    its curve (interpolated on log–log axes, or extrapolated as 1/√spp past its last point),
+    and the same for arcball-render with ``--sampler orthogonal``;
   - seconds for the whole process to write 8 frames, start-up included: the
     ``arcball-render render`` command against Blender's process.
 Blender's USD import converts UsdLux intensities by its own factors (a sun's strength is 4×
@@ -38,7 +39,7 @@ import OpenImageIO as oiio
 from pxr import Usd, UsdLux
 
 from service.motion import turntable_animation
-from service.render import FrameRenderer, RenderOptions
+from service.render import FrameRenderer, RenderOptions, samples_taken
 from service.usd import resolve_scene, write_animation
 
 ROOT = Path(__file__).parents[1]
@@ -117,9 +118,12 @@ def seconds_to_reach(curve: list[tuple[int, float, float]], target: float) -> fl
     return seconds * (error / target) ** 2  # error ∝ 1/√spp, time ∝ spp
 
 
-def ours(stage: Usd.Stage, size: int, spp: int, seed: int) -> tuple[np.ndarray, float]:
+def ours(
+    stage: Usd.Stage, size: int, spp: int, seed: int, sampler: str = "multijitter"
+) -> tuple[np.ndarray, float]:
     """A frame of arcball-render in this process (compiled first) and its seconds."""
-    renderer = FrameRenderer(stage, RenderOptions(width=size, height=size, spp=spp))
+    options = RenderOptions(width=size, height=size, spp=spp, sampler=sampler)
+    renderer = FrameRenderer(stage, options)
     renderer.render(seed)
     began = time.perf_counter()
     pixels = renderer.render(seed + 1)
@@ -184,6 +188,12 @@ def main() -> None:
         our_curve.append((spp, spent, relative_error(pixels, our_reference)))
     target = next(e for spp, _, e in our_curve if spp == args.spp)
     their_time, our_time = (seconds_to_reach(c, target) for c in (cycles_curve, our_curve))
+    # The orthogonal sampler, to the same error: its counts are what it takes (p², p prime).
+    orthogonal_curve = []
+    for spp in sorted({samples_taken(spp, "orthogonal") for spp in LADDER}):
+        pixels, spent = ours(stage, q, spp, 1, "orthogonal")
+        orthogonal_curve.append((spp, spent, relative_error(pixels, our_reference)))
+    orthogonal_time = seconds_to_reach(orthogonal_curve, target)
 
     print(f"knot turntable, {args.threads} threads, max depth {MAX_DEPTH}, clamp 10, no denoiser")
     print(
@@ -194,6 +204,7 @@ def main() -> None:
     rows = [
         (f"s/frame at {args.spp} spp, {args.size}²", their_frame, our_frame),
         (f"s/frame to {target:.3f} relative error, {q}²", their_time, our_time),
+        ("  the same, --sampler orthogonal", their_time, orthogonal_time),
         (f"whole process, 8 frames at {args.spp} spp, {args.size}²", their_process, our_process),
     ]
     for name, theirs, own in rows:
@@ -201,6 +212,7 @@ def main() -> None:
     print(f"  error by spp at {q}² (Cycles / arcball-render):")
     for (spp, _, theirs), (_, _, own) in zip(cycles_curve, our_curve, strict=True):
         print(f"    {spp:4d}  {theirs:.4f} / {own:.4f}")
+    print("  orthogonal: " + ", ".join(f"{spp} spp {e:.4f}" for spp, _, e in orthogonal_curve))
 
 
 if __name__ == "__main__":
