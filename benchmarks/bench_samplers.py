@@ -1,7 +1,7 @@
 """Samplers at equal sample counts: which leaves the least noise for the time it takes?
 
 For the knot and the globe, frame 2 of a turntable at ``--size``²: a ``--reference-spp``
-reference (multi-jittered, box filter), then each sampler at 25, 49 and 121 spp (squares of
+reference (multi-jittered, through ``--pixel-filter``, box by default), then each sampler at 25, 49 and 121 spp (squares of
 primes, which every sampler here takes as asked), three seeds each. Printed: relative RMSE,
 seconds a frame, and the efficiency against ``multijitter`` at the same count,
 ``(error² × seconds)`` of multijitter over that of the sampler: above 1, the sampler reaches a
@@ -53,9 +53,10 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=128)
     parser.add_argument("--reference-spp", type=int, default=8192)
     parser.add_argument("--scenes", default="knot,globe")
+    parser.add_argument("--pixel-filter", default="box", choices=("box", "gaussian"))
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-samplers-"))
-    size = {"width": args.size, "height": args.size, "pixel_filter": "box"}
+    size = {"width": args.size, "height": args.size, "pixel_filter": args.pixel_filter}
     for scene in args.scenes.split(","):
         usd = write_animation(
             turntable_animation(frames=8), resolve_scene(scene), work / scene / "a.usda"
