@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -32,16 +33,22 @@ TARGETS = (0.1, 0.05, 0.02)
 FRAMES = 8
 
 
+def placed(stage: Usd.Stage, options: RenderOptions) -> Iterator[tuple[int, FrameRenderer]]:
+    """A renderer with each of the turntable's frames placed in turn."""
+    start = stage.GetStartTimeCode()
+    motion = read_animation(stage, [start + i for i in range(FRAMES)])
+    renderer = FrameRenderer(stage, options)
+    for index in range(FRAMES):
+        renderer.move({path: m[index] for path, m in motion.transforms.items()})
+        yield index, renderer
+
+
 def frames(
     stage: Usd.Stage, options: RenderOptions
 ) -> list[tuple[np.ndarray, int, float | None, float]]:
     """Each frame's RGB (denoised when asked), samples, estimate and seconds."""
-    start = stage.GetStartTimeCode()
-    motion = read_animation(stage, [start + i for i in range(FRAMES)])
-    renderer = FrameRenderer(stage, options)
     out = []
-    for index in range(FRAMES):
-        renderer.move({path: m[index] for path, m in motion.transforms.items()})
+    for index, renderer in placed(stage, options):
         began = time.perf_counter()
         frame = renderer.render_frame(index)
         pixels = denoised_rgb(frame.pixels, options) if options.denoise else frame.pixels
@@ -53,12 +60,8 @@ def frames(
 def references(stage: Usd.Stage, options: RenderOptions) -> list[tuple[np.ndarray, float]]:
     """Each frame's reference, as two independent halves averaged, and its own relative
     RMS error, estimated from them."""
-    start = stage.GetStartTimeCode()
-    motion = read_animation(stage, [start + i for i in range(FRAMES)])
-    renderer = FrameRenderer(stage, options)
     out = []
-    for index in range(FRAMES):
-        renderer.move({path: m[index] for path, m in motion.transforms.items()})
+    for index, renderer in placed(stage, options):
         a, b = (renderer.render(seed)[..., :3].astype(np.float64) for seed in (index, 1000 + index))
         out.append(((a + b) / 2, relative_noise(a, b)))
     return out
