@@ -121,7 +121,11 @@ class RenderSettings(_Strict):
         6, ge=1, le=64, description="Longest light path, in bounces." + _FROM_PRESET
     )
     aovs: list[Literal["depth", "normal", "albedo", "position"]] = Field(
-        default_factory=list, max_length=4
+        default_factory=list,
+        max_length=4,
+        description="Layers in each EXR: depth (Z, along the view axis), normal (N, world "
+        "space) and position (P) of the surface each pixel's centre sees, 0 where none, "
+        "unfiltered; albedo, filtered like RGBA.",
     )
     denoise: JsonBool = Field(
         False, description="Denoise with Intel Open Image Denoise." + _FROM_PRESET
