@@ -267,13 +267,13 @@ def _ply(path: Path, points: Array) -> None:
     path.write_text(header + body, encoding="utf-8")
 
 
-def _has_channel(frame: Path, name: str) -> bool:
+def _channel_names(frame: Path) -> list[str]:
     image = oiio.ImageInput.open(str(frame))
     if image is None:
         raise ValueError(f"{frame}: {oiio.geterror()}")
     names = list(image.spec().channelnames)
     image.close()
-    return name in names
+    return names
 
 
 def export_dataset(
@@ -334,8 +334,9 @@ def export_dataset(
             "one camera does not say where each view is: render an orbit (arcball-render "
             "orbit), or a drag or turntable job with a dataset, which moves the camera instead"
         )
-    depth = _has_channel(paths[0], "Z") if depth is None else depth
-    normals = _has_channel(paths[0], "N.X") if normals is None else normals
+    channels = _channel_names(paths[0])
+    depth = "Z" in channels if depth is None else depth
+    normals = "N.X" in channels if normals is None else normals
     output.mkdir(parents=True, exist_ok=True)
     views = [
         _view(p, c, output, masks=masks, depth=depth, normals=normals)

@@ -260,7 +260,7 @@ class FrameRenderer:
             pixels = self._render_pass(seed, per_pass).astype(np.float64)
             half = passes % 2
             halves[half] = pixels if passes < 2 else halves[half] + pixels
-            squares = squares + np.square(pixels[..., :3])
+            squares += np.square(pixels[..., :3])
             passes += 1
             if half == 0:
                 continue
