@@ -12,6 +12,7 @@ from fastapi.middleware.cors import CORSMiddleware
 
 from .. import __version__
 from ..accounts import RateLimiter, TokenStore
+from ..assets.isolated import start_checker
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.assets import AssetLibrary
 from ..jobs.retention import Retention
@@ -20,10 +21,12 @@ from ..jobs.store import JobStore
 from ..jobs.webhooks import Notifier
 from ..motion import compile_reduction
 from . import analysis, assets, batches, catalog, files, jobs, session
+from .head import HeadAsGet
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
 from .settings import Settings
 from .state import AppState, authenticate
+from .streams import EventStreams
 from .web import mount_web
 
 __all__ = ["begin_stop", "create_app"]
@@ -51,6 +54,7 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         compile_reduction()
+        start_checker()
         cluster = None
         if settings.scheduler:
             client = Client(settings.scheduler, security=settings.tls.security())
@@ -94,8 +98,11 @@ def create_app(settings: Settings) -> FastAPI:
         )
         rate = settings.limits.max_requests_per_minute
         limiter = RateLimiter(rate) if rate else None
+        streams = EventStreams(
+            settings.limits.max_event_streams, settings.limits.max_event_streams_per_owner
+        )
         app.state.arcball = AppState(
-            settings, store, artifacts, runner, retention, tokens, library, limiter
+            settings, store, artifacts, runner, retention, tokens, library, streams, limiter
         )
         notifier.start()
         runner.start()
@@ -138,6 +145,7 @@ def create_app(settings: Settings) -> FastAPI:
         )
     if settings.allowed_hosts:
         app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)
+    app.add_middleware(HeadAsGet)
     app.include_router(catalog.health)
     app.include_router(session.router)
     for module in (catalog, analysis, jobs, batches, files, assets):

@@ -1,9 +1,11 @@
 """Uploaded models: ``POST /v1/assets`` and the routes that list, show, preview and delete them.
 
-An upload's body is read as it arrives into a file under the data folder, counted against
-``max_upload_bytes``; it is then checked and normalised on a thread (:mod:`service.assets`)
-and stored only once it has passed everything. An upload cut off, or refused, leaves
-nothing behind.
+An upload first takes one of the checking slots (or is told to come back), so that a body is
+never spooled for a check that could not run. The body is then read as it arrives into a
+file under the data folder, counted against ``max_upload_bytes`` (a stalled body is ended at
+the socket, :mod:`service.api.connections`); it is checked and normalised in a child process held to the conversion limits
+(:mod:`service.assets.isolated`), and stored only once it has passed everything. An upload
+cut off, stalled or refused leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -25,11 +27,13 @@ from pydantic import BaseModel, Field
 from starlette.datastructures import UploadFile
 from starlette.formparsers import MultiPartException, MultiPartParser
 
-from ..assets import CONTENT_TYPES, AssetError, as_rendered, asset_scene, format_of, ingest
+from ..assets import CONTENT_TYPES, AssetError, format_of, ingest
+from ..assets.isolated import ChildLimits, run_isolated
+from ..assets.previews import asset_preview
 from ..jobs.assets import ASSET_PREFIX
 from ..jobs.store import AssetRow
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES
-from .catalog import PreviewMeshPublic, preview_document
+from .catalog import PreviewMeshPublic, preview_public
 from .problems import Problem, problems
 from .state import Caller, RateLimited, State
 
@@ -157,15 +161,13 @@ async def _file_part(request: Request, body: Path, folder: Path) -> tuple[Path, 
     return target, part.filename or "", part.content_type
 
 
-def _ingest(path: Path, name: str, fmt: str, folder: Path, state: State, **options: Any) -> Any:
-    try:
-        return ingest(path, name, fmt, folder, state.settings.limits.ingest_limits(), **options)
-    except AssetError:
-        raise
-    except Exception as exc:  # a hostile file can make any parser raise: it is still a 422
-        _log.warning("upload %s refused by an unexpected error", name, exc_info=True)
-        reason = str(exc).strip().splitlines()[-1][:300] if str(exc).strip() else ""
-        raise AssetError(f"{name}: cannot be read ({type(exc).__name__}: {reason})") from None
+def _child_limits(state: State) -> ChildLimits:
+    limits = state.settings.limits
+    return ChildLimits(
+        memory_bytes=limits.max_conversion_memory_bytes,
+        seconds=limits.max_conversion_seconds,
+        file_bytes=2 * limits.max_upload_unpacked_bytes + limits.max_upload_bytes,
+    )
 
 
 async def _read(request: Request, folder: Path, name: str | None, limit: int) -> _Upload:
@@ -179,29 +181,33 @@ async def _read(request: Request, folder: Path, name: str | None, limit: int) ->
     return _Upload(body, Path(name or "upload").name, media, size)
 
 
-async def _check(upload: _Upload, folder: Path, state: State, **options: Any) -> Any:
-    """The upload checked and normalised on a thread, or a problem that says why not."""
+def _checking_slot() -> None:
     if not _CHECKING.acquire(blocking=False):
         raise Problem(
             503, "other uploads are being checked; try again", headers={"Retry-After": "2"}
         )
+
+
+async def _check(upload: _Upload, folder: Path, state: State, **options: Any) -> Any:
+    """The upload checked and normalised in a child process, or a problem that says why not."""
     try:
         fmt = format_of(upload.name, upload.media_type)
         folder.mkdir()
-        work = partial(_ingest, upload.path, upload.name, fmt, folder, state, **options)
+        limits = state.settings.limits.ingest_limits()
+        args = (upload.path, upload.name, fmt, folder, limits)
+        what = f"checking {upload.name}"
+        work = partial(run_isolated, ingest, args, _child_limits(state), what, **options)
         return await anyio.to_thread.run_sync(work)
     except AssetError as exc:
         errors = [{"path": "body", "message": str(exc)}]
         raise Problem(exc.status, str(exc), errors=errors) from None
-    finally:
-        _CHECKING.release()
 
 
 @router.post(
     "",
     status_code=201,
     response_model=AssetPublic,
-    responses=problems(413, 415, 422, 429, 503),
+    responses=problems(409, 413, 415, 422, 429, 503),
     openapi_extra=_upload_body(),
 )
 async def upload_asset(
@@ -228,6 +234,7 @@ async def upload_asset(
     ``application/octet-stream`` with ``?name=model.glb``), or as the ``file`` part of a
     multipart form. The same bytes uploaded again give the same asset.
     """
+    _checking_slot()
     folder = state.settings.data_dir / "uploads" / uuid.uuid4().hex
     try:
         folder.mkdir(parents=True)
@@ -235,10 +242,14 @@ async def upload_asset(
         options = {"up_axis": up_axis, "meters_per_unit": meters_per_unit}
         asset = await _check(upload, folder / "work", state, **options)
         known = state.assets.get(asset.id, caller.name) is not None
-        row = await anyio.to_thread.run_sync(
-            state.assets.add, asset, caller.name, upload.name, upload.size
-        )
+        try:
+            row = await anyio.to_thread.run_sync(
+                state.assets.add, asset, caller.name, upload.name, upload.size
+            )
+        except AssetError as exc:
+            raise Problem(exc.status, str(exc)) from None
     finally:
+        _CHECKING.release()
         await anyio.to_thread.run_sync(partial(shutil.rmtree, folder, ignore_errors=True))
     response.status_code = 200 if known else 201
     response.headers["Location"] = f"{UPLOAD_PATH}/{row.id}"
@@ -271,11 +282,12 @@ def get_asset(state: State, caller: Caller, asset_id: str) -> AssetPublic:
 
 
 @lru_cache(maxsize=16)
-def _preview(asset_id: str, package: Path, max_triangles: int) -> PreviewMeshPublic:
-    # The package is named by its content: one id always previews the same. The preview is of
-    # the model as a job renders it, with the camera and lights a job adds.
-    with as_rendered(asset_scene(package, f"asset-{asset_id[:12]}")) as scene:
-        return preview_document(scene, f"{ASSET_PREFIX}{asset_id}", max_triangles)
+def _preview(asset_id: str, package: Path, max_triangles: int, limits: ChildLimits) -> Any:
+    # The package is named by its content: one id always previews the same. Simplifying a
+    # model costs what the model costs, so it runs in a child held to the conversion limits.
+    with _CHECKING:
+        what = f"the preview of asset {asset_id[:12]}"
+        return run_isolated(asset_preview, (asset_id, package, max_triangles), limits, what)
 
 
 @router.get(
@@ -289,7 +301,11 @@ def get_asset_preview_mesh(
 ) -> PreviewMeshPublic:
     """A simplified copy of the model framed by the auto camera, as the scenes' preview-mesh."""
     row = _asset(state, caller, asset_id)
-    return _preview(row.id, state.assets.package(row), max_triangles)
+    try:
+        mesh = _preview(row.id, state.assets.package(row), max_triangles, _child_limits(state))
+    except AssetError as exc:
+        raise Problem(exc.status, str(exc)) from None
+    return preview_public(mesh, f"{ASSET_PREFIX}{row.id}")
 
 
 @router.delete("/{asset_id}", status_code=204, responses=problems(404, 409))

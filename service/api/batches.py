@@ -90,7 +90,7 @@ def submit_batch(
     response.headers["Location"] = f"/v1/batches/{batch_id}"
     listed = state.store.batch(batch_id)
     assert listed is not None
-    return _public(batch_id, listed[1])
+    return _public(batch_id, listed)
 
 
 def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> AdmissionError:
@@ -107,7 +107,7 @@ def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> Admissio
 @router.get("/{batch_id}", response_model=BatchPublic)
 def get_batch(batch_id: str, state: State, caller: Caller) -> BatchPublic:
     """A batch's jobs and their combined progress."""
-    found = state.store.batch(batch_id)
-    if found is None or not caller.sees(found[0]):
+    found = state.store.batch(batch_id, None if caller.admin else caller.name)
+    if found is None:
         raise Problem(404, f"no batch {batch_id!r}")
-    return _public(batch_id, found[1])
+    return _public(batch_id, found)

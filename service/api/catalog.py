@@ -28,12 +28,19 @@ from ..motion import (
 from ..render.presets import DEFAULT_PRESET, PRESETS
 from ..rotation import check_sequence
 from ..usd import Scene, shipped_scenes
-from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, preview_mesh
+from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES, PreviewMesh, preview_mesh
 from .problems import Problem, problems
 from .schema import json_body, request_body, run_priced
 from .state import Caller, RateLimited, State
 
-__all__ = ["PresetPublic", "PreviewMeshPublic", "health", "preview_document", "router"]
+__all__ = [
+    "PresetPublic",
+    "PreviewMeshPublic",
+    "health",
+    "preview_document",
+    "preview_public",
+    "router",
+]
 
 #: Open to all, with auth or without: whether the service is up.
 health = APIRouter()
@@ -171,7 +178,11 @@ class PreviewMeshPublic(BaseModel):
 
 def preview_document(scene: Scene, label: str, max_triangles: int) -> PreviewMeshPublic:
     """The preview-mesh answer for ``scene``, named ``label`` (a scene's name, ``asset:ID``)."""
-    mesh = preview_mesh(scene, max_triangles)
+    return preview_public(preview_mesh(scene, max_triangles), label)
+
+
+def preview_public(mesh: PreviewMesh, label: str) -> PreviewMeshPublic:
+    """The preview-mesh answer for a preview made already, named ``label``."""
     camera = mesh.camera
     light = mesh.light_direction
     return PreviewMeshPublic(

@@ -1,19 +1,22 @@
 """Downloads: the USD, the keyframes, frames one by one or zipped, and the previews.
 
 Each streams from the store with ``Range`` and ``ETag``; ``?redirect=1`` answers with a
-presigned URL instead where the store has them (S3).
+presigned URL instead where the store has them (S3). Each is counted as a download of its
+job while it streams (:class:`~service.jobs.readers.JobReaders`): a job deleted meanwhile
+keeps its files until the download ends, so no stream is cut short.
 """
 
 from __future__ import annotations
 
 import zipfile
-from collections.abc import Iterator
+from collections.abc import AsyncIterable, AsyncIterator, Callable, Iterator
 from pathlib import PurePosixPath
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
 from fastapi import Path as PathParam
 from fastapi.responses import StreamingResponse
+from starlette.background import BackgroundTask
 
 from ..jobs.models import FrameListed, FramePublic
 from ..jobs.store import JobRow
@@ -42,11 +45,50 @@ def download(media_type: str) -> dict[str, Any]:
     return {"response_class": Response, "responses": {**ok, **problems(400, 416)}}
 
 
+async def _released(body: AsyncIterable[Any], release: Callable[[], None]) -> AsyncIterator[Any]:
+    try:
+        async for chunk in body:
+            yield chunk
+    finally:
+        release()
+
+
+def held(state: AppState, job: JobRow, answer: Callable[[], Response]) -> Response:
+    """``answer()``, counted as a download of ``job`` until its body has been sent.
+
+    Raises
+    ------
+    Problem
+        404 when the job was deleted since it was looked up, or a file of it is gone.
+    """
+    release = state.readers.open(job.id)
+    try:
+        if state.store.get(job.id) is None:
+            raise Problem(404, f"no job {job.id!r}")
+        response = answer()
+    except FileNotFoundError:
+        release()
+        raise Problem(404, f"job {job.id}: the file is gone (the job was deleted)") from None
+    except BaseException:
+        release()
+        raise
+    if isinstance(response, StreamingResponse):
+        response.body_iterator = _released(response.body_iterator, release)
+        response.background = BackgroundTask(release)  # also for a body never begun
+    else:
+        release()
+    return response
+
+
 def _job_file(
     request: Request, job: JobRow, state: AppState, name: str, redirect: bool
 ) -> Response:
     key = state.artifacts.key(job.id, name)
-    return stored_file(request, state.artifacts.store, key, name, redirect=redirect)
+    return held(
+        state,
+        job,
+        lambda: stored_file(request, state.artifacts.store, key, name, redirect=redirect),
+    )
 
 
 @router.get("/animation.usda", **download("model/vnd.usda"))
@@ -101,6 +143,10 @@ def dataset_zip(request: Request, job: Job, state: State, redirect: Redirect = F
 def dataset_file(job: Job, state: State, name: str) -> Response:
     """One file of the job's ``dataset.zip`` by its path there (``transforms.json``,
     ``images/frame_0000.png``, ``depth/frame_0000.exr`` …), read from the stored zip."""
+    return held(state, job, lambda: _dataset_member(job, state, name))
+
+
+def _dataset_member(job: JobRow, state: AppState, name: str) -> Response:
     store, key = state.artifacts.store, state.artifacts.key(job.id, "dataset.zip")
     if store.size(key) is None:
         raise Problem(404, f"job {job.id} has no dataset (it did not ask for one, or is not done)")
@@ -164,7 +210,7 @@ def frame_exr(
     exists, a progressive job's draft until then; ``X-Arcball-Frame-Version`` says which."""
     frame = _frame(job, state, index)
     assert frame.exr is not None
-    return _frame_file(request, state, frame, frame.exr, "exr", redirect)
+    return _frame_file(request, state, job, frame, frame.exr, "exr", redirect)
 
 
 @router.get("/frames/{index}.png", **download("image/png"))
@@ -175,7 +221,7 @@ def frame_png(
     frame = _frame(job, state, index)
     if frame.png is None:
         raise Problem(404, f"frame {index} of job {job.id} has no PNG")
-    return _frame_file(request, state, frame, frame.png, "png", redirect)
+    return _frame_file(request, state, job, frame, frame.png, "png", redirect)
 
 
 #: The header naming which version of a frame a download served.
@@ -185,6 +231,7 @@ VERSION_HEADER = "X-Arcball-Frame-Version"
 def _frame_file(
     request: Request,
     state: AppState,
+    job: JobRow,
     frame: FramePublic,
     digest: str,
     suffix: str,
@@ -192,7 +239,11 @@ def _frame_file(
 ) -> Response:
     key = state.artifacts.frames.key(digest)
     name = f"frame.{frame.index:04d}.{suffix}"
-    response = stored_file(request, state.artifacts.store, key, name, digest, redirect)
+    response = held(
+        state,
+        job,
+        lambda: stored_file(request, state.artifacts.store, key, name, digest, redirect),
+    )
     response.headers[VERSION_HEADER] = frame.version or "final"
     return response
 
@@ -237,7 +288,7 @@ def _zip_stream(store: Store, files: list[tuple[str, str]]) -> Iterator[bytes]:
     response_class=StreamingResponse,
     responses={200: {"content": {"application/zip": {}}}},
 )
-def frames_zip(job: Job, state: State) -> StreamingResponse:
+def frames_zip(job: Job, state: State) -> Response:
     """The frames rendered so far, the USD with its scene and the keyframes, streamed (stored entries)."""
     artifacts = state.artifacts
     files = [
@@ -247,6 +298,10 @@ def frames_zip(job: Job, state: State) -> StreamingResponse:
     ]
     files += [(name, artifacts.key(job.id, name)) for name in artifacts.files(job.id)]
     headers = {"Content-Disposition": f'attachment; filename="{job.id}.zip"'}
-    return StreamingResponse(
-        _zip_stream(artifacts.store, files), media_type="application/zip", headers=headers
+    return held(
+        state,
+        job,
+        lambda: StreamingResponse(
+            _zip_stream(artifacts.store, files), media_type="application/zip", headers=headers
+        ),
     )

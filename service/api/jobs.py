@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
-from collections.abc import AsyncIterator
+from collections.abc import Iterator
 from datetime import UTC, datetime
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Header, Query, Request, Response
-from fastapi.responses import PlainTextResponse, StreamingResponse
+from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..accounts import check_quota
@@ -17,12 +16,13 @@ from ..accounts.quotas import DAY
 from ..jobs.admission import AdmissionError, JobCost, admit_job, check_capacity
 from ..jobs.assets import asset_id_of
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus, Notify
-from ..jobs.store import EventRow, FrameRow, JobRow, request_digest
+from ..jobs.store import FrameRow, JobRow, request_digest
 from ..jobs.webhooks import target_problem
 from ..jsontypes import JsonInt
 from .problems import Problem, problems
 from .schema import json_body, request_body
-from .state import AppState, Caller, Job, RateLimited, State
+from .state import AppState, Caller, Job, RateLimited, State, bearer_token
+from .streams import event_stream
 
 __all__ = [
     "IdempotencyKey",
@@ -87,6 +87,16 @@ def check_capacity_for(state: AppState, owner: str, frames: list[int]) -> None:
     making room), or when they would take ``owner`` past a quota."""
     state.retention.make_room()  # deletes nothing unless retention is on and the store full
     limits = state.settings.limits
+    if limits.max_queued_per_owner is not None and len(frames) > limits.max_queued_per_owner:
+        raise AdmissionError(
+            [
+                (
+                    "",
+                    f"{len(frames)} jobs at once can never be queued: {owner} may have at most "
+                    f"{limits.max_queued_per_owner} waiting (max_queued_per_owner); send fewer",
+                )
+            ]
+        )
     check_capacity(
         queued=state.store.count(JobStatus.queued),
         adding=len(frames),
@@ -215,6 +225,8 @@ def cancel_job(job: Job, state: State) -> JobPublic:
     canceled = state.store.request_cancel(job.id)
     if canceled is None:
         raise Problem(409, f"job {job.id} has already {job.status.value}")
+    if canceled.status is JobStatus.canceled:  # it was queued: no runner will announce it
+        state.runner.canceled_in_queue(canceled)
     return job_public(canceled)
 
 
@@ -226,7 +238,10 @@ def retry_job(job: Job, state: State, caller: RateLimited) -> JobPublic:
             409, f"job {job.id} is {job.status.value}: only failed or canceled jobs can be retried"
         )
     check_capacity_for(state, job.owner, [0])  # its frames were counted when it was made
-    return job_public(state.store.requeue(job.id))
+    requeued = state.store.requeue(job.id)
+    if requeued is None:
+        raise Problem(409, f"job {job.id} is no longer failed or canceled: it was not retried")
+    return job_public(requeued)
 
 
 @router.delete("/{job_id}", status_code=204, responses=problems(409))
@@ -237,78 +252,58 @@ def delete_job(job: Job, state: State) -> Response:
     return Response(status_code=204)
 
 
-def _next_events(state: AppState, job_id: str, seq: int) -> tuple[list[EventRow], bool]:
-    """Events after ``seq``, and whether the stream is over (the job ended, all sent)."""
-    events = state.store.events_after(job_id, seq)
-    if events:
-        return events, False
-    job = state.store.get(job_id)
-    return [], job is None or job.status.finished
-
-
-def _sse(seq: int, kind: str, data: dict[str, Any]) -> str:
-    return f"id: {seq}\nevent: {kind}\ndata: {json.dumps(data)}\n\n"
-
-
-async def _event_stream(
-    request: Request, state: AppState, job_id: str, after: int
-) -> AsyncIterator[str]:
-    seq = after
-    while True:
-        # The store is SQLite: read it on a worker thread, never on the event loop.
-        events, over = await asyncio.to_thread(_next_events, state, job_id, seq)
-        for event in events:
-            seq = event.seq
-            yield _sse(event.seq, event.type, event.data)
-        if over:
-            return
-        if state.stopping:
-            yield _sse(
-                seq, "shutdown", {"reason": "the service is stopping; reconnect with Last-Event-ID"}
-            )
-            return
-        if events:
-            continue
-        if await request.is_disconnected():
-            return
-        await asyncio.sleep(0.2)
-
-
 @router.get(
     "/{job_id}/events",
     response_class=StreamingResponse,
-    responses={200: {"content": {"text/event-stream": {}}}},
+    responses={200: {"content": {"text/event-stream": {}}}, **problems(429, 503)},
 )
 def job_events(
     job: Job,
     state: State,
     request: Request,
+    caller: Caller,
     last_event_id: Annotated[int | None, Header(ge=0, le=MAX_INDEX)] = None,
 ) -> StreamingResponse:
     """Server-Sent Events: status, activity and per-frame progress; resume with ``Last-Event-ID``.
 
     The stream ends after the job's last event; when the service stops, it ends with a
     ``shutdown`` event instead, and a client resumes from its last id once the service is back.
+    A stream opened with a token that is then revoked ends with a ``revoked`` event. Each
+    owner may hold ``max_event_streams_per_owner`` streams open (429 past it).
     """
-    stream = _event_stream(request, state, job.id, last_event_id or 0)
+    token = bearer_token(request)
+
+    def still_allowed() -> bool:
+        return not state.settings.auth or (
+            token is not None and state.tokens.principal(token) is not None
+        )
+
+    state.streams.take(caller.name)
+    stream = event_stream(state, job.id, last_event_id or 0, caller.name, still_allowed)
     return StreamingResponse(
         stream, media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
     )
 
 
-@router.get("/{job_id}/log", response_class=PlainTextResponse)
-def job_log(job: Job, state: State) -> str:
-    """The job's events and each frame's errors, as text."""
-    lines = [f"job {job.id} ({job.kind.value} on {job.scene}): {job.status.value}"]
-    lines += [
-        f"{e.seq:5d} {e.type}: {json.dumps(e.data)}" for e in state.store.events_after(job.id, 0)
-    ]
-    lines += [
-        f"frame {f.index}: {f.status} after {f.attempts} attempt(s): {f.error}"
-        for f in state.store.frames(job.id)
-        if f.error
-    ]
-    return "\n".join(lines) + "\n"
+def _log_lines(state: AppState, job: JobRow) -> Iterator[str]:
+    yield f"job {job.id} ({job.kind.value} on {job.scene}): {job.status.value}\n"
+    seq = 0
+    while events := state.store.events_after(job.id, seq):
+        seq = events[-1].seq
+        yield "".join(f"{e.seq:5d} {e.type}: {json.dumps(e.data)}\n" for e in events)
+    for frame in state.store.frames(job.id):
+        if frame.error:
+            yield f"frame {frame.index}: {frame.status} after {frame.attempts} attempt(s): {frame.error}\n"
+
+
+@router.get(
+    "/{job_id}/log",
+    response_class=StreamingResponse,
+    responses={200: {"content": {"text/plain": {}}}},
+)
+def job_log(job: Job, state: State) -> StreamingResponse:
+    """The job's events, every one of them, and each frame's errors, as text."""
+    return StreamingResponse(_log_lines(state, job), media_type="text/plain; charset=utf-8")
 
 
 def frame_public(frame: FrameRow) -> FramePublic:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -11,11 +11,15 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from ..accounts import ANONYMOUS, Principal, RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.assets import AssetLibrary
+from ..jobs.readers import JobReaders
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobRow, JobStore
 from .problems import Problem
 from .settings import Settings
+
+if TYPE_CHECKING:
+    from .streams import EventStreams
 
 __all__ = [
     "SESSION_COOKIE",
@@ -26,6 +30,7 @@ __all__ = [
     "RateLimited",
     "State",
     "authenticate",
+    "bearer_token",
 ]
 
 
@@ -38,7 +43,13 @@ class AppState:
     retention: Retention
     tokens: TokenStore
     assets: AssetLibrary
+    streams: EventStreams
     limiter: RateLimiter | None = None
+
+    @property
+    def readers(self) -> JobReaders:
+        """Downloads in flight, which a delete waits for before it removes files."""
+        return self.retention.readers
 
     @property
     def stopping(self) -> bool:
@@ -73,6 +84,14 @@ SESSION_COOKIE = "arcball_session"
 SESSION_HEADER = "X-Arcball-Session"
 
 
+def bearer_token(request: Request) -> str | None:
+    """The caller's token: ``Authorization: Bearer``, else the web page's session cookie."""
+    scheme, _, credentials = request.headers.get("authorization", "").partition(" ")
+    if scheme.lower() == "bearer" and credentials:
+        return credentials.strip()
+    return request.cookies.get(SESSION_COOKIE)
+
+
 async def authenticate(
     state: State,
     request: Request,
@@ -84,7 +103,7 @@ async def authenticate(
     """
     if not state.settings.auth:
         return Principal(ANONYMOUS, admin=True)
-    token = credentials.credentials if credentials else request.cookies.get(SESSION_COOKIE)
+    token = bearer_token(request)
     if token is None:
         raise Problem(
             401,

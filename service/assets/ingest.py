@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import OpenImageIO as oiio
 from pxr import Usd, UsdGeom
 
 from ..render import translation_report
@@ -27,12 +26,12 @@ from .archive import unpack
 from .formats import FORMATS, MESH_FORMATS, check_format
 from .limits import AssetError, IngestLimits
 from .normalise import WRAPPER, asset_scene, write_wrapper
+from .pricing import price_images, price_mesh
 from .probe import as_rendered
 from .sandbox import check_package
 
 __all__ = ["IngestedAsset", "ingest", "package_digest"]
 
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff", ".hdr", ".tga", ".bmp")
 _MAX_FINDINGS = 50
 _UNITLESS = ("obj", "stl", "ply")
 
@@ -102,41 +101,32 @@ def _root_of(members: list[str], fmt: str) -> str:
     raise AssetError(f"the zip holds no model file ({kinds})")
 
 
-def _check_images(folder: Path, files: list[str], limits: IngestLimits) -> None:
-    """Refuse images that do not read, or whose header asks for too many pixels."""
-    for relative in files:
-        if Path(relative).suffix.lower() not in _IMAGE_SUFFIXES:
-            continue
-        image = oiio.ImageInput.open(str(folder / relative))
-        if image is None:
-            raise AssetError(f"texture {relative}: not a readable image ({oiio.geterror()})")
-        spec = image.spec()
-        image.close()
-        pixels = spec.width * spec.height * max(spec.depth, 1)
-        if pixels > limits.max_texture_pixels:
-            raise AssetError(
-                f"texture {relative}: {spec.width}×{spec.height} pixels, more than the limit "
-                f"of {limits.max_texture_pixels}",
-                413,
-            )
-
-
 def _check_geometry(scene: Scene, limits: IngestLimits) -> int:
     """The model's triangles, after refusing none, too many, or points that are not finite.
 
-    The triangles are counted from the face counts alone, before any points are read.
+    The triangles are counted from the face counts alone, before any points are read; the
+    arrays' values are counted as each gprim is read, instances once per placement.
     """
     triangles = scene.triangle_count()
     if triangles > limits.max_triangles:
         raise AssetError(f"more than {limits.max_triangles} triangles, the limit", 413)
     code = Usd.TimeCode.EarliestTime()
-    gprims = 0
+    gprims = values = 0
     for prim in Usd.PrimRange(scene.model(), Usd.TraverseInstanceProxies()):
         if not prim.IsA(UsdGeom.Gprim):
             continue
         gprims += 1
         arrays = gprim_arrays(prim, code)
-        if arrays is not None and not np.isfinite(arrays.points).all():
+        if arrays is None:
+            continue
+        values += arrays.points.size + arrays.faces.size
+        if values > limits.max_array_values:
+            raise AssetError(
+                f"{prim.GetPath()}: the model's meshes hold more than {limits.max_array_values} "
+                "values, the limit (max_array_values)",
+                413,
+            )
+        if not np.isfinite(arrays.points).all():
             raise AssetError(f"{prim.GetPath()}: points that are not finite (NaN)")
     if gprims == 0:
         raise AssetError("no geometry in it: nothing to render")
@@ -206,9 +196,11 @@ def ingest(
     root_format = Path(root).suffix.lower().lstrip(".")
     if root_format in ("usd", "usda", "usdc") and root != f"source.{fmt}":
         check_format(folder / root, root_format, root)
+    price_images(folder, [p.relative_to(folder).as_posix() for p in folder.rglob("*")], limits)
     warnings: list[str] = []
     converted: set[str] = set()
     if root_format in MESH_FORMATS:
+        price_mesh(folder, root, root_format, limits)
         # trimesh (with networkx) takes a third of a second to import: only for meshes.
         from .convert import mesh_to_usd
 
@@ -218,9 +210,8 @@ def ingest(
                 f"{root_format.upper()} carries no units: read as metres, Y up "
                 "(say otherwise with up_axis and meters_per_unit)"
             )
-    package = check_package(folder, root)
+    package = check_package(folder, root, limits)
     warnings += package.missing
-    _check_images(folder, package.files, limits)
     normalised = write_wrapper(
         folder,
         root,

@@ -25,6 +25,18 @@ class IngestLimits:
         Pixels of one image, read from its header before it is decoded.
     max_triangles : int
         Triangles of the model.
+    max_texture_values : int
+        Width × height × channels of all its images together.
+    max_prims : int
+        Prims of the composed stage, each reference and instance counted as what it expands
+        to (counted from the layers' specs, before the stage is composed).
+    max_array_values : int
+        Scalar values in the model's arrays (a point is three): declared by a mesh file,
+        counted in a text layer, read from a binary one.
+    max_conversion_seconds : float
+        Wall-clock (and CPU) seconds that checking and converting one upload may take.
+    max_conversion_memory_bytes : int
+        Memory the child process that checks an upload may take.
     """
 
     max_bytes: int = 64 * 1024 * 1024
@@ -33,6 +45,11 @@ class IngestLimits:
     max_ratio: float = 200.0
     max_texture_pixels: int = 8192 * 8192
     max_triangles: int = 2_000_000
+    max_texture_values: int = 2 * 8192 * 8192 * 4
+    max_prims: int = 100_000
+    max_array_values: int = 64_000_000
+    max_conversion_seconds: float = 60.0
+    max_conversion_memory_bytes: int = 2 * 1024 * 1024 * 1024
 
 
 class AssetError(ValueError):

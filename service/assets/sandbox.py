@@ -18,7 +18,9 @@ from pathlib import Path
 
 from pxr import Sdf, Tf, UsdUtils
 
-from .limits import AssetError
+from .expansion import expanded_prims
+from .limits import AssetError, IngestLimits
+from .pricing import price_text_layer
 
 __all__ = ["Package", "check_package", "package_path"]
 
@@ -40,12 +42,15 @@ class Package:
         Warnings for asset-valued attributes whose file is not in the package.
     time_sampled : bool
         Whether any layer holds time samples.
+    prims : int
+        What the root composes to (:func:`~service.assets.expansion.expanded_prims`).
     """
 
     layers: list[str] = field(default_factory=list)
     files: list[str] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
     time_sampled: bool = False
+    prims: int = 0
 
 
 def _list_items(proxy: Sdf.ListProxy_SdfReferenceTypePolicy) -> Iterator[str]:
@@ -71,8 +76,15 @@ def _asset_values(value: object) -> Iterator[str]:
             yield from _asset_values(item)
 
 
+_ASSET_TYPES = (Sdf.ValueTypeNames.Asset, Sdf.ValueTypeNames.AssetArray)
+
+
 def _located_paths(layer: Sdf.Layer) -> Iterator[tuple[str, str, bool]]:
-    """``(where, asset path, names a layer)`` for the layer's sublayers, arcs and attributes."""
+    """``(where, asset path, names a layer)`` for the layer's sublayers, arcs and attributes.
+
+    Only asset-typed attributes' values are read: a binary layer's other arrays stay on disk
+    (a compressed ``int[]`` of 10⁸ zeros is 99 KB there and 400 MB once read).
+    """
     for sublayer in layer.subLayerPaths:
         yield "subLayers", sublayer, True
     found: list[tuple[str, str, bool]] = []
@@ -86,7 +98,7 @@ def _located_paths(layer: Sdf.Layer) -> Iterator[tuple[str, str, bool]]:
             found.extend((f"{path} payload", p, True) for p in _list_items(prim.payloadList))
         elif path.IsPropertyPath():
             attribute = layer.GetAttributeAtPath(path)
-            if attribute is None:
+            if attribute is None or attribute.typeName not in _ASSET_TYPES:
                 return
             where = f"{path.GetPrimPath()}.{path.name}"
             found.extend((where, p, False) for p in _asset_values(attribute.default))
@@ -140,7 +152,8 @@ def _parse_error(exc: Tf.ErrorException, package: Path) -> str:
     return message.replace(f"{package}/", "")[:300] or "unreadable"
 
 
-def _open(package: Path, relative: str) -> Sdf.Layer:
+def _open(package: Path, relative: str, limits: IngestLimits) -> Sdf.Layer:
+    price_text_layer(package / relative, relative, limits)
     try:
         layer = Sdf.Layer.OpenAsAnonymous(str(package / relative))
     except Tf.ErrorException as exc:
@@ -151,7 +164,7 @@ def _open(package: Path, relative: str) -> Sdf.Layer:
     return layer
 
 
-def check_package(package: Path, root: str) -> Package:
+def check_package(package: Path, root: str, limits: IngestLimits) -> Package:
     """Walk the layers that ``root`` reaches in ``package`` and refuse any path out of it.
 
     Parameters
@@ -160,6 +173,8 @@ def check_package(package: Path, root: str) -> Package:
         The folder the upload was unpacked into.
     root : str
         The root layer, relative to ``package``.
+    limits : IngestLimits
+        Its text layers' array values and the prims it composes to are priced.
 
     Returns
     -------
@@ -170,16 +185,17 @@ def check_package(package: Path, root: str) -> Package:
     AssetError
         ``layer L: WHERE: @PATH@ points outside the upload`` for the first path that leaves
         the package (absolute, ``..``, a URL, another package); a layer that is not in the
-        upload or does not read.
+        upload or does not read; prims or array values past ``limits``.
     """
     found = Package()
+    opened: dict[str, Sdf.Layer] = {}
     queue, seen_files = [root], set()
     while queue:
         relative = queue.pop(0)
         if relative in found.layers:
             continue
         found.layers.append(relative)
-        layer = _open(package, relative)
+        layer = opened[relative] = _open(package, relative, limits)
         layer_dir = posixpath.dirname(relative)
         located = list(_located_paths(layer))
         named = {path for _, path, _ in located}
@@ -221,4 +237,5 @@ def check_package(package: Path, root: str) -> Package:
             elif target not in seen_files:
                 seen_files.add(target)
                 found.files.append(target)
+    found.prims = expanded_prims(opened, root, limits.max_prims, package_path)
     return found

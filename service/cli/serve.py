@@ -109,6 +109,7 @@ def serve(
     import uvicorn
 
     from ..api import ClusterTLS, Settings, begin_stop, create_app
+    from ..api.connections import SocketLimits, bounded_http, raise_open_files_limit
     from ..storage import StoreError
 
     chosen = read_limits(limits)
@@ -157,7 +158,21 @@ def serve(
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
 
+    sockets = SocketLimits(
+        max_header_bytes=chosen.max_header_bytes,
+        header_seconds=chosen.max_header_seconds,
+        body_stall_seconds=chosen.max_body_stall_seconds,
+        max_connections=chosen.max_connections,
+    )
+    # Each connection holds a descriptor, and the cluster, the store and SQLite need theirs.
+    raise_open_files_limit(chosen.max_connections + 1024)
     config = uvicorn.Config(
-        app, host=host, port=port, log_level="info", timeout_graceful_shutdown=5
+        app,
+        host=host,
+        port=port,
+        log_level="info",
+        timeout_graceful_shutdown=5,
+        timeout_keep_alive=5,
+        http=bounded_http(sockets),
     )
     Server(config).run()

@@ -106,6 +106,51 @@ class Limits(BaseModel):
     max_asset_triangles: int = Field(
         IngestLimits.max_triangles, ge=1, description="Triangles of an uploaded model."
     )
+    max_texture_values: int = Field(
+        IngestLimits.max_texture_values,
+        ge=1,
+        description="Width × height × channels of all an upload's images together.",
+    )
+    max_prims: int = Field(
+        IngestLimits.max_prims,
+        ge=1,
+        description="Prims an uploaded USD composes to, references and instances expanded.",
+    )
+    max_array_values: int = Field(
+        IngestLimits.max_array_values,
+        ge=1,
+        description="Scalar values in an upload's arrays (a point is three).",
+    )
+    max_conversion_seconds: float = Field(
+        IngestLimits.max_conversion_seconds,
+        gt=0,
+        le=3600,
+        description="Seconds (wall clock and CPU) to check and convert one upload.",
+    )
+    max_conversion_memory_bytes: int = Field(
+        IngestLimits.max_conversion_memory_bytes,
+        ge=64 * 1024 * 1024,
+        description="Memory of the child process that checks one upload.",
+    )
+
+    max_header_bytes: int = Field(
+        64 * 1024, ge=4096, description="A request's headers (431 past it, and closed)."
+    )
+    max_header_seconds: float = Field(
+        10.0, gt=0, description="Seconds a connection has to send a request's headers (408)."
+    )
+    max_body_stall_seconds: float = Field(
+        10.0, gt=0, description="Seconds a request body may go without a byte (408)."
+    )
+    max_connections: int = Field(
+        2048, ge=16, description="Connections open at once (503 for the next, and closed)."
+    )
+    max_event_streams: int = Field(
+        512, ge=1, description="Event streams (SSE) open at once, of everyone (503 past it)."
+    )
+    max_event_streams_per_owner: int = Field(
+        16, ge=1, description="Event streams (SSE) one owner may hold open (429 past it)."
+    )
 
     def ingest_limits(self) -> IngestLimits:
         """The limits an upload is held to."""
@@ -116,6 +161,11 @@ class Limits(BaseModel):
             max_ratio=self.max_upload_ratio,
             max_texture_pixels=self.max_texture_pixels,
             max_triangles=self.max_asset_triangles,
+            max_texture_values=self.max_texture_values,
+            max_prims=self.max_prims,
+            max_array_values=self.max_array_values,
+            max_conversion_seconds=self.max_conversion_seconds,
+            max_conversion_memory_bytes=self.max_conversion_memory_bytes,
         )
 
 
@@ -338,7 +388,19 @@ def check_capacity(
     Raises
     ------
     CapacityError
+    AdmissionError
+        For more jobs at once than the queue can ever hold (422: asking again cannot help).
     """
+    if adding > limits.max_queued:
+        raise AdmissionError(
+            [
+                (
+                    "",
+                    f"{adding} jobs at once can never be queued: the queue holds at most "
+                    f"{limits.max_queued} (max_queued); send fewer",
+                )
+            ]
+        )
     if stopping:
         raise CapacityError(503, "the service is stopping; try again once it is back")
     if queued + adding > limits.max_queued:

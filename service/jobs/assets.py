@@ -11,7 +11,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from ..assets import IngestedAsset, asset_scene
+from ..assets import AssetError, IngestedAsset, asset_scene
 from ..storage import InputCache, Store
 from ..storage.artifacts import file_digest
 from ..usd import Scene, SceneError
@@ -64,10 +64,32 @@ class AssetLibrary:
         return f"assets/{asset_id}/{relative}".rstrip("/")
 
     def add(self, asset: IngestedAsset, owner: str, name: str, source_bytes: int) -> AssetRow:
-        """Store the package (once for all owners) and record it as ``owner``'s."""
-        if self.jobs.asset(asset.id, None) is None:
+        """Record the package as ``owner``'s, then store its files (by content, so another
+        owner's copy is overwritten with the same bytes).
+
+        The record comes first: a delete by another owner from then on sees that someone
+        still holds the package and leaves its files.
+
+        Raises
+        ------
+        AssetError
+            409 while the same package's files are being removed by its last owner's delete.
+        """
+        existed = self.jobs.asset(asset.id, owner) is not None
+        row = self.jobs.add_asset(asset.id, owner, name, _document(asset, source_bytes))
+        if row is None:
+            raise AssetError(
+                f"asset {asset.id[:12]}… is being deleted by its last owner; upload it again "
+                "in a moment",
+                409,
+            )
+        try:
             self.store.put_tree(asset.folder, self.key(asset.id))
-        return self.jobs.add_asset(asset.id, owner, name, _document(asset, source_bytes))
+        except BaseException:
+            if not existed:
+                self.delete(asset.id, owner)
+            raise
+        return row
 
     def get(self, asset_id: str, owner: str | None) -> AssetRow | None:
         """``owner``'s asset (None: anyone's); None for a malformed id too."""
@@ -99,5 +121,8 @@ class AssetLibrary:
         """
         users, last = self.jobs.delete_asset(asset_id, owner)
         if last:
-            self.store.remove_tree(self.key(asset_id))
+            try:
+                self.store.remove_tree(self.key(asset_id))
+            finally:
+                self.jobs.asset_removed(asset_id)
         return users

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
 
 from .artifacts import JobArtifacts
+from .readers import JobReaders
 from .store import JobStore
 
 __all__ = ["Retention"]
@@ -23,6 +24,8 @@ class Retention:
     max_store_bytes : int or None
         With ``days`` set, the oldest finished jobs are deleted while the frame store holds
         this much or more.
+    readers : JobReaders, optional
+        Downloads in flight: a deleted job's files go once they have ended.
     """
 
     def __init__(
@@ -31,9 +34,11 @@ class Retention:
         artifacts: JobArtifacts,
         days: float | None = None,
         max_store_bytes: int | None = None,
+        readers: JobReaders | None = None,
     ) -> None:
         self.store = store
         self.artifacts = artifacts
+        self.readers = readers or JobReaders()
         self.days = days
         self.max_store_bytes = max_store_bytes
 
@@ -45,8 +50,12 @@ class Retention:
         orphans = self.store.delete(job_id)
         if orphans is None:
             return False
-        self.artifacts.remove_job(job_id)
-        self.artifacts.frames.remove(orphans)
+
+        def remove() -> None:
+            self.artifacts.remove_job(job_id)
+            self.artifacts.frames.remove(orphans)
+
+        self.readers.after_downloads(job_id, remove)
         return True
 
     def expire(self, now: datetime | None = None) -> int:

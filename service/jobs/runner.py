@@ -56,6 +56,9 @@ log = logging.getLogger(__name__)
 
 #: Seconds between retention passes.
 RETENTION_EVERY_S = 60.0
+# A chunk of an ended job that was already rendering stores its files after the job's own
+# sweep; what it announces is swept this long after its last announcement.
+LATE_SWEEP_S = 5.0
 
 #: Chunks kept in flight per worker thread: one running, one waiting to start at once.
 IN_FLIGHT_PER_SLOT = 2
@@ -158,6 +161,8 @@ class JobRunner:
         self.retries = retries
         self.on_end = on_end
         self._running: dict[str, _Running] = {}
+        self._late: dict[str, tuple[float, set[str]]] = {}
+        self._late_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="job-runner", daemon=True)
         self._slots = (0.0, 1)
@@ -181,6 +186,24 @@ class JobRunner:
         running = self._running.get(message["job"])
         if running is not None:
             running.stored.update(message["digests"])
+            return
+        with self._late_lock:
+            _, digests = self._late.get(message["job"], (0.0, set()))
+            self._late[message["job"]] = (time.monotonic(), digests | set(message["digests"]))
+
+    def _sweep_late(self) -> None:
+        """Remove what chunks of ended jobs stored after their job's sweep, once they are done."""
+        now = time.monotonic()
+        with self._late_lock:
+            due = [job for job, (last, _) in self._late.items() if now - last > LATE_SWEEP_S]
+            digests = set().union(*(self._late.pop(job)[1] for job in due))
+        if not digests:
+            return
+        digests -= set().union(*(r.stored for r in list(self._running.values())))
+        orphans = self.store.unreferenced(digests)
+        if orphans:
+            self.artifacts.frames.remove(orphans)
+            log.info("removed %d frame file(s) stored by chunks of ended jobs", len(orphans))
 
     def _sweep_unrecorded(self) -> None:
         """After a crash: remove frames stored since the oldest unfinished job began that no
@@ -224,6 +247,7 @@ class JobRunner:
                 self.retention.tick()
                 next_retention = time.monotonic() + RETENTION_EVERY_S
             self._take_queued()
+            self._sweep_late()
             self._follow_requests()
             self._submit()
             self._collect()
@@ -363,6 +387,12 @@ class JobRunner:
         self.store.finish(job.id, status, error)
         if self.on_end is not None:
             self.on_end(job, request, status, error)
+
+    def canceled_in_queue(self, job: JobRow) -> None:
+        """Tell ``on_end`` of a job canceled before it ran (the API cancels those itself)."""
+        if self.on_end is not None:
+            request = JobCreate.model_validate(self.store.request(job.id))
+            self.on_end(job, request, JobStatus.canceled, None)
 
     # A job's steps
 

@@ -113,6 +113,9 @@ CREATE TABLE IF NOT EXISTS assets (
     PRIMARY KEY (owner, id)
 );
 CREATE INDEX IF NOT EXISTS assets_id ON assets (id);
+-- A package whose last owner deleted it, while its files are being removed: no owner may
+-- claim it until they are gone.
+CREATE TABLE IF NOT EXISTS assets_removing (id TEXT PRIMARY KEY);
 CREATE TABLE IF NOT EXISTS events (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     seq INTEGER NOT NULL,
@@ -245,6 +248,7 @@ class JobStore:
         self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
         self._db.row_factory = sqlite3.Row
         self._lock = threading.RLock()
+        self._marks: dict[str, int] = {}
         with self._lock:
             version = self._db.execute("PRAGMA user_version").fetchone()[0]
             made = self._db.execute(
@@ -387,13 +391,17 @@ class JobStore:
             ).fetchone()
         return None if row is None else (row["id"], row["request_sha256"])
 
-    def batch(self, batch_id: str) -> tuple[str, list[JobRow]] | None:
-        """A batch's owner and its jobs in the order they were made; None if unknown."""
+    def batch(self, batch_id: str, owner: str | None = None) -> list[JobRow] | None:
+        """A batch's jobs in the order they were made; None if unknown, or not ``owner``'s
+        (None: anyone's). Both are one indexed lookup, so neither answers sooner."""
         with self._lock:
-            row = self._db.execute("SELECT owner FROM batches WHERE id = ?", (batch_id,)).fetchone()
+            row = self._db.execute(
+                "SELECT 1 FROM batches WHERE id = ?1 AND (?2 IS NULL OR owner = ?2)",
+                (batch_id, owner),
+            ).fetchone()
             if row is None:
                 return None
-            return row["owner"], self._select("WHERE batch_id = ?", [batch_id], "ORDER BY rowid")
+            return self._select("WHERE batch_id = ?", [batch_id], "ORDER BY rowid")
 
     def get(self, job_id: str) -> JobRow | None:
         """One job, or None."""
@@ -691,14 +699,21 @@ class JobStore:
             ).rowcount
         return self.get(job_id) if changed else None
 
-    def requeue(self, job_id: str) -> JobRow:
-        """Queue a failed or canceled job again; its rendered frames are kept."""
+    def requeue(self, job_id: str) -> JobRow | None:
+        """Queue a failed or canceled job again; its rendered frames are kept.
+
+        The status is checked and changed in one statement: of simultaneous retries one
+        wins, and a job that is queued, running or gone is left alone (None).
+        """
         with self._transaction() as db:
-            db.execute(
+            changed = db.execute(
                 "UPDATE jobs SET status = 'queued', cancel_requested = 0, error = NULL,"
-                " activity = 'retrying', updated_at = ?, finished_at = NULL WHERE id = ?",
+                " activity = 'retrying', updated_at = ?, finished_at = NULL"
+                " WHERE id = ? AND status IN ('failed', 'canceled')",
                 (_now(), job_id),
-            )
+            ).rowcount
+            if not changed:
+                return None
             db.execute(
                 "UPDATE frames SET status = 'pending' WHERE job_id = ? AND status != 'done'",
                 (job_id,),
@@ -722,8 +737,13 @@ class JobStore:
             ).fetchall()
         return [EventRow(r["seq"], r["type"], json.loads(r["data"])) for r in rows]
 
-    @staticmethod
-    def _event(db: sqlite3.Connection, job_id: str, kind: str, data: dict[str, Any]) -> None:
+    def event_mark(self, job_id: str) -> int:
+        """A number that changes whenever this process adds an event to ``job_id``'s log:
+        an event stream reads the log only when it has changed."""
+        return self._marks.get(job_id, 0)
+
+    def _event(self, db: sqlite3.Connection, job_id: str, kind: str, data: dict[str, Any]) -> None:
+        self._marks[job_id] = self._marks.get(job_id, 0) + 1
         seq = db.execute(
             "SELECT COALESCE(MAX(seq), 0) + 1 FROM events WHERE job_id = ?", (job_id,)
         ).fetchone()[0]
@@ -801,9 +821,17 @@ class JobStore:
 
     # Assets
 
-    def add_asset(self, asset_id: str, owner: str, name: str, document: dict[str, Any]) -> AssetRow:
-        """Record an owner's asset; the same package uploaded again keeps its first record."""
+    def add_asset(
+        self, asset_id: str, owner: str, name: str, document: dict[str, Any]
+    ) -> AssetRow | None:
+        """Record an owner's asset; the same package uploaded again keeps its first record.
+
+        None while the package's files are being removed (its last owner deleted it): its
+        record would name files about to go.
+        """
         with self._transaction() as db:
+            if db.execute("SELECT 1 FROM assets_removing WHERE id = ?", (asset_id,)).fetchone():
+                return None
             db.execute(
                 "INSERT OR IGNORE INTO assets (id, owner, name, document, created_at)"
                 " VALUES (?, ?, ?, ?, ?)",
@@ -848,7 +876,8 @@ class JobStore:
         users : int
             Unfinished jobs that use it (nothing was deleted when this is not 0).
         last : bool
-            Whether no owner holds the package any more, so its files may go.
+            Whether no owner holds the package any more, so its files may go: it is marked
+            as being removed until :meth:`asset_removed`, and no one may claim it meanwhile.
         """
         unfinished = [s.value for s in JobStatus if not s.finished]
         with self._transaction() as db:
@@ -861,4 +890,11 @@ class JobStore:
                 return int(users), False
             db.execute("DELETE FROM assets WHERE id = ? AND owner = ?", (asset_id, owner))
             left = db.execute("SELECT COUNT(*) FROM assets WHERE id = ?", (asset_id,)).fetchone()
+            if left[0] == 0:
+                db.execute("INSERT OR IGNORE INTO assets_removing (id) VALUES (?)", (asset_id,))
         return 0, left[0] == 0
+
+    def asset_removed(self, asset_id: str) -> None:
+        """The package's files are gone: it may be uploaded again."""
+        with self._transaction() as db:
+            db.execute("DELETE FROM assets_removing WHERE id = ?", (asset_id,))

@@ -1,0 +1,164 @@
+"""Bounds at the socket: what a connection may cost before the app sees a request.
+
+uvicorn's parser takes headers of any size, waits for a slow client forever and accepts
+connections until the process runs out of descriptors. :func:`bounded_http` is its
+httptools protocol with those bounds added, each answered in the protocol's own terms:
+
+- headers past ``max_header_bytes`` get 431 and the connection is closed;
+- a connection that has not finished its headers within ``header_seconds`` of its first
+  byte (or of opening, for one that sends nothing) is answered 408 and closed;
+- a request body that goes ``body_stall_seconds`` without a byte is answered 408 and
+  closed;
+- past ``max_connections`` open at once, a new connection is answered 503 and closed.
+
+Idle keep-alive connections are closed by uvicorn's ``timeout_keep_alive``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import resource
+from dataclasses import dataclass
+from typing import Any
+
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+
+__all__ = ["SocketLimits", "bounded_http", "raise_open_files_limit"]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SocketLimits:
+    """What one connection may hold, and how many may be open."""
+
+    max_header_bytes: int = 64 * 1024
+    header_seconds: float = 10.0
+    body_stall_seconds: float = 10.0
+    max_connections: int = 2048
+
+
+def raise_open_files_limit(wanted: int) -> int:
+    """Raise this process's soft ``RLIMIT_NOFILE`` towards ``wanted``; return what it is."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    target = wanted if hard == resource.RLIM_INFINITY else min(wanted, hard)
+    if target > soft:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (target, hard))
+        return target
+    return soft
+
+
+_REASONS = {
+    408: b"Request Timeout",
+    431: b"Request Header Fields Too Large",
+    503: b"Service Unavailable",
+}
+
+
+def _answer(status: int, detail: str) -> bytes:
+    body = json.dumps(
+        {
+            "type": "about:blank",
+            "title": _REASONS[status].decode(),
+            "status": status,
+            "detail": detail,
+        }
+    ).encode()
+    head = (
+        f"HTTP/1.1 {status} {_REASONS[status].decode()}\r\n"
+        "content-type: application/problem+json\r\n"
+        f"content-length: {len(body)}\r\nconnection: close\r\n\r\n"
+    )
+    return head.encode() + body
+
+
+class _Bounded(HttpToolsProtocol):
+    bounds: SocketLimits = SocketLimits()
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._in_headers = True
+        self._header_bytes = 0
+        self._timer: asyncio.TimerHandle | None = None
+
+    def _arm(self, seconds: float, status: int, detail: str) -> None:
+        self._disarm()
+        self._timer = self.loop.call_later(seconds, self._refuse, status, detail)
+
+    def _disarm(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+
+    def _refuse(self, status: int, detail: str) -> None:
+        self._timer = None
+        if self.transport.is_closing():
+            return
+        if not self._in_headers and self.flow.read_paused:
+            # The app has not read what came yet: the body waits on the app, not the client.
+            self._arm(self.bounds.body_stall_seconds, status, detail)
+            return
+        if self.cycle is None or not self.cycle.response_started:
+            self.transport.write(_answer(status, detail))
+        self.transport.close()
+
+    def _header_deadline(self) -> None:
+        seconds = self.bounds.header_seconds
+        self._arm(seconds, 408, f"the request's headers did not arrive within {seconds:g} s")
+
+    def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+        if len(self.server_state.connections) >= self.bounds.max_connections:
+            transport.write(_answer(503, "too many open connections; try again"))
+            transport.close()
+            return
+        super().connection_made(transport)
+        self._header_deadline()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._disarm()
+        if self.transport is not None:
+            super().connection_lost(exc)
+
+    def data_received(self, data: bytes) -> None:
+        if self._in_headers:
+            self._header_bytes += len(data)
+        elif self._timer is not None:
+            seconds = self.bounds.body_stall_seconds
+            self._arm(seconds, 408, f"the request's body stalled for {seconds:g} s")
+        super().data_received(data)
+        # Counted after the parser has seen the bytes: a body sent with the headers in one
+        # read is not mistaken for headers.
+        if self._in_headers and self._header_bytes > self.bounds.max_header_bytes:
+            self._disarm()
+            limit = self.bounds.max_header_bytes
+            _log.warning("refused a request whose headers passed %d bytes", limit)
+            self.transport.write(_answer(431, f"the request's headers pass {limit} bytes"))
+            self.transport.close()
+
+    def on_message_begin(self) -> None:
+        super().on_message_begin()
+        self._header_deadline()
+
+    def on_headers_complete(self) -> None:
+        self._in_headers = False
+        super().on_headers_complete()
+        # Until the message is complete (at once, for a request without a body).
+        seconds = self.bounds.body_stall_seconds
+        self._arm(seconds, 408, f"the request's body stalled for {seconds:g} s")
+
+    def on_message_complete(self) -> None:
+        self._disarm()
+        super().on_message_complete()
+
+    def on_response_complete(self) -> None:
+        super().on_response_complete()
+        # The next request's headers start counting; an idle wait is keep-alive's to end.
+        self._in_headers = True
+        self._header_bytes = 0
+
+
+def bounded_http(limits: SocketLimits) -> type[HttpToolsProtocol]:
+    """uvicorn's httptools protocol held to ``limits`` (``uvicorn.Config(http=…)``)."""
+    return type("BoundedHttpProtocol", (_Bounded,), {"bounds": limits})
