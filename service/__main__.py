@@ -2,4 +2,5 @@
 
 from .cli.main import app
 
-app(prog_name="arcball-render")
+if __name__ == "__main__":
+    app(prog_name="arcball-render")

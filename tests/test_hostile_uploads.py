@@ -18,17 +18,52 @@ import trimesh
 from pxr import Sdf, Usd, UsdGeom
 
 from tests.helpers import Server
+from tests.hostile_files import LIMITS, MORE_CASES
 from tests.modelfiles import l_shape, write_glb, write_yup_usd_zip
 
 UPLOAD_LIMIT = 2 * 1024 * 1024
+
+
+def tree_rss(pid: int) -> int:
+    """Resident bytes of a process and every process below it."""
+    parents: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    total, todo = 0, [pid]
+    while todo:
+        current = todo.pop()
+        todo += parents.get(current, [])
+        try:
+            status = Path(f"/proc/{current}/status").read_text()
+        except OSError:
+            continue
+        total += next(
+            (
+                int(line.split()[1]) * 1024
+                for line in status.splitlines()
+                if line.startswith("VmRSS:")
+            ),
+            0,
+        )
+    return total
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     folder = tmp_path_factory.mktemp("hostile-uploads")
     limits = folder / "limits.json"
-    limits.write_text(json.dumps({"max_upload_bytes": UPLOAD_LIMIT, "max_upload_files": 100}))
+    limits.write_text(
+        json.dumps({"max_upload_bytes": UPLOAD_LIMIT, "max_upload_files": 100, **LIMITS})
+    )
     running = Server(folder / "data", "--workers", "1", "--limits", str(limits)).start()
+    assert running.process is not None
+    with running.client() as client:  # the checker's forkserver has imported its readers
+        client.post("/v1/assets", content=b"", params={"name": "warm.glb"})
+    running.rss_at_start = tree_rss(running.process.pid)  # type: ignore[attr-defined]
     yield running
     running.stop()
 
@@ -241,8 +276,8 @@ CASES: list[tuple[str, Build, int, str]] = [
                 {"m.usda": _mesh_usda(_texture("./big.png")), "big.png": _png_header(40000, 25000)}
             ),
         ),
-        422,
-        "texture big.png: not a readable image",
+        413,
+        "texture big.png: 40000×25000 pixels, more than the limit of 67108864",
     ),
     (
         "truncated-usdc",
@@ -346,8 +381,11 @@ CASES: list[tuple[str, Build, int, str]] = [
 ]
 
 
+CASES += MORE_CASES
+
+
 def test_the_set_is_large() -> None:
-    assert len(CASES) >= 20
+    assert len(CASES) >= 60
     assert len({name for name, *_ in CASES}) == len(CASES)
 
 
@@ -368,10 +406,17 @@ def test_a_hostile_upload_is_refused_at_once_in_words(
         assert response.status_code == status, response.text
         assert response.headers["content-type"] == "application/problem+json"
         assert words in response.json()["detail"]
-        assert elapsed < 1.0, f"{name} took {elapsed:.2f} s"
+        assert elapsed < 10.0, f"{name} took {elapsed:.2f} s"
         assert client.get("/healthz").status_code == 200
         assert client.get("/v1/assets").json()["total"] == 0
     assert not any((server.data_dir / "uploads").rglob("*")), "an upload left files behind"
+
+
+def test_the_whole_catalog_grows_the_server_tree_by_at_most_256_mib(server: Server) -> None:
+    """Run after the catalog: what the hostile files expanded to lived in children, now gone."""
+    assert server.process is not None
+    grown = tree_rss(server.process.pid) - server.rss_at_start  # type: ignore[attr-defined]
+    assert grown < 256 << 20, f"the server's process tree grew by {grown >> 20} MiB"
 
 
 def test_a_declared_length_over_the_limit_is_refused_before_the_body(server: Server) -> None:

@@ -14,7 +14,7 @@ from .. import __version__
 from ..accounts import RateLimiter, TokenStore
 from ..assets.isolated import start_checker
 from ..jobs.artifacts import JobArtifacts
-from ..jobs.assets import AssetLibrary
+from ..jobs.assets import AssetLibrary, AssetQuota
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
@@ -84,7 +84,11 @@ def create_app(settings: Settings) -> FastAPI:
         )
         tokens = TokenStore(settings.data_dir / "jobs.sqlite3")
         notifier = Notifier(store, tokens.webhook_secret)
-        library = AssetLibrary(store, artifacts.store, settings.data_dir / "asset-cache")
+        limits = settings.limits
+        quota = AssetQuota(
+            limits.max_assets_per_owner, limits.max_asset_bytes_per_owner, limits.max_store_bytes
+        )
+        library = AssetLibrary(store, artifacts.store, settings.data_dir / "asset-cache", quota)
         runner = JobRunner(
             store,
             artifacts,

@@ -207,7 +207,7 @@ async def _check(upload: _Upload, folder: Path, state: State, **options: Any) ->
     "",
     status_code=201,
     response_model=AssetPublic,
-    responses=problems(409, 413, 415, 422, 429, 503),
+    responses=problems(409, 413, 415, 422, 429, 503, 507),
     openapi_extra=_upload_body(),
 )
 async def upload_asset(
@@ -247,7 +247,8 @@ async def upload_asset(
                 state.assets.add, asset, caller.name, upload.name, upload.size
             )
         except AssetError as exc:
-            raise Problem(exc.status, str(exc)) from None
+            headers = {"Retry-After": "2"} if exc.status in (409, 429) else None
+            raise Problem(exc.status, str(exc), headers=headers) from None
     finally:
         _CHECKING.release()
         await anyio.to_thread.run_sync(partial(shutil.rmtree, folder, ignore_errors=True))

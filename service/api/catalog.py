@@ -94,14 +94,33 @@ class UsagePublic(BaseModel):
     max_queued_per_owner: int | None
     max_running_per_owner: int | None
     max_frames_per_day: int | None
+    assets: int = Field(description="Uploaded models the caller holds.")
+    asset_bytes: int = Field(description="Bytes of their stored packages.")
+    job_file_bytes: int = Field(
+        description="Bytes of the caller's jobs' own files: USD, previews, comparison sheets, "
+        "datasets (frames are shared by content, and counted in store_bytes only)."
+    )
+    max_assets_per_owner: int | None
+    max_asset_bytes_per_owner: int | None
+    store_bytes: int = Field(description="Everything the store holds, of everyone.")
+    max_store_bytes: int | None
 
 
 @router.get("/v1/usage", tags=["service"])
 def usage(state: State, caller: Caller) -> UsagePublic:
-    """The caller's jobs waiting and running and the frames they asked for in 24 hours."""
+    """The caller's jobs waiting and running, the frames they asked for in 24 hours, and
+    the bytes their assets and jobs' own files hold, against their quotas."""
     now = state.store.usage(caller.name, datetime.now(UTC) - DAY)
+    assets, asset_bytes, job_file_bytes = state.store.owner_bytes(caller.name)
     limits = state.settings.limits
     return UsagePublic(
+        assets=assets,
+        asset_bytes=asset_bytes,
+        job_file_bytes=job_file_bytes,
+        max_assets_per_owner=limits.max_assets_per_owner,
+        max_asset_bytes_per_owner=limits.max_asset_bytes_per_owner,
+        store_bytes=state.store.stored_bytes(),
+        max_store_bytes=limits.max_store_bytes,
         owner=caller.name,
         queued=now.queued,
         running=now.running,

@@ -64,7 +64,7 @@ _MEANINGS = {
     422: "A value is invalid or over a limit; errors name each field.",
     429: "Over a quota or the request rate of the caller; see Retry-After.",
     503: "The queue is full or the service is stopping; see Retry-After.",
-    507: "The frame store is at max_store_bytes; delete finished jobs.",
+    507: "The store is at max_store_bytes; delete finished jobs or assets.",
 }
 
 

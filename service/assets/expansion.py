@@ -64,19 +64,31 @@ def expanded_prims(
 
     def arcs(name: str, spec: Sdf.PrimSpec) -> int:
         total = 0
-        for proxy in (spec.referenceList, spec.payloadList):
+        # The list proxies are dear to make (tens of µs each): asked only where there are arcs.
+        lists = [spec.referenceList] if spec.hasReferences else []
+        lists += [spec.payloadList] if spec.hasPayloads else []
+        for proxy in lists:
             for item in _items(proxy):
                 target = name
                 if item.assetPath:
                     target = resolve(posixpath.dirname(name), item.assetPath) or ""
                 if target in layers:
                     total += stack(target, str(item.primPath) if item.primPath else "")
-        for proxy in (spec.inheritPathList, spec.specializesList):
+        paths = [spec.inheritPathList] if spec.hasInheritPaths else []
+        paths += [spec.specializesList] if spec.hasSpecializes else []
+        for proxy in paths:
             for path in _items(proxy):
                 total += stack(name, str(path))
         return total
 
+    visited = 0
+
     def own(name: str, spec: Sdf.PrimSpec) -> int:
+        # Each spec is visited once (the rest is memoised) and counts at least one prim, so
+        # the walk stops as soon as it has seen more specs than the limit.
+        nonlocal visited
+        visited += 1
+        over(visited)
         total = 1 + arcs(name, spec)
         for child in spec.nameChildren:
             total += own(name, child)

@@ -216,11 +216,12 @@ def _price_embedded_images(
 def _pil_header(header: bytes) -> tuple[int, int, int]:
     import io
 
+    # The size is priced here, against the service's own limit: PIL's bomb check would
+    # refuse before saying how large the image claims to be.
+    Image.MAX_IMAGE_PIXELS = None
     try:
         with Image.open(io.BytesIO(header)) as image:  # reads the header, decodes nothing
             return image.width, image.height, len(image.getbands())
-    except Image.DecompressionBombError:
-        return 1 << 31, 1, 1
     except Exception:
         raise AssetError("an embedded image has no header that reads") from None
 
@@ -359,6 +360,23 @@ def _price_image_header(shape: tuple[int, int, int], where: str, limits: IngestL
     return width * height * channels
 
 
+def _image_shape(path: Path) -> tuple[int, int, int] | None:
+    """Width, height and channels from the image's header, or None when it does not read."""
+    Image.MAX_IMAGE_PIXELS = None  # priced here against the service's own limit
+    try:
+        with Image.open(path) as image:  # reads the header, decodes nothing
+            return image.width, image.height, len(image.getbands())
+    except Exception:
+        pass
+    # EXR, HDR and the rest PIL does not know: OpenImageIO reads their headers.
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        return None
+    spec = image.spec()
+    image.close()
+    return spec.width, spec.height * max(spec.depth, 1), spec.nchannels
+
+
 def price_images(folder: Path, files: list[str], limits: IngestLimits) -> None:
     """Every image among ``files`` priced from its header, one by one and all together.
 
@@ -372,12 +390,9 @@ def price_images(folder: Path, files: list[str], limits: IngestLimits) -> None:
     for relative in sorted(files):
         if Path(relative).suffix.lower() not in IMAGE_SUFFIXES:
             continue
-        image = oiio.ImageInput.open(str(folder / relative))
-        if image is None:
+        shape = _image_shape(folder / relative)
+        if shape is None:
             raise AssetError(f"texture {relative}: not a readable image ({oiio.geterror()})")
-        spec = image.spec()
-        image.close()
-        shape = (spec.width, spec.height * max(spec.depth, 1), spec.nchannels)
         total += _price_image_header(shape, f"texture {relative}", limits)
         if total > limits.max_texture_values:
             raise _too_many(

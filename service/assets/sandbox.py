@@ -94,8 +94,13 @@ def _located_paths(layer: Sdf.Layer) -> Iterator[tuple[str, str, bool]]:
             prim = layer.GetPrimAtPath(path)
             if prim is None:
                 return
-            found.extend((f"{path} references", p, True) for p in _list_items(prim.referenceList))
-            found.extend((f"{path} payload", p, True) for p in _list_items(prim.payloadList))
+            # The list proxies are dear to make: asked only where there are arcs.
+            if prim.hasReferences:
+                found.extend(
+                    (f"{path} references", p, True) for p in _list_items(prim.referenceList)
+                )
+            if prim.hasPayloads:
+                found.extend((f"{path} payload", p, True) for p in _list_items(prim.payloadList))
         elif path.IsPropertyPath():
             attribute = layer.GetAttributeAtPath(path)
             if attribute is None or attribute.typeName not in _ASSET_TYPES:
@@ -110,6 +115,51 @@ def _located_paths(layer: Sdf.Layer) -> Iterator[tuple[str, str, bool]]:
 
     layer.Traverse(Sdf.Path.absoluteRootPath, visit)
     yield from found
+
+
+def _array_values(layer: Sdf.Layer, limit: int, name: str) -> int:
+    """Scalar values in a binary layer's arrays, defaults and time samples, read one by one.
+
+    A binary layer's arrays are compressed on disk, so only reading them tells their size;
+    this runs in the checker's child process, whose memory limit bounds what one read costs.
+    """
+    total = 0
+
+    def count(value: object) -> int:
+        if not hasattr(value, "__len__") or isinstance(value, str):
+            return 0
+        first = value[0] if len(value) else None  # type: ignore[index]
+        width = len(first) if hasattr(first, "__len__") and not isinstance(first, str) else 1
+        return len(value) * width
+
+    def visit(path: Sdf.Path) -> None:
+        nonlocal total
+        if not path.IsPropertyPath():
+            return
+        attribute = layer.GetAttributeAtPath(path)
+        if attribute is None or not attribute.typeName.isArray:
+            return
+        try:
+            total += count(attribute.default)
+            for time in layer.ListTimeSamplesForPath(path):
+                total += count(layer.QueryTimeSample(path, time))
+        except Tf.ErrorException:
+            # The crate reader reports a failed allocation as a corrupt value.
+            raise AssetError(
+                f"layer {name}: {path} cannot be read within the memory limit "
+                "(max_conversion_memory_bytes), or is corrupt: its arrays pass what "
+                "max_array_values allows, or do not read",
+                413,
+            ) from None
+        if total > limit:
+            raise AssetError(
+                f"layer {name}: its arrays hold more than {limit} values, the limit "
+                "(max_array_values)",
+                413,
+            )
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return total
 
 
 def _every_path(layer: Sdf.Layer) -> list[str]:
@@ -189,6 +239,7 @@ def check_package(package: Path, root: str, limits: IngestLimits) -> Package:
     """
     found = Package()
     opened: dict[str, Sdf.Layer] = {}
+    values = 0
     queue, seen_files = [root], set()
     while queue:
         relative = queue.pop(0)
@@ -196,6 +247,8 @@ def check_package(package: Path, root: str, limits: IngestLimits) -> Package:
             continue
         found.layers.append(relative)
         layer = opened[relative] = _open(package, relative, limits)
+        if layer.GetFileFormat().formatId != "usda":  # a text layer's commas were counted
+            values += _array_values(layer, limits.max_array_values - values, relative)
         layer_dir = posixpath.dirname(relative)
         located = list(_located_paths(layer))
         named = {path for _, path, _ in located}

@@ -88,7 +88,18 @@ class Limits(BaseModel):
         None, ge=1, description="Requests one owner may make a minute to the routes that make work."
     )
     max_store_bytes: int | None = Field(
-        None, ge=0, description="Bytes of stored frames past which new jobs are refused (507)."
+        None,
+        ge=0,
+        description="Bytes of frames, jobs' own files and assets in the store past which new "
+        "jobs and uploads are refused (507).",
+    )
+    max_assets_per_owner: int | None = Field(
+        None, ge=1, description="Uploaded models one owner may hold (429 past it); None: no quota."
+    )
+    max_asset_bytes_per_owner: int | None = Field(
+        None,
+        ge=1,
+        description="Bytes of stored packages one owner's models may hold; None: no quota.",
     )
     max_upload_bytes: int = Field(
         IngestLimits.max_bytes, ge=1024, description="An asset upload as sent (413 past it)."

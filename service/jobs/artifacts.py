@@ -61,5 +61,9 @@ class JobArtifacts:
         found = (obj.key.removeprefix(prefix) for obj in self.store.list(f"jobs/{job_id}"))
         return sorted(name for name in found if name != INPUTS)
 
+    def job_bytes(self, job_id: str) -> int:
+        """Bytes of the job's own files in the store (its frames are counted apart)."""
+        return sum(obj.size for obj in self.store.list(f"jobs/{job_id}"))
+
     def remove_job(self, job_id: str) -> None:
         self.store.remove_tree(f"jobs/{job_id}")

@@ -8,6 +8,7 @@ into its own folder when it is prepared, so a finished job never needs the asset
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +16,9 @@ from ..assets import AssetError, IngestedAsset, asset_scene
 from ..storage import InputCache, Store
 from ..storage.artifacts import file_digest
 from ..usd import Scene, SceneError
-from .store import AssetRow, JobStore
+from .store import AssetRow, AssetUsage, JobStore
 
-__all__ = ["ASSET_PREFIX", "AssetLibrary", "asset_id_of"]
+__all__ = ["ASSET_PREFIX", "AssetLibrary", "AssetQuota", "asset_id_of"]
 
 #: How a job names an uploaded model: ``asset:`` and the asset's id.
 ASSET_PREFIX = "asset:"
@@ -50,12 +51,51 @@ def _document(asset: IngestedAsset, source_bytes: int) -> dict[str, Any]:
     }
 
 
+@dataclass(frozen=True)
+class AssetQuota:
+    """What an owner's assets may add up to (None: no bound), and the store's bound."""
+
+    max_assets: int | None = None
+    max_bytes: int | None = None
+    max_store_bytes: int | None = None
+
+    def check(self, owner: str, adding: int, usage: AssetUsage) -> None:
+        """Refuse an asset of ``adding`` bytes past a quota (422 when it could never fit).
+
+        Raises
+        ------
+        AssetError
+        """
+        if self.max_assets is not None and usage.count >= self.max_assets:
+            raise AssetError(
+                f"{owner} holds {usage.count} assets, the limit (max_assets_per_owner); "
+                "delete one first",
+                429,
+            )
+        if self.max_bytes is not None and usage.bytes + adding > self.max_bytes:
+            status = 422 if adding > self.max_bytes else 429
+            raise AssetError(
+                f"{owner}'s assets would hold {usage.bytes + adding} bytes, more than the limit "
+                f"of {self.max_bytes} (max_asset_bytes_per_owner)",
+                status,
+            )
+        if self.max_store_bytes is not None and usage.store_bytes + adding > self.max_store_bytes:
+            raise AssetError(
+                f"the store holds {usage.store_bytes} bytes; this asset's {adding} would pass "
+                f"its limit of {self.max_store_bytes} (max_store_bytes)",
+                507,
+            )
+
+
 class AssetLibrary:
     """Owners' uploaded models: stored, listed, unpacked for use, deleted."""
 
-    def __init__(self, jobs: JobStore, store: Store, cache_dir: Path) -> None:
+    def __init__(
+        self, jobs: JobStore, store: Store, cache_dir: Path, quota: AssetQuota | None = None
+    ) -> None:
         self.jobs = jobs
         self.store = store
+        self.quota = quota or AssetQuota()
         cache_dir.mkdir(parents=True, exist_ok=True)
         self.cache = InputCache(cache_dir, _CACHE_BYTES)
 
@@ -73,10 +113,18 @@ class AssetLibrary:
         Raises
         ------
         AssetError
-            409 while the same package's files are being removed by its last owner's delete.
+            409 while the same package's files are being removed by its last owner's delete;
+            429, 422 or 507 past a quota (:class:`AssetQuota`).
         """
         existed = self.jobs.asset(asset.id, owner) is not None
-        row = self.jobs.add_asset(asset.id, owner, name, _document(asset, source_bytes))
+        document = _document(asset, source_bytes)
+        row = self.jobs.add_asset(
+            asset.id,
+            owner,
+            name,
+            document,
+            lambda usage: self.quota.check(owner, document["bytes"], usage),
+        )
         if row is None:
             raise AssetError(
                 f"asset {asset.id[:12]}… is being deleted by its last owner; upload it again "

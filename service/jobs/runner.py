@@ -384,6 +384,7 @@ class JobRunner:
     def _finish(
         self, job: JobRow, request: JobCreate, status: JobStatus, error: str | None
     ) -> None:
+        self.store.set_job_file_bytes(job.id, self.artifacts.job_bytes(job.id))
         self.store.finish(job.id, status, error)
         if self.on_end is not None:
             self.on_end(job, request, status, error)
@@ -424,6 +425,7 @@ class JobRunner:
             self.artifacts.publish(job.id, folder)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
+        self.store.set_job_file_bytes(job.id, self.artifacts.job_bytes(job.id))
         self.store.prepare(job.id, frames)
 
     def _write_motion(self, job: JobRow, request: JobCreate, scene: Scene, folder: Path) -> int:

@@ -24,6 +24,7 @@ from .models import FrameStatus, JobBase, JobKind, JobStatus
 
 __all__ = [
     "AssetRow",
+    "AssetUsage",
     "EventRow",
     "FrameRow",
     "JobRow",
@@ -116,6 +117,24 @@ CREATE INDEX IF NOT EXISTS assets_id ON assets (id);
 -- A package whose last owner deleted it, while its files are being removed: no owner may
 -- claim it until they are gone.
 CREATE TABLE IF NOT EXISTS assets_removing (id TEXT PRIMARY KEY);
+-- Bytes the store holds beside the frames, counted in the running total with them: each
+-- job's own files (its USD, previews, comparison sheet, dataset) and each asset package
+-- (once, however many owners hold it).
+CREATE TABLE IF NOT EXISTS job_files (job_id TEXT PRIMARY KEY, bytes INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS asset_packages (id TEXT PRIMARY KEY, bytes INTEGER NOT NULL);
+CREATE TRIGGER IF NOT EXISTS job_files_added AFTER INSERT ON job_files
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
+CREATE TRIGGER IF NOT EXISTS job_files_changed AFTER UPDATE ON job_files
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes - OLD.bytes; END;
+CREATE TRIGGER IF NOT EXISTS job_files_removed AFTER DELETE ON job_files
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
+CREATE TRIGGER IF NOT EXISTS asset_package_added AFTER INSERT ON asset_packages
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
+CREATE TRIGGER IF NOT EXISTS asset_package_removed AFTER DELETE ON asset_packages
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
+-- Packages recorded before they were counted are counted once, when this runs first.
+INSERT OR IGNORE INTO asset_packages
+    SELECT id, MAX(json_extract(document, '$.bytes')) FROM assets GROUP BY id;
 CREATE TABLE IF NOT EXISTS events (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     seq INTEGER NOT NULL,
@@ -205,6 +224,15 @@ class Usage:
     running: int
     frames: int
     oldest: datetime | None  # the first job in the window, for when it frees up
+
+
+@dataclass(frozen=True)
+class AssetUsage:
+    """An owner's assets, and the store's running total, as an upload is recorded."""
+
+    count: int
+    bytes: int
+    store_bytes: int
 
 
 @dataclass(frozen=True)
@@ -780,6 +808,32 @@ class JobStore:
             ).fetchone()
         return None if row[0] is None else datetime.fromisoformat(row[0]).timestamp()
 
+    def set_job_file_bytes(self, job_id: str, total: int) -> None:
+        """What the job's own files (not its frames) hold in the store now."""
+        with self._transaction() as db:
+            if db.execute("SELECT 1 FROM jobs WHERE id = ?", (job_id,)).fetchone() is None:
+                return
+            db.execute(
+                "INSERT INTO job_files (job_id, bytes) VALUES (?1, ?2)"
+                " ON CONFLICT (job_id) DO UPDATE SET bytes = ?2",
+                (job_id, total),
+            )
+
+    def owner_bytes(self, owner: str) -> tuple[int, int, int]:
+        """``(assets, their bytes, bytes of their jobs' own files)`` of ``owner``."""
+        with self._lock:
+            assets = self._db.execute(
+                "SELECT COUNT(*), COALESCE(SUM(json_extract(document, '$.bytes')), 0)"
+                " FROM assets WHERE owner = ?",
+                (owner,),
+            ).fetchone()
+            files = self._db.execute(
+                "SELECT COALESCE(SUM(f.bytes), 0) FROM job_files f JOIN jobs j ON j.id = f.job_id"
+                " WHERE j.owner = ?",
+                (owner,),
+            ).fetchone()
+        return int(assets[0]), int(assets[1]), int(files[0])
+
     def stored_bytes(self) -> int:
         """Bytes of every artifact the store records."""
         with self._lock:
@@ -813,6 +867,7 @@ class JobStore:
                 if d
             }
             db.execute("DELETE FROM events WHERE job_id = ?", (job_id,))
+            db.execute("DELETE FROM job_files WHERE job_id = ?", (job_id,))
             db.execute("DELETE FROM frames WHERE job_id = ?", (job_id,))
             db.execute("DELETE FROM jobs WHERE id = ?", (job_id,))
             orphans = self.unreferenced(digests)
@@ -822,16 +877,37 @@ class JobStore:
     # Assets
 
     def add_asset(
-        self, asset_id: str, owner: str, name: str, document: dict[str, Any]
+        self,
+        asset_id: str,
+        owner: str,
+        name: str,
+        document: dict[str, Any],
+        check: Callable[[AssetUsage], None] = lambda usage: None,
     ) -> AssetRow | None:
         """Record an owner's asset; the same package uploaded again keeps its first record.
 
-        None while the package's files are being removed (its last owner deleted it): its
-        record would name files about to go.
+        ``check`` sees the owner's assets and the store's total before a new record is made,
+        in the same transaction, and raises to refuse it. None while the package's files are
+        being removed (its last owner deleted it): its record would name files about to go.
         """
         with self._transaction() as db:
             if db.execute("SELECT 1 FROM assets_removing WHERE id = ?", (asset_id,)).fetchone():
                 return None
+            mine = db.execute(
+                "SELECT 1 FROM assets WHERE id = ? AND owner = ?", (asset_id, owner)
+            ).fetchone()
+            if mine is None:
+                held = db.execute(
+                    "SELECT COUNT(*), COALESCE(SUM(json_extract(document, '$.bytes')), 0)"
+                    " FROM assets WHERE owner = ?",
+                    (owner,),
+                ).fetchone()
+                total = db.execute("SELECT stored_bytes FROM totals").fetchone()[0]
+                check(AssetUsage(int(held[0]), int(held[1]), int(total)))
+            db.execute(
+                "INSERT OR IGNORE INTO asset_packages (id, bytes) VALUES (?, ?)",
+                (asset_id, int(document.get("bytes", 0))),
+            )
             db.execute(
                 "INSERT OR IGNORE INTO assets (id, owner, name, document, created_at)"
                 " VALUES (?, ?, ?, ?, ?)",
@@ -892,6 +968,7 @@ class JobStore:
             left = db.execute("SELECT COUNT(*) FROM assets WHERE id = ?", (asset_id,)).fetchone()
             if left[0] == 0:
                 db.execute("INSERT OR IGNORE INTO assets_removing (id) VALUES (?)", (asset_id,))
+                db.execute("DELETE FROM asset_packages WHERE id = ?", (asset_id,))
         return 0, left[0] == 0
 
     def asset_removed(self, asset_id: str) -> None:
