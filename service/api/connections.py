@@ -37,7 +37,7 @@ class SocketLimits:
     max_header_bytes: int = 64 * 1024
     header_seconds: float = 10.0
     body_stall_seconds: float = 10.0
-    max_connections: int = 2048
+    max_connections: int = 4096
 
 
 def raise_open_files_limit(wanted: int) -> int:

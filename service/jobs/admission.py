@@ -154,7 +154,7 @@ class Limits(BaseModel):
         10.0, gt=0, description="Seconds a request body may go without a byte (408)."
     )
     max_connections: int = Field(
-        2048, ge=16, description="Connections open at once (503 for the next, and closed)."
+        4096, ge=16, description="Connections open at once (503 for the next, and closed)."
     )
     max_event_streams: int = Field(
         512, ge=1, description="Event streams (SSE) open at once, of everyone (503 past it)."
