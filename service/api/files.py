@@ -63,9 +63,11 @@ def held(state: AppState, job: JobRow, answer: Callable[[], Response]) -> Respon
     """
     release = state.readers.open(job.id)
     try:
+        response = answer()
+        # Asked after the answer was made from the job's rows: a delete committed before
+        # this had begun shows here, one committed after it waits for the download.
         if state.store.get(job.id) is None:
             raise Problem(404, f"no job {job.id!r}")
-        response = answer()
     except FileNotFoundError:
         release()
         raise Problem(404, f"job {job.id}: the file is gone (the job was deleted)") from None
@@ -290,6 +292,10 @@ def _zip_stream(store: Store, files: list[tuple[str, str]]) -> Iterator[bytes]:
 )
 def frames_zip(job: Job, state: State) -> Response:
     """The frames rendered so far, the USD with its scene and the keyframes, streamed (stored entries)."""
+    return held(state, job, lambda: _frames_zip(job, state))
+
+
+def _frames_zip(job: JobRow, state: AppState) -> StreamingResponse:
     artifacts = state.artifacts
     files = [
         (f"frames/frame.{f.index:04d}.exr", artifacts.frames.key(f.exr))
@@ -298,10 +304,6 @@ def frames_zip(job: Job, state: State) -> Response:
     ]
     files += [(name, artifacts.key(job.id, name)) for name in artifacts.files(job.id)]
     headers = {"Content-Disposition": f'attachment; filename="{job.id}.zip"'}
-    return held(
-        state,
-        job,
-        lambda: StreamingResponse(
-            _zip_stream(artifacts.store, files), media_type="application/zip", headers=headers
-        ),
+    return StreamingResponse(
+        _zip_stream(artifacts.store, files), media_type="application/zip", headers=headers
     )
