@@ -7,12 +7,15 @@ import json
 import re
 import socket
 import struct
+import threading
 import time
 import zipfile
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
+import httpx
 import pytest
 import trimesh
 from pxr import Sdf, Usd, UsdGeom
@@ -485,3 +488,54 @@ def test_the_limits_are_checked_before_the_work_they_bound(
     with pytest.raises(AssetError, match=re.escape(words)) as refused:
         ingest(upload, "m.zip", "zip", work, IngestLimits(**limits))
     assert refused.value.status == 413
+
+
+def test_while_a_hostile_upload_is_checked_others_are_answered_as_usual(
+    server: Server, tmp_path: Path
+) -> None:
+    """The hostile file's 400 MB are read in a child; the server answers meanwhile."""
+    hostile = dict((name, build) for name, build, *_ in CASES)["usdc-compressed-int-array-1e8"]
+    name, data = hostile(tmp_path)
+    normal = write_yup_usd_zip(tmp_path / "normal.zip").read_bytes()
+    octets = {"Content-Type": "application/octet-stream"}
+    job = {
+        "turntable": {"frames": 1},
+        "scene": "die",
+        "render": {"width": 8, "height": 8, "spp": 1},
+    }
+    barrier = threading.Barrier(3)
+    times: dict[str, tuple[float, float, httpx.Response]] = {}
+
+    def send(what: str, method: str, path: str, **options: Any) -> None:
+        with server.client() as client:
+            barrier.wait()
+            began = time.monotonic()
+            answer = client.request(method, path, **options)
+            times[what] = (began, time.monotonic(), answer)
+
+    threads = [
+        threading.Thread(
+            target=send,
+            args=("hostile", "POST", "/v1/assets"),
+            kwargs={"content": data, "params": {"name": name}, "headers": octets},
+        ),
+        threading.Thread(
+            target=send,
+            args=("upload", "POST", "/v1/assets"),
+            kwargs={"content": normal, "params": {"name": "n.zip"}, "headers": octets},
+        ),
+        threading.Thread(target=send, args=("job", "POST", "/v1/jobs"), kwargs={"json": job}),
+    ]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    _, hostile_ended, refused = times["hostile"]
+    assert refused.status_code == 413, refused.text
+    for what, status, within in (("upload", 201, 5.0), ("job", 202, 1.0)):
+        began, ended, answer = times[what]
+        assert answer.status_code == status, answer.text
+        assert ended - began < within, f"the {what} took {ended - began:.2f} s"
+        assert began < hostile_ended, f"the {what} was not sent while the hostile one was checked"
+    with server.client() as client:
+        assert client.delete(f"/v1/assets/{times['upload'][2].json()['id']}").status_code == 204
