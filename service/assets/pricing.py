@@ -369,11 +369,11 @@ def _image_shape(path: Path) -> tuple[int, int, int] | None:
     except Exception:
         pass
     # EXR, HDR and the rest PIL does not know: OpenImageIO reads their headers.
-    image = oiio.ImageInput.open(str(path))
-    if image is None:
+    opened = oiio.ImageInput.open(str(path))
+    if opened is None:
         return None
-    spec = image.spec()
-    image.close()
+    spec = opened.spec()
+    opened.close()
     return spec.width, spec.height * max(spec.depth, 1), spec.nchannels
 
 

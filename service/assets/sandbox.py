@@ -15,6 +15,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from pxr import Sdf, Tf, UsdUtils
 
@@ -125,10 +126,10 @@ def _array_values(layer: Sdf.Layer, limit: int, name: str) -> int:
     """
     total = 0
 
-    def count(value: object) -> int:
-        if not hasattr(value, "__len__") or isinstance(value, str):
+    def count(value: Any) -> int:
+        if not hasattr(value, "__len__") or isinstance(value, str) or not len(value):
             return 0
-        first = value[0] if len(value) else None  # type: ignore[index]
+        first = value[0]
         width = len(first) if hasattr(first, "__len__") and not isinstance(first, str) else 1
         return len(value) * width
 
