@@ -28,6 +28,7 @@ LIMITS = {
     "max_event_streams_per_owner": 40,
     "max_event_streams": 50,
     "max_running_per_owner": 1,
+    "max_assets_per_owner": 2,
 }
 
 
@@ -41,7 +42,7 @@ def _token(data: Path, name: str, *options: str) -> str:
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dict[str, str]]]:
     root = tmp_path_factory.mktemp("sockets")
     data = root / "data"
-    tokens = {name: _token(data, name) for name in ("alice", "bob", "eve", "hook")}
+    tokens = {name: _token(data, name) for name in ("alice", "bob", "eve", "hook", "quota")}
     tokens["root"] = _token(data, "root", "--admin")
     (root / "limits.json").write_text(json.dumps(LIMITS))
     server = Server(
@@ -480,3 +481,39 @@ def test_a_job_canceled_while_queued_sends_its_webhook_and_logs_say_no_port_answ
     finally:
         receivers.close()
         closed.close()
+
+
+def _model(n: int) -> bytes:
+    return (
+        f'#usda 1.0\n(\n    defaultPrim = "M"\n)\ndef Mesh "M"\n{{\n'
+        f"    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, {1 + n}, 0)]\n"
+        "    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n}\n"
+    ).encode()
+
+
+def test_assets_and_jobs_own_files_count_in_quotas_usage_and_the_store(
+    served: tuple[Server, dict[str, str]],
+) -> None:
+    server, tokens = served
+    octets = {"Content-Type": "application/octet-stream"}
+    with _as(server, tokens["quota"]) as owner:
+        made = [
+            owner.post("/v1/assets", content=_model(n), params={"name": "m.usda"}, headers=octets)
+            for n in range(3)
+        ]
+        assert [m.status_code for m in made] == [201, 201, 429], made[2].text
+        assert "max_assets_per_owner" in made[2].json()["detail"]
+        usage = owner.get("/v1/usage").json()
+        held = sum(m.json()["bytes"] for m in made[:2])
+        assert usage["assets"] == 2 and usage["asset_bytes"] == held > 0
+        assert usage["max_assets_per_owner"] == 2
+        before = usage["store_bytes"]
+        assert owner.delete(f"/v1/assets/{made[0].json()['id']}").status_code == 204
+        after = owner.get("/v1/usage").json()
+        assert after["assets"] == 1
+        assert before - after["store_bytes"] == made[0].json()["bytes"]
+        job = owner.post("/v1/jobs", json=SMALL).json()
+        wait_for(owner, job["id"], ("succeeded",))
+        usage = owner.get("/v1/usage").json()
+        assert usage["job_file_bytes"] > 0  # its USD, keyframes, contact sheet and previews
+        assert usage["store_bytes"] >= usage["job_file_bytes"] + usage["asset_bytes"]
