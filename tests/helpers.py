@@ -69,6 +69,20 @@ def cli(
     )
 
 
+def make_token(data: Path, name: str, *options: str) -> str:
+    """A new token for ``name`` (``token create`` on the server's data folder)."""
+    made = cli("token", "create", name, "--data-dir", str(data), *options)
+    assert made.returncode == 0, made.stderr
+    return made.stdout.strip()
+
+
+def as_user(server: Server, token: str) -> httpx.Client:
+    """A client of ``server`` that sends ``token``."""
+    return httpx.Client(
+        base_url=server.url, timeout=60, headers={"Authorization": f"Bearer {token}"}
+    )
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

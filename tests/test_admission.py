@@ -129,6 +129,9 @@ def test_capacity() -> None:
         with pytest.raises(CapacityError) as info:
             check_capacity(limits=limits, **kwargs)  # type: ignore[arg-type]
         assert info.value.status == status
+    # More at once than the queue can ever hold: waiting cannot help, so it is no 503.
+    with pytest.raises(AdmissionError, match=r"3 jobs at once can never be queued.*\(max_queued\)"):
+        check_capacity(queued=0, adding=3, store_bytes=0, limits=limits)
 
 
 def test_frames_for_is_floor_plus_one_and_survives_overflow() -> None:

@@ -16,12 +16,16 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.helpers import Server, cli, wait_for
+from tests.helpers import Server, as_user, cli, make_token, wait_for
 
 TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
 SMALL = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
 # Long enough to keep a stream open behind it (max_running_per_owner is 1).
-SLOW = {"turntable": {"frames": 240}, "scene": "knot", "render": {**TINY, "spp": 16}}
+SLOW = {
+    "turntable": {"frames": 2000},
+    "scene": "knot",
+    "render": {**TINY, "width": 32, "height": 32, "spp": 64},
+}
 LIMITS = {
     "max_header_seconds": 2,
     "max_body_stall_seconds": 2,
@@ -32,18 +36,12 @@ LIMITS = {
 }
 
 
-def _token(data: Path, name: str, *options: str) -> str:
-    made = cli("token", "create", name, "--data-dir", str(data), *options)
-    assert made.returncode == 0, made.stderr
-    return made.stdout.strip()
-
-
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dict[str, str]]]:
     root = tmp_path_factory.mktemp("sockets")
     data = root / "data"
-    tokens = {name: _token(data, name) for name in ("alice", "bob", "eve", "hook", "quota")}
-    tokens["root"] = _token(data, "root", "--admin")
+    tokens = {name: make_token(data, name) for name in ("alice", "bob", "eve", "hook", "quota")}
+    tokens["root"] = make_token(data, "root", "--admin")
     (root / "limits.json").write_text(json.dumps(LIMITS))
     server = Server(
         data, "--workers", "1", "--auth", "required", "--limits", str(root / "limits.json")
@@ -51,12 +49,6 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, d
     server.start()
     yield server, tokens
     server.stop()
-
-
-def _as(server: Server, token: str) -> httpx.Client:
-    return httpx.Client(
-        base_url=server.url, timeout=60, headers={"Authorization": f"Bearer {token}"}
-    )
 
 
 class Health:
@@ -117,21 +109,29 @@ def test_a_100_mb_header_is_refused_with_431_after_64_kib(
     assert sent < 16 << 20, f"the server read {sent >> 20} MiB of header before refusing"
 
 
-def test_connections_stalled_mid_header_are_closed_in_time(
-    served: tuple[Server, dict[str, str]],
-) -> None:
-    server, _ = served
+def _stall(server: Server, count: int, sent: bytes, within: float) -> None:
+    """``count`` connections that send ``sent`` and then nothing: each must be answered 408
+    and closed within ``within`` seconds, and ``/healthz`` answered meanwhile."""
     with Health(server):
-        stalled = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(10)]
+        stalled = []
+        for _ in range(count):
+            connection = socket.create_connection(("127.0.0.1", server.port))
+            connection.sendall(sent)
+            stalled.append(connection)
         began = time.monotonic()
-        for connection in stalled:
-            connection.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0")
-        answers = [_answer(connection, 6) for connection in stalled]
+        answers = [_answer(connection, within + 3) for connection in stalled]
         took = time.monotonic() - began
         for connection in stalled:
             connection.close()
     assert all(a.startswith(b"HTTP/1.1 408") for a in answers), answers[0][:80]
-    assert took < LIMITS["max_header_seconds"] + 2
+    assert took < within, f"the stalled connections were closed after {took:.1f} s"
+
+
+def test_connections_stalled_mid_header_are_closed_in_time(
+    served: tuple[Server, dict[str, str]],
+) -> None:
+    server, _ = served
+    _stall(server, 10, b"GET /healthz HTTP/1.1\r\nHost: 127.0", LIMITS["max_header_seconds"] + 2)
 
 
 def test_bodies_stalled_at_15_of_16_mib_are_closed_in_time(
@@ -142,19 +142,7 @@ def test_bodies_stalled_at_15_of_16_mib_are_closed_in_time(
         "POST /v1/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
         f"Authorization: Bearer {tokens['alice']}\r\nContent-Length: {(16 << 20) - 1}\r\n\r\n"
     ).encode()
-    with Health(server):
-        stalled = []
-        for _ in range(20):
-            connection = socket.create_connection(("127.0.0.1", server.port))
-            connection.sendall(head + b" " * (15 << 20))
-            stalled.append(connection)
-        began = time.monotonic()
-        answers = [_answer(connection, 8) for connection in stalled]
-        took = time.monotonic() - began
-        for connection in stalled:
-            connection.close()
-    assert all(a.startswith(b"HTTP/1.1 408") for a in answers), answers[0][:80]
-    assert took < LIMITS["max_body_stall_seconds"] + 3
+    _stall(server, 20, head + b" " * (15 << 20), LIMITS["max_body_stall_seconds"] + 3)
 
 
 def test_3000_idle_connections_are_closed_and_nobody_waits(
@@ -165,9 +153,9 @@ def test_3000_idle_connections_are_closed_and_nobody_waits(
     resource.setrlimit(resource.RLIMIT_NOFILE, (min(hard, 8192), hard))
     idle = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(3000)]
     try:
+        time.sleep(0.5)  # the server accepts them (the connections, not their idling, cost)
         with Health(server):
-            time.sleep(1.0)
-        answers = [_answer(connection, 5) for connection in idle]
+            answers = [_answer(connection, 5) for connection in idle]
         assert all(a.startswith(b"HTTP/1.1 408") for a in answers)
     finally:
         for connection in idle:
@@ -183,6 +171,8 @@ def _open_stream(server: Server, token: str, job_id: str) -> tuple[socket.socket
     )
     connection.settimeout(10)
     head = connection.recv(4096)
+    if not head.startswith(b"HTTP/1.1 200"):  # a refusal: its whole problem document
+        head += _answer(connection, 2)
     return connection, head
 
 
@@ -195,7 +185,7 @@ def _cpu_seconds(pid: int) -> float:
 def waiting_job(served: tuple[Server, dict[str, str]]) -> Iterator[tuple[str, str]]:
     """A job of alice's that stays queued (behind her slow one) while a test streams it."""
     server, tokens = served
-    with _as(server, tokens["alice"]) as alice:
+    with as_user(server, tokens["alice"]) as alice:
         slow = alice.post("/v1/jobs", json=SLOW).json()
         queued = alice.post("/v1/jobs", json=SMALL).json()
         yield slow["id"], queued["id"]
@@ -217,7 +207,7 @@ def test_event_streams_are_capped_per_owner_and_in_all_and_idle_ones_cost_no_cor
         connection, head = _open_stream(server, tokens["alice"], queued)
         connection.close()
         assert head.startswith(b"HTTP/1.1 429") and b"max_event_streams_per_owner" in head
-        with _as(server, tokens["bob"]) as bob:
+        with as_user(server, tokens["bob"]) as bob:
             mine = bob.post("/v1/jobs", json=SLOW).json()
             try:
                 room = LIMITS["max_event_streams"] - LIMITS["max_event_streams_per_owner"]
@@ -245,9 +235,10 @@ def test_a_stream_ends_when_its_token_is_revoked(
     served: tuple[Server, dict[str, str]],
 ) -> None:
     server, tokens = served
-    with _as(server, tokens["eve"]) as eve:
+    with as_user(server, tokens["eve"]) as eve:
         slow = eve.post("/v1/jobs", json=SLOW).json()
-        connection, head = _open_stream(server, tokens["eve"], slow["id"])
+        queued = eve.post("/v1/jobs", json=SMALL).json()  # waits behind the slow one
+        connection, head = _open_stream(server, tokens["eve"], queued["id"])
         assert head.startswith(b"HTTP/1.1 200")
         revoked = cli("token", "revoke", "eve", "--data-dir", str(server.data_dir))
         assert revoked.returncode == 0, revoked.stderr
@@ -256,13 +247,14 @@ def test_a_stream_ends_when_its_token_is_revoked(
         connection.close()
         assert b"event: revoked" in head + rest
         assert time.monotonic() - began < 10
-    with _as(server, tokens["root"]) as root:
-        assert root.post(f"/v1/jobs/{slow['id']}/cancel").status_code == 200
+    with as_user(server, tokens["root"]) as root:  # eve's token is gone: stop hers as admin
+        for job in (queued, slow):
+            assert root.post(f"/v1/jobs/{job['id']}/cancel").status_code == 200
 
 
 def test_head_answers_wherever_get_does(served: tuple[Server, dict[str, str]]) -> None:
     server, tokens = served
-    with _as(server, tokens["alice"]) as alice:
+    with as_user(server, tokens["alice"]) as alice:
         job = alice.post("/v1/jobs", json=SMALL).json()
         wait_for(alice, job["id"], ("succeeded",))
         for path in (
@@ -378,7 +370,7 @@ def test_a_receiver_that_streams_256_mb_back_costs_the_server_nothing(
     receivers = Receivers()
     assert server.process is not None
     try:
-        with _as(server, tokens["hook"]) as hook:
+        with as_user(server, tokens["hook"]) as hook:
             warm = hook.post("/v1/jobs", json=SMALL).json()
             wait_for(hook, warm["id"], ("succeeded",))
             before = _rss(server.process.pid)
@@ -402,7 +394,7 @@ def test_trickling_receivers_delay_a_healthy_one_by_under_2_s(
     server, tokens = served
     receivers = Receivers()
     try:
-        with _as(server, tokens["hook"]) as hook:
+        with as_user(server, tokens["hook"]) as hook:
             slow = [
                 hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.trickling()}})
                 for _ in range(4)
@@ -435,7 +427,7 @@ def test_a_webhook_that_cannot_be_sent_is_refused_at_submission(
     served: tuple[Server, dict[str, str]], url: str, words: str
 ) -> None:
     server, tokens = served
-    with _as(server, tokens["hook"]) as hook:
+    with as_user(server, tokens["hook"]) as hook:
         refused = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": url}})
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["path"] == "notify.url"
@@ -450,7 +442,7 @@ def test_a_job_canceled_while_queued_sends_its_webhook_and_logs_say_no_port_answ
     closed = socket.socket()
     closed.bind(("127.0.0.1", 0))  # bound, never listening: connections are refused
     try:
-        with _as(server, tokens["hook"]) as hook:
+        with as_user(server, tokens["hook"]) as hook:
             slow = hook.post("/v1/jobs", json=SLOW).json()
             queued = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.healthy()}})
             assert hook.get(f"/v1/jobs/{queued.json()['id']}").json()["status"] == "queued"
@@ -496,7 +488,7 @@ def test_assets_and_jobs_own_files_count_in_quotas_usage_and_the_store(
 ) -> None:
     server, tokens = served
     octets = {"Content-Type": "application/octet-stream"}
-    with _as(server, tokens["quota"]) as owner:
+    with as_user(server, tokens["quota"]) as owner:
         made = [
             owner.post("/v1/assets", content=_model(n), params={"name": "m.usda"}, headers=octets)
             for n in range(3)

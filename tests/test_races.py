@@ -17,24 +17,22 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.helpers import Server, cli, wait_for
+from tests.helpers import Server, as_user, make_token, wait_for
 
 TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
 SMALL = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
-SLOW = {"turntable": {"frames": 240}, "scene": "knot", "render": {**TINY, "spp": 16}}
-
-
-def _token(data: Path, name: str) -> str:
-    made = cli("token", "create", name, "--data-dir", str(data))
-    assert made.returncode == 0, made.stderr
-    return made.stdout.strip()
+SLOW = {
+    "turntable": {"frames": 2000},
+    "scene": "knot",
+    "render": {**TINY, "width": 32, "height": 32, "spp": 64},
+}
 
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dict[str, str]]]:
     root = tmp_path_factory.mktemp("races")
     data = root / "data"
-    tokens = {name: _token(data, name) for name in ("alice", "bob", "carol")}
+    tokens = {name: make_token(data, name) for name in ("alice", "bob", "carol")}
     (root / "limits.json").write_text(json.dumps({"max_running_per_owner": 1}))
     server = Server(
         data, "--workers", "2", "--auth", "required", "--limits", str(root / "limits.json")
@@ -42,12 +40,6 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, d
     server.start()
     yield server, tokens
     server.stop()
-
-
-def _as(server: Server, token: str) -> httpx.Client:
-    return httpx.Client(
-        base_url=server.url, timeout=60, headers={"Authorization": f"Bearer {token}"}
-    )
 
 
 def _at_once(*calls: Callable[[], Any]) -> list[Any]:
@@ -71,7 +63,7 @@ def _at_once(*calls: Callable[[], Any]) -> list[Any]:
 def blocked(served: tuple[Server, dict[str, str]]) -> Iterator[httpx.Client]:
     """Alice's client while her slow job runs: her next jobs wait in the queue behind it."""
     server, tokens = served
-    with _as(server, tokens["alice"]) as alice:
+    with as_user(server, tokens["alice"]) as alice:
         slow = alice.post("/v1/jobs", json=SLOW).json()
         wait_for(alice, slow["id"], ("running",))
         alice.slow_id = slow["id"]  # type: ignore[attr-defined]
@@ -91,7 +83,7 @@ def test_of_30_simultaneous_retries_one_is_accepted_and_no_frame_starts_twice(
 ) -> None:
     server, tokens = served
     job_id = _canceled_in_queue(blocked)
-    clients = [_as(server, tokens["alice"]) for _ in range(30)]
+    clients = [as_user(server, tokens["alice"]) for _ in range(30)]
     try:
         answers = _at_once(*[lambda c=c: c.post(f"/v1/jobs/{job_id}/retry") for c in clients])
     finally:
@@ -127,7 +119,7 @@ def test_retry_racing_delete_never_answers_5xx(
 
 def test_frames_zip_racing_delete_is_whole_or_404(served: tuple[Server, dict[str, str]]) -> None:
     server, tokens = served
-    with _as(server, tokens["bob"]) as bob:
+    with as_user(server, tokens["bob"]) as bob:
         jobs = [bob.post("/v1/jobs", json=SMALL).json()["id"] for _ in range(20)]
         for job_id in jobs:
             wait_for(bob, job_id, ("succeeded",))
@@ -158,7 +150,7 @@ def test_one_owner_deleting_an_asset_never_breaks_anothers_upload_of_the_same_by
 ) -> None:
     server, tokens = served
     upload = {"params": {"name": "m.usda"}, "headers": {"Content-Type": "application/octet-stream"}}
-    with _as(server, tokens["alice"]) as alice, _as(server, tokens["bob"]) as bob:
+    with as_user(server, tokens["alice"]) as alice, as_user(server, tokens["bob"]) as bob:
         for round_ in range(40):
             data = _model(round_)
             made = alice.post("/v1/assets", content=data, **upload)  # type: ignore[arg-type]
@@ -193,7 +185,7 @@ def test_run_cancel_delete_leaves_no_unreferenced_file(
 ) -> None:
     server, tokens = served
     many = {"turntable": {"frames": 48}, "scene": "gnomon", "render": {**TINY, "spp": 4}}
-    with _as(server, tokens["carol"]) as carol:
+    with as_user(server, tokens["carol"]) as carol:
         for _ in range(5):
             job = carol.post("/v1/jobs", json=many).json()
             deadline = time.monotonic() + 60

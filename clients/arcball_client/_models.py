@@ -136,7 +136,7 @@ class AssetPage(_Answer):
 
 
 class Usage(_Answer):
-    """The caller's jobs and frames against their quotas (``GET /v1/usage``)."""
+    """The caller's jobs, frames, assets and bytes against their quotas (``GET /v1/usage``)."""
 
     owner: str
     queued: int
@@ -145,6 +145,13 @@ class Usage(_Answer):
     max_queued_per_owner: int | None
     max_running_per_owner: int | None
     max_frames_per_day: int | None
+    assets: int = 0
+    asset_bytes: int = 0
+    job_file_bytes: int = 0
+    max_assets_per_owner: int | None = None
+    max_asset_bytes_per_owner: int | None = None
+    store_bytes: int = 0
+    max_store_bytes: int | None = None
 
 
 @dataclass(frozen=True)

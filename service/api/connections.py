@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import random
 import resource
 from dataclasses import dataclass
 from typing import Any
@@ -81,6 +82,7 @@ class _Bounded(HttpToolsProtocol):
         super().__init__(*args, **kwargs)
         self._in_headers = True
         self._header_bytes = 0
+        self._parsed = 0
         self._timer: asyncio.TimerHandle | None = None
 
     def _arm(self, seconds: float, status: int, detail: str) -> None:
@@ -106,7 +108,13 @@ class _Bounded(HttpToolsProtocol):
 
     def _header_deadline(self) -> None:
         seconds = self.bounds.header_seconds
-        self._arm(seconds, 408, f"the request's headers did not arrive within {seconds:g} s")
+        # Spread by up to a tenth: thousands of connections opened together must not all be
+        # closed in one turn of the event loop, with every other request waiting behind them.
+        self._arm(
+            seconds * random.uniform(1.0, 1.1),
+            408,
+            f"the request's headers did not arrive within {seconds:g} s",
+        )
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         if len(self.server_state.connections) >= self.bounds.max_connections:
@@ -121,28 +129,57 @@ class _Bounded(HttpToolsProtocol):
         if self.transport is not None:
             super().connection_lost(exc)
 
+    def _too_large(self) -> None:
+        self._disarm()
+        limit = self.bounds.max_header_bytes
+        _log.warning("refused a request whose headers passed %d bytes", limit)
+        self.transport.write(_answer(431, f"the request's headers pass {limit} bytes"))
+        self.transport.close()
+
     def data_received(self, data: bytes) -> None:
+        # Two counts, for two ways to send too much: the reads while headers are arriving
+        # bound one endless header across many reads (the parser would keep it all), and
+        # the parsed lengths (``_add``) bound many headers inside one read.
         if self._in_headers:
             self._header_bytes += len(data)
         elif self._timer is not None:
             seconds = self.bounds.body_stall_seconds
             self._arm(seconds, 408, f"the request's body stalled for {seconds:g} s")
         super().data_received(data)
-        # Counted after the parser has seen the bytes: a body sent with the headers in one
-        # read is not mistaken for headers.
-        if self._in_headers and self._header_bytes > self.bounds.max_header_bytes:
-            self._disarm()
-            limit = self.bounds.max_header_bytes
-            _log.warning("refused a request whose headers passed %d bytes", limit)
-            self.transport.write(_answer(431, f"the request's headers pass {limit} bytes"))
-            self.transport.close()
+        closing = self.transport.is_closing()
+        if not closing and self._in_headers and self._header_bytes > self.bounds.max_header_bytes:
+            self._too_large()
+
+    def send_400_response(self, msg: str) -> None:
+        if self._parsed > self.bounds.max_header_bytes:  # _add stopped the parser
+            self._too_large()
+        else:
+            super().send_400_response(msg)
+
+    def _add(self, size: int) -> None:
+        self._parsed += size
+        if self._parsed > self.bounds.max_header_bytes:
+            raise ValueError("headers too large")  # the parser stops; send_400_response answers
+
+    def on_url(self, url: bytes) -> None:
+        self._add(len(url))
+        super().on_url(url)
+
+    def on_header(self, name: bytes, value: bytes) -> None:
+        self._add(len(name) + len(value) + 4)
+        super().on_header(name, value)
 
     def on_message_begin(self) -> None:
+        # A new request's first byte: its headers start counting (the rest of an earlier
+        # body, answered before it was read, is that body's, not this one's headers).
         super().on_message_begin()
+        self._in_headers = True
+        self._parsed = 0
         self._header_deadline()
 
     def on_headers_complete(self) -> None:
         self._in_headers = False
+        self._header_bytes = 0
         super().on_headers_complete()
         # Until the message is complete (at once, for a request without a body).
         seconds = self.bounds.body_stall_seconds
@@ -151,12 +188,6 @@ class _Bounded(HttpToolsProtocol):
     def on_message_complete(self) -> None:
         self._disarm()
         super().on_message_complete()
-
-    def on_response_complete(self) -> None:
-        super().on_response_complete()
-        # The next request's headers start counting; an idle wait is keep-alive's to end.
-        self._in_headers = True
-        self._header_bytes = 0
 
 
 def bounded_http(limits: SocketLimits) -> type[HttpToolsProtocol]:
