@@ -12,7 +12,6 @@ from fastapi.middleware.cors import CORSMiddleware
 
 from .. import __version__
 from ..accounts import RateLimiter, TokenStore
-from ..assets.isolated import start_checker
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.assets import AssetLibrary, AssetQuota
 from ..jobs.retention import Retention
@@ -54,7 +53,6 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         compile_reduction()
-        start_checker()
         cluster = None
         if settings.scheduler:
             client = Client(settings.scheduler, security=settings.tls.security())

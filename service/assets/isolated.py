@@ -17,7 +17,6 @@ import multiprocessing
 import multiprocessing.connection
 import resource
 import signal
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -32,7 +31,9 @@ T = TypeVar("T")
 _PRELOAD = ["service.assets.childinit"]
 _MiB = 1 << 20
 _context = multiprocessing.get_context("forkserver")
-_started = threading.Lock()
+# The forkserver starts with the first child (its imports take seconds of a core, which a
+# server that is never sent a model should not pay); start_checker() starts it sooner.
+_context.set_forkserver_preload(_PRELOAD)
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,9 @@ class ChildLimits:
 
 def start_checker() -> None:
     """Start the forkserver now (a second or two of imports), not on the first upload."""
-    with _started:
-        _context.set_forkserver_preload(_PRELOAD)
-        from multiprocessing import forkserver
+    from multiprocessing import forkserver
 
-        forkserver.ensure_running()
+    forkserver.ensure_running()
 
 
 def _address_space() -> int:
