@@ -371,8 +371,11 @@ def test_a_receiver_that_streams_256_mb_back_costs_the_server_nothing(
     assert server.process is not None
     try:
         with as_user(server, tokens["hook"]) as hook:
-            warm = hook.post("/v1/jobs", json=SMALL).json()
-            wait_for(hook, warm["id"], ("succeeded",))
+            # One delivery first: the sender's client and its imports are made once.
+            warm = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.healthy()}})
+            wait_for(hook, warm.json()["id"], ("succeeded",))
+            while not receivers.received:
+                time.sleep(0.05)
             before = _rss(server.process.pid)
             job = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.streaming()}})
             wait_for(hook, job.json()["id"], ("succeeded",))
@@ -385,7 +388,7 @@ def test_a_receiver_that_streams_256_mb_back_costs_the_server_nothing(
         receivers.close()
     # The server read a few KiB and hung up: what the receiver got out is socket buffers.
     assert receivers.streamed < 32 << 20, f"the receiver streamed {receivers.streamed >> 20} MiB"
-    assert grown < 8 << 20, f"the server grew by {grown / 2**20:.1f} MiB"
+    assert grown < 1 << 20, f"the server grew by {grown / 2**20:.2f} MiB"
 
 
 def test_trickling_receivers_delay_a_healthy_one_by_under_2_s(
