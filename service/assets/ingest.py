@@ -24,9 +24,10 @@ from ..usd import Scene, validate_stage
 from ..usd.geometry import gprim_arrays
 from .archive import unpack
 from .formats import FORMATS, MESH_FORMATS, check_format
+from .images import price_images
 from .limits import AssetError, IngestLimits
 from .normalise import WRAPPER, asset_scene, write_wrapper
-from .pricing import price_images, price_mesh
+from .pricing import price_mesh
 from .probe import as_rendered
 from .sandbox import check_package
 

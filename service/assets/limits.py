@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["AssetError", "IngestLimits"]
+__all__ = ["AssetError", "IngestLimits", "over_limit"]
 
 
 @dataclass(frozen=True)
@@ -64,3 +64,8 @@ class AssetError(ValueError):
     def __init__(self, message: str, status: int = 422) -> None:
         super().__init__(message)
         self.status = status
+
+
+def over_limit(where: str, count: int, what: str, limit: int, name: str) -> AssetError:
+    """The 413 for ``count`` of ``what`` past ``limit``, naming the limit a service sets."""
+    return AssetError(f"{where}: {count} {what}, more than the limit of {limit} ({name})", 413)

@@ -17,14 +17,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import OpenImageIO as oiio
-from PIL import Image
+from .images import header_shape, price_image
+from .limits import AssetError, IngestLimits, over_limit
 
-from .limits import AssetError, IngestLimits
-
-__all__ = ["IMAGE_SUFFIXES", "price_images", "price_mesh", "price_text_layer"]
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff", ".hdr", ".tga", ".bmp")
+__all__ = ["price_mesh", "price_text_layer"]
 _CHUNK = 1 << 22
 _COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
 _COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -34,10 +30,6 @@ _PLY_TYPES = {
     **dict.fromkeys(("int", "uint", "int32", "uint32", "float", "float32"), 4),
     **dict.fromkeys(("double", "float64"), 8),
 }
-
-
-def _too_many(where: str, count: int, what: str, limit: int, name: str) -> AssetError:
-    return AssetError(f"{where}: {count} {what}, more than the limit of {limit} ({name})", 413)
 
 
 def _chunks(path: Path) -> Iterator[bytes]:
@@ -167,12 +159,12 @@ def _price_gltf(
         if isinstance(sparse, dict) and _int(sparse, "count", f"{at}.sparse") > count:
             raise AssetError(f"{at}.sparse: more elements than the accessor holds", 422)
     if values > limits.max_array_values:
-        raise _too_many(
+        raise over_limit(
             where, values, "values in accessors", limits.max_array_values, "max_array_values"
         )
     triangles = _gltf_triangles(document, counts, where)
     if triangles > limits.max_triangles:
-        raise _too_many(where, triangles, "triangles", limits.max_triangles, "max_asset_triangles")
+        raise over_limit(where, triangles, "triangles", limits.max_triangles, "max_asset_triangles")
 
 
 def _gltf_triangles(document: dict[str, Any], counts: list[int], where: str) -> int:
@@ -210,20 +202,7 @@ def _price_embedded_images(
             continue
         offset = start + views[view].get("byteOffset", 0)
         header = data[offset : offset + min(views[view]["byteLength"], 1 << 16)]
-        _price_image_header(_pil_header(header), f"{where}: images[{n}]", limits)
-
-
-def _pil_header(header: bytes) -> tuple[int, int, int]:
-    import io
-
-    # The size is priced here, against the service's own limit: PIL's bomb check would
-    # refuse before saying how large the image claims to be.
-    Image.MAX_IMAGE_PIXELS = None
-    try:
-        with Image.open(io.BytesIO(header)) as image:  # reads the header, decodes nothing
-            return image.width, image.height, len(image.getbands())
-    except Exception:
-        raise AssetError("an embedded image has no header that reads") from None
+        price_image(header_shape(header), f"{where}: images[{n}]", limits)
 
 
 # PLY and STL
@@ -264,9 +243,9 @@ def _price_ply(path: Path, where: str, limits: IngestLimits) -> None:
         )
     faces, vertices = elements.get("face", 0), elements.get("vertex", 0)
     if faces > limits.max_triangles:
-        raise _too_many(where, faces, "faces", limits.max_triangles, "max_asset_triangles")
+        raise over_limit(where, faces, "faces", limits.max_triangles, "max_asset_triangles")
     if 3 * vertices > limits.max_array_values:
-        raise _too_many(
+        raise over_limit(
             where, vertices, "vertices", limits.max_array_values // 3, "max_array_values"
         )
 
@@ -287,16 +266,16 @@ def _price_stl(path: Path, where: str, limits: IngestLimits) -> None:
             422,
         )
     if triangles > limits.max_triangles:
-        raise _too_many(where, triangles, "triangles", limits.max_triangles, "max_asset_triangles")
+        raise over_limit(where, triangles, "triangles", limits.max_triangles, "max_asset_triangles")
 
 
 def _price_obj(path: Path, where: str, limits: IngestLimits) -> None:
     counts = _count_line_starts(path, (b"f ", b"v ", b"f\t", b"v\t"))
     faces, vertices = counts[b"f "] + counts[b"f\t"], counts[b"v "] + counts[b"v\t"]
     if faces > limits.max_triangles:
-        raise _too_many(where, faces, "faces", limits.max_triangles, "max_asset_triangles")
+        raise over_limit(where, faces, "faces", limits.max_triangles, "max_asset_triangles")
     if 3 * vertices > limits.max_array_values:
-        raise _too_many(
+        raise over_limit(
             where, vertices, "vertices", limits.max_array_values // 3, "max_array_values"
         )
 
@@ -328,7 +307,7 @@ def price_mesh(folder: Path, relative: str, fmt: str, limits: IngestLimits) -> N
         _price_obj(path, relative, limits)
 
 
-# Text layers and images
+# Text layers
 
 _ARRAY_VALUE = re.compile(rb",")
 
@@ -344,61 +323,6 @@ def price_text_layer(path: Path, where: str, limits: IngestLimits) -> None:
             return
     values = sum(len(_ARRAY_VALUE.findall(block)) for block in _chunks(path))
     if values > limits.max_array_values:
-        raise _too_many(
+        raise over_limit(
             f"layer {where}", values, "array values", limits.max_array_values, "max_array_values"
         )
-
-
-def _price_image_header(shape: tuple[int, int, int], where: str, limits: IngestLimits) -> int:
-    width, height, channels = shape
-    if width * height > limits.max_texture_pixels:
-        raise AssetError(
-            f"{where}: {width}×{height} pixels, more than the limit of "
-            f"{limits.max_texture_pixels} (max_texture_pixels)",
-            413,
-        )
-    return width * height * channels
-
-
-def _image_shape(path: Path) -> tuple[int, int, int] | None:
-    """Width, height and channels from the image's header, or None when it does not read."""
-    Image.MAX_IMAGE_PIXELS = None  # priced here against the service's own limit
-    try:
-        with Image.open(path) as image:  # reads the header, decodes nothing
-            return image.width, image.height, len(image.getbands())
-    except Exception:
-        pass
-    # EXR, HDR and the rest PIL does not know: OpenImageIO reads their headers.
-    opened = oiio.ImageInput.open(str(path))
-    if opened is None:
-        return None
-    spec = opened.spec()
-    opened.close()
-    return spec.width, spec.height * max(spec.depth, 1), spec.nchannels
-
-
-def price_images(folder: Path, files: list[str], limits: IngestLimits) -> None:
-    """Every image among ``files`` priced from its header, one by one and all together.
-
-    Raises
-    ------
-    AssetError
-        An image that does not read; one past ``max_texture_pixels``; images that together
-        pass ``max_texture_values`` (width × height × channels, summed).
-    """
-    total = 0
-    for relative in sorted(files):
-        if Path(relative).suffix.lower() not in IMAGE_SUFFIXES:
-            continue
-        shape = _image_shape(folder / relative)
-        if shape is None:
-            raise AssetError(f"texture {relative}: not a readable image ({oiio.geterror()})")
-        total += _price_image_header(shape, f"texture {relative}", limits)
-        if total > limits.max_texture_values:
-            raise _too_many(
-                "textures",
-                total,
-                "values (width × height × channels, all together)",
-                limits.max_texture_values,
-                "max_texture_values",
-            )
