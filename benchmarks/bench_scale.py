@@ -114,7 +114,9 @@ def recording_cost() -> float:
     from service.jobs.models import JobKind
     from service.jobs.store import JobStore, StoredFrame
 
-    store = JobStore(Path(tempfile.mkdtemp(prefix="bench-scale-db-")) / "jobs.sqlite3")
+    store = JobStore(
+        Path(tempfile.mkdtemp(prefix="bench-scale-db-")) / "jobs.sqlite3", size_of=lambda digest: 0
+    )
     job, _ = store.create({}, JobKind.turntable, "knot", 50, None, "bench", 2000)
     store.prepare(job.id, 2000)
     began = time.perf_counter()

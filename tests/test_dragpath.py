@@ -145,7 +145,9 @@ def test_sample_limit_is_configurable() -> None:
 
 def test_equal_times_are_allowed() -> None:
     doc = with_change("strokes/0/samples/1", [0.0, 404, 298])
-    parse_drag_path(doc)
+    samples = parse_drag_path(doc).strokes[0].samples_array()
+    assert samples[0, 0] == samples[1, 0] == 0.0  # kept as sent, both at t = 0
+    assert samples[1, 1:].tolist() == [404, 298]
 
 
 def test_quaternions_are_normalised() -> None:

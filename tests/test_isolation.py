@@ -24,6 +24,11 @@ def checker() -> None:
     run_isolated(sorted, ([],), ChildLimits(), "warming up")  # the forkserver has imported
 
 
+def _no_files(digest: str) -> int:
+    """What a new store asks of artifacts it never held: nothing is there to size."""
+    raise AssertionError(f"a new store asked the size of {digest}")
+
+
 def test_a_child_past_its_wall_clock_is_killed_and_named() -> None:
     began = time.monotonic()
     with pytest.raises(
@@ -112,7 +117,7 @@ def test_the_whole_log_is_served_past_a_thousand_events(tmp_path: Path) -> None:
     from service.jobs.models import JobCreate
     from service.jobs.store import JobStore
 
-    store = JobStore(tmp_path / "jobs.sqlite3")
+    store = JobStore(tmp_path / "jobs.sqlite3", size_of=_no_files)
     request = JobCreate.model_validate({"turntable": {"frames": 2}, "scene": "gnomon"})
     job, _ = store.create(
         request.model_dump(mode="json"), request.kind, "gnomon", 0, None, "ann", 2
@@ -128,7 +133,7 @@ def test_the_whole_log_is_served_past_a_thousand_events(tmp_path: Path) -> None:
 def test_a_batch_not_yours_and_one_unknown_are_the_same_lookup(tmp_path: Path) -> None:
     from service.jobs.store import JobStore, NewJob
 
-    store = JobStore(tmp_path / "jobs.sqlite3")
+    store = JobStore(tmp_path / "jobs.sqlite3", size_of=_no_files)
     from service.jobs.models import JobKind
 
     spec = NewJob({"turntable": {"frames": 2}, "scene": "die"}, JobKind.turntable, "die", 0, 2)

@@ -14,6 +14,11 @@ from service.jobs.store import SCHEMA_VERSION, JobStore, StoredFrame, request_di
 SCHEMA_0 = (Path(__file__).parent / "data" / "jobs-schema-0.sql").read_text()
 
 
+def _no_files(digest: str) -> int:
+    """What a new store asks of artifacts it never held: nothing is there to size."""
+    raise AssertionError(f"a new store asked the size of {digest}")
+
+
 def test_state_of_schema_0_is_upgraded_in_place(tmp_path: Path) -> None:
     path = tmp_path / "jobs.sqlite3"
     old = sqlite3.connect(path)
@@ -63,20 +68,20 @@ def test_state_of_schema_0_is_upgraded_in_place(tmp_path: Path) -> None:
     assert digest == request_digest(request)
     database.close()
     store.close()
-    again = JobStore(path)  # opened again: nothing left to upgrade
+    again = JobStore(path, size_of=_no_files)  # opened again: nothing left to upgrade
     assert again.get("done") is not None and again.stored_bytes() == 60
     assert again.delete("done") == ["a" * 64, "b" * 64, "c" * 64] and again.stored_bytes() == 0
 
 
 def test_a_new_store_starts_at_the_current_schema(tmp_path: Path) -> None:
-    store = JobStore(tmp_path / "jobs.sqlite3")
+    store = JobStore(tmp_path / "jobs.sqlite3", size_of=_no_files)
     store.close()
     database = sqlite3.connect(tmp_path / "jobs.sqlite3")
     assert database.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
 
 
 def test_the_stored_size_counts_each_artifact_once(tmp_path: Path) -> None:
-    store = JobStore(tmp_path / "jobs.sqlite3")
+    store = JobStore(tmp_path / "jobs.sqlite3", size_of=_no_files)
     job, _ = store.create({"turntable": {}}, JobKind.turntable, "die", 50, None, "alice", 2)
     store.prepare(job.id, 2)
     store.frame_done(

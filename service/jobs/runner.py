@@ -63,8 +63,6 @@ LATE_SWEEP_S = 5.0
 #: Chunks kept in flight per worker thread: one running, one waiting to start at once.
 IN_FLIGHT_PER_SLOT = 2
 
-Outcome = tuple[JobStatus, str | None]
-
 
 @dataclass(frozen=True)
 class _Chunk:

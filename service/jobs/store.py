@@ -266,11 +266,11 @@ class EventRow:
 class JobStore:
     """All job state, in one SQLite file; safe to share between threads."""
 
-    def __init__(self, path: Path, size_of: Callable[[str], int] = lambda digest: 0) -> None:
+    def __init__(self, path: Path, size_of: Callable[[str], int]) -> None:
         """Open (or make) the job state at ``path``, upgrading one an earlier version wrote.
 
         ``size_of`` gives a stored artifact's size, for an upgrade from a version that did not
-        record it.
+        record it: required, so that no upgrade can count the store as empty by forgetting it.
         """
         path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
