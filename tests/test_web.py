@@ -28,7 +28,7 @@ from service.rotation import (
     quaternion_multiply,
 )
 
-from .helpers import Server, cli, launch_chromium
+from .helpers import Server, cli, launch_chromium, wait_for
 from .modelfiles import write_glb
 
 
@@ -348,7 +348,10 @@ def test_a_dropped_glb_is_uploaded_previewed_recorded_and_rendered(
     page.wait_for_selector("#results:not([hidden])", timeout=120_000)
     page.wait_for_function("document.querySelector('#flip-image').naturalWidth === 160")
     job = httpx.get(server.url + "/v1/jobs").json()["items"][0]
-    assert job["scene"] == scene and job["status"] == "succeeded"
+    assert job["scene"] == scene
+    # The flipbook plays the frames as they come; the job ends once its previews are stored.
+    with server.client() as client:
+        assert wait_for(client, job["id"], ("succeeded", "failed"))["status"] == "succeeded"
     # A file that is no model is refused in the service's words, and the page goes on.
     page.click("#clear")
     text = tmp_path / "notes.glb"

@@ -183,7 +183,8 @@ export function nearestAxis(point, axes) {
   return best;
 }
 
-const VIEW_AXES = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+/** The view's own axes, x right, y up, z towards the viewer. */
+export const VIEW_AXES = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
 
 /** The object's axes in view space: the columns of its rotation matrix. */
 export const bodyAxes = (bodyOrientation) => VIEW_AXES.map((e) => rotateVector(bodyOrientation, e));

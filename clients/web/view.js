@@ -12,13 +12,13 @@ import {
   orientationAt,
   quaternionConjugate,
   quaternionMultiply,
+  VIEW_AXES,
 } from "./arcball.js";
 import { updateRecordingControls } from "./controls.js";
 import { element, select } from "./dom.js";
 import { drawFeedback } from "./feedback.js";
 import { canvas, preview, recorder, state } from "./page.js";
 
-const VIEW_AXES = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
 let drawPending = false;
 
 export function applyAspect() {

@@ -25,6 +25,7 @@ import time
 import zipfile
 from collections import deque
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -415,16 +416,22 @@ class JobRunner:
             if asset_id is None
             else self.assets.scene(asset_id, job.owner)
         )
-        self.staging_dir.mkdir(parents=True, exist_ok=True)
-        folder = Path(tempfile.mkdtemp(prefix=f"{job.id}-", dir=self.staging_dir))
-        try:
+        with self._staging(job.id) as folder:
             frames = self._write_motion(job, request, scene, folder)
             failpoint("usd-written")
             self.artifacts.publish(job.id, folder)
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
         self.store.set_job_file_bytes(job.id, self.artifacts.job_bytes(job.id))
         self.store.prepare(job.id, frames)
+
+    @contextmanager
+    def _staging(self, job_id: str) -> Iterator[Path]:
+        """A new local folder for one of a job's steps, removed however the step ends."""
+        self.staging_dir.mkdir(parents=True, exist_ok=True)
+        folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
+        try:
+            yield folder
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
 
     def _write_motion(self, job: JobRow, request: JobCreate, scene: Scene, folder: Path) -> int:
         """``keyframes.json`` (an orbit's: its views' directions) and ``animation.usda`` of
@@ -518,9 +525,7 @@ class JobRunner:
     def _dataset(self, job_id: str, spec: DatasetSpec) -> None:
         """``dataset.zip`` of a finished job: its inputs and frames fetched to a staging
         folder (files, not memory), exported, zipped and stored beside its previews."""
-        self.staging_dir.mkdir(parents=True, exist_ok=True)
-        folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
-        try:
+        with self._staging(job_id) as folder:
             inputs = self.artifacts.inputs(job_id)
             pairs = [(key, folder / "job" / name) for name, key in inputs.keys.items()]
             for frame in self.store.frames(job_id):
@@ -547,8 +552,6 @@ class JobRunner:
                 for name in written.files:
                     zipped.write(written.folder / name, name)
             self.artifacts.store.put_file(archive, self.artifacts.key(job_id, archive.name))
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
 
     def _previews(self, job_id: str, fps: float) -> None:
         """The contact sheet, animated GIF and MP4 of a finished job: the first two from its
@@ -557,17 +560,15 @@ class JobRunner:
         thumbs = [f.thumb for f in frames]
         if not frames or None in thumbs:
             return
-        self.staging_dir.mkdir(parents=True, exist_ok=True)
-        folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
+        with self._staging(job_id) as folder:
 
-        def full_size() -> Iterator[Array]:
-            for frame in frames:
-                assert frame.png is not None
-                path = folder / "frame.png"
-                self.artifacts.store.get_files([(self.artifacts.frames.key(frame.png), path)])
-                yield read_png(path)
+            def full_size() -> Iterator[Array]:
+                for frame in frames:
+                    assert frame.png is not None
+                    path = folder / "frame.png"
+                    self.artifacts.store.get_files([(self.artifacts.frames.key(frame.png), path)])
+                    yield read_png(path)
 
-        try:
             paths = [folder / f"{f.index}.thumb.png" for f in frames]
             keys = [self.artifacts.frames.key(t) for t in thumbs if t is not None]
             self.artifacts.store.get_files(list(zip(keys, paths, strict=True)))
@@ -575,5 +576,3 @@ class JobRunner:
             written = write_previews(folder, paths, [str(f.index) for f in frames], fps, video)
             for path in written:
                 self.artifacts.store.put_file(path, self.artifacts.key(job_id, path.name))
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
