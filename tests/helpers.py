@@ -69,6 +69,19 @@ def cli(
     )
 
 
+#: The smallest render that sees a job through (16², 1 spp).
+TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
+#: A two-frame turntable of the gnomon at TINY: a job that ends in a second or two.
+SMALL_JOB = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
+#: 2 000 frames of the knot: a job that runs for minutes, to hold an owner's queue behind it
+#: (with ``max_running_per_owner`` 1). Tests cancel it.
+SLOW_JOB = {
+    "turntable": {"frames": 2000},
+    "scene": "knot",
+    "render": {**TINY, "width": 32, "height": 32, "spp": 64},
+}
+
+
 def make_token(data: Path, name: str, *options: str) -> str:
     """A new token for ``name`` (``token create`` on the server's data folder)."""
     made = cli("token", "create", name, "--data-dir", str(data), *options)

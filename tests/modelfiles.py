@@ -20,6 +20,7 @@ __all__ = [
     "COLORS",
     "FILES",
     "l_shape",
+    "triangle_usda",
     "write_glb",
     "write_obj_zip",
     "write_ply",
@@ -263,3 +264,12 @@ FILES = {
     "sublayer.zip": write_sublayer_zip,
     "model.usdz": write_usdz,
 }
+
+
+def triangle_usda(n: int) -> bytes:
+    """A one-triangle USDA, a new package for each ``n`` (its third point is at y = 1 + n)."""
+    return (
+        f'#usda 1.0\n(\n    defaultPrim = "M"\n)\ndef Mesh "M"\n{{\n'
+        f"    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, {1 + n}, 0)]\n"
+        "    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n}\n"
+    ).encode()

@@ -16,16 +16,9 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.helpers import Server, as_user, cli, make_token, wait_for
+from tests.helpers import SLOW_JOB, SMALL_JOB, Server, as_user, cli, make_token, wait_for
+from tests.modelfiles import triangle_usda
 
-TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
-SMALL = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
-# Long enough to keep a stream open behind it (max_running_per_owner is 1).
-SLOW = {
-    "turntable": {"frames": 2000},
-    "scene": "knot",
-    "render": {**TINY, "width": 32, "height": 32, "spp": 64},
-}
 LIMITS = {
     "max_header_seconds": 2,
     "max_body_stall_seconds": 2,
@@ -186,8 +179,8 @@ def waiting_job(served: tuple[Server, dict[str, str]]) -> Iterator[tuple[str, st
     """A job of alice's that stays queued (behind her slow one) while a test streams it."""
     server, tokens = served
     with as_user(server, tokens["alice"]) as alice:
-        slow = alice.post("/v1/jobs", json=SLOW).json()
-        queued = alice.post("/v1/jobs", json=SMALL).json()
+        slow = alice.post("/v1/jobs", json=SLOW_JOB).json()
+        queued = alice.post("/v1/jobs", json=SMALL_JOB).json()
         yield slow["id"], queued["id"]
         for job in (queued, slow):
             alice.post(f"/v1/jobs/{job['id']}/cancel")
@@ -208,7 +201,7 @@ def test_event_streams_are_capped_per_owner_and_in_all_and_idle_ones_cost_no_cor
         connection.close()
         assert head.startswith(b"HTTP/1.1 429") and b"max_event_streams_per_owner" in head
         with as_user(server, tokens["bob"]) as bob:
-            mine = bob.post("/v1/jobs", json=SLOW).json()
+            mine = bob.post("/v1/jobs", json=SLOW_JOB).json()
             try:
                 room = LIMITS["max_event_streams"] - LIMITS["max_event_streams_per_owner"]
                 for _ in range(room):
@@ -236,8 +229,8 @@ def test_a_stream_ends_when_its_token_is_revoked(
 ) -> None:
     server, tokens = served
     with as_user(server, tokens["eve"]) as eve:
-        slow = eve.post("/v1/jobs", json=SLOW).json()
-        queued = eve.post("/v1/jobs", json=SMALL).json()  # waits behind the slow one
+        slow = eve.post("/v1/jobs", json=SLOW_JOB).json()
+        queued = eve.post("/v1/jobs", json=SMALL_JOB).json()  # waits behind the slow one
         connection, head = _open_stream(server, tokens["eve"], queued["id"])
         assert head.startswith(b"HTTP/1.1 200")
         revoked = cli("token", "revoke", "eve", "--data-dir", str(server.data_dir))
@@ -255,7 +248,7 @@ def test_a_stream_ends_when_its_token_is_revoked(
 def test_head_answers_wherever_get_does(served: tuple[Server, dict[str, str]]) -> None:
     server, tokens = served
     with as_user(server, tokens["alice"]) as alice:
-        job = alice.post("/v1/jobs", json=SMALL).json()
+        job = alice.post("/v1/jobs", json=SMALL_JOB).json()
         wait_for(alice, job["id"], ("succeeded",))
         for path in (
             "/healthz",
@@ -372,12 +365,14 @@ def test_a_receiver_that_streams_256_mb_back_costs_the_server_nothing(
     try:
         with as_user(server, tokens["hook"]) as hook:
             # One delivery first: the sender's client and its imports are made once.
-            warm = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.healthy()}})
+            warm = hook.post("/v1/jobs", json={**SMALL_JOB, "notify": {"url": receivers.healthy()}})
             wait_for(hook, warm.json()["id"], ("succeeded",))
             while not receivers.received:
                 time.sleep(0.05)
             before = _rss(server.process.pid)
-            job = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.streaming()}})
+            job = hook.post(
+                "/v1/jobs", json={**SMALL_JOB, "notify": {"url": receivers.streaming()}}
+            )
             wait_for(hook, job.json()["id"], ("succeeded",))
             deadline = time.monotonic() + 15
             while '"attempt": 1' not in hook.get(f"/v1/jobs/{job.json()['id']}/log").text:
@@ -399,12 +394,12 @@ def test_trickling_receivers_delay_a_healthy_one_by_under_2_s(
     try:
         with as_user(server, tokens["hook"]) as hook:
             slow = [
-                hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.trickling()}})
+                hook.post("/v1/jobs", json={**SMALL_JOB, "notify": {"url": receivers.trickling()}})
                 for _ in range(4)
             ]
             for job in slow:
                 wait_for(hook, job.json()["id"], ("succeeded",))
-            good = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.healthy()}})
+            good = hook.post("/v1/jobs", json={**SMALL_JOB, "notify": {"url": receivers.healthy()}})
             ended = wait_for(hook, good.json()["id"], ("succeeded",))
             deadline = time.monotonic() + 10
             while not receivers.received:
@@ -431,7 +426,7 @@ def test_a_webhook_that_cannot_be_sent_is_refused_at_submission(
 ) -> None:
     server, tokens = served
     with as_user(server, tokens["hook"]) as hook:
-        refused = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": url}})
+        refused = hook.post("/v1/jobs", json={**SMALL_JOB, "notify": {"url": url}})
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["path"] == "notify.url"
     assert words in refused.json()["errors"][0]["message"]
@@ -446,8 +441,10 @@ def test_a_job_canceled_while_queued_sends_its_webhook_and_logs_say_no_port_answ
     closed.bind(("127.0.0.1", 0))  # bound, never listening: connections are refused
     try:
         with as_user(server, tokens["hook"]) as hook:
-            slow = hook.post("/v1/jobs", json=SLOW).json()
-            queued = hook.post("/v1/jobs", json={**SMALL, "notify": {"url": receivers.healthy()}})
+            slow = hook.post("/v1/jobs", json=SLOW_JOB).json()
+            queued = hook.post(
+                "/v1/jobs", json={**SMALL_JOB, "notify": {"url": receivers.healthy()}}
+            )
             assert hook.get(f"/v1/jobs/{queued.json()['id']}").json()["status"] == "queued"
             assert hook.post(f"/v1/jobs/{queued.json()['id']}/cancel").status_code == 200
             deadline = time.monotonic() + 10
@@ -459,7 +456,7 @@ def test_a_job_canceled_while_queued_sends_its_webhook_and_logs_say_no_port_answ
             refused = hook.post(
                 "/v1/jobs",
                 json={
-                    **SMALL,
+                    **SMALL_JOB,
                     "notify": {"url": f"http://127.0.0.1:{port}/x", "events": ["canceled"]},
                 },
             ).json()
@@ -478,14 +475,6 @@ def test_a_job_canceled_while_queued_sends_its_webhook_and_logs_say_no_port_answ
         closed.close()
 
 
-def _model(n: int) -> bytes:
-    return (
-        f'#usda 1.0\n(\n    defaultPrim = "M"\n)\ndef Mesh "M"\n{{\n'
-        f"    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, {1 + n}, 0)]\n"
-        "    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n}\n"
-    ).encode()
-
-
 def test_assets_and_jobs_own_files_count_in_quotas_usage_and_the_store(
     served: tuple[Server, dict[str, str]],
 ) -> None:
@@ -493,7 +482,9 @@ def test_assets_and_jobs_own_files_count_in_quotas_usage_and_the_store(
     octets = {"Content-Type": "application/octet-stream"}
     with as_user(server, tokens["quota"]) as owner:
         made = [
-            owner.post("/v1/assets", content=_model(n), params={"name": "m.usda"}, headers=octets)
+            owner.post(
+                "/v1/assets", content=triangle_usda(n), params={"name": "m.usda"}, headers=octets
+            )
             for n in range(3)
         ]
         assert [m.status_code for m in made] == [201, 201, 429], made[2].text
@@ -507,7 +498,7 @@ def test_assets_and_jobs_own_files_count_in_quotas_usage_and_the_store(
         after = owner.get("/v1/usage").json()
         assert after["assets"] == 1
         assert before - after["store_bytes"] == made[0].json()["bytes"]
-        job = owner.post("/v1/jobs", json=SMALL).json()
+        job = owner.post("/v1/jobs", json=SMALL_JOB).json()
         wait_for(owner, job["id"], ("succeeded",))
         usage = owner.get("/v1/usage").json()
         assert usage["job_file_bytes"] > 0  # its USD, keyframes, contact sheet and previews

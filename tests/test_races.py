@@ -17,15 +17,8 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.helpers import Server, as_user, make_token, wait_for
-
-TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
-SMALL = {"turntable": {"frames": 2}, "scene": "gnomon", "render": TINY}
-SLOW = {
-    "turntable": {"frames": 2000},
-    "scene": "knot",
-    "render": {**TINY, "width": 32, "height": 32, "spp": 64},
-}
+from tests.helpers import SLOW_JOB, SMALL_JOB, TINY, Server, as_user, make_token, wait_for
+from tests.modelfiles import triangle_usda
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +57,7 @@ def blocked(served: tuple[Server, dict[str, str]]) -> Iterator[httpx.Client]:
     """Alice's client while her slow job runs: her next jobs wait in the queue behind it."""
     server, tokens = served
     with as_user(server, tokens["alice"]) as alice:
-        slow = alice.post("/v1/jobs", json=SLOW).json()
+        slow = alice.post("/v1/jobs", json=SLOW_JOB).json()
         wait_for(alice, slow["id"], ("running",))
         alice.slow_id = slow["id"]  # type: ignore[attr-defined]
         yield alice
@@ -72,7 +65,7 @@ def blocked(served: tuple[Server, dict[str, str]]) -> Iterator[httpx.Client]:
 
 
 def _canceled_in_queue(alice: httpx.Client) -> str:
-    job = alice.post("/v1/jobs", json=SMALL).json()
+    job = alice.post("/v1/jobs", json=SMALL_JOB).json()
     canceled = alice.post(f"/v1/jobs/{job['id']}/cancel").json()
     assert canceled["status"] == "canceled", canceled
     return str(job["id"])
@@ -120,7 +113,7 @@ def test_retry_racing_delete_never_answers_5xx(
 def test_frames_zip_racing_delete_is_whole_or_404(served: tuple[Server, dict[str, str]]) -> None:
     server, tokens = served
     with as_user(server, tokens["bob"]) as bob:
-        jobs = [bob.post("/v1/jobs", json=SMALL).json()["id"] for _ in range(20)]
+        jobs = [bob.post("/v1/jobs", json=SMALL_JOB).json()["id"] for _ in range(20)]
         for job_id in jobs:
             wait_for(bob, job_id, ("succeeded",))
         for job_id in jobs:
@@ -136,15 +129,6 @@ def test_frames_zip_racing_delete_is_whole_or_404(served: tuple[Server, dict[str
                     assert {"frames/frame.0000.exr", "animation.usda"} <= set(archive.namelist())
 
 
-def _model(round_: int) -> bytes:
-    """A one-triangle USDA of its own for each round (so each round is a new package)."""
-    return (
-        f'#usda 1.0\n(\n    defaultPrim = "M"\n)\ndef Mesh "M"\n{{\n'
-        f"    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, {1 + round_}, 0)]\n"
-        "    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n}\n"
-    ).encode()
-
-
 def test_one_owner_deleting_an_asset_never_breaks_anothers_upload_of_the_same_bytes(
     served: tuple[Server, dict[str, str]],
 ) -> None:
@@ -152,7 +136,7 @@ def test_one_owner_deleting_an_asset_never_breaks_anothers_upload_of_the_same_by
     upload = {"params": {"name": "m.usda"}, "headers": {"Content-Type": "application/octet-stream"}}
     with as_user(server, tokens["alice"]) as alice, as_user(server, tokens["bob"]) as bob:
         for round_ in range(40):
-            data = _model(round_)
+            data = triangle_usda(round_)
             made = alice.post("/v1/assets", content=data, **upload)  # type: ignore[arg-type]
             assert made.status_code == 201, made.text
             asset_id = made.json()["id"]
