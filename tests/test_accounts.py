@@ -275,6 +275,12 @@ def test_tokens_quotas_and_rates_in_process(tmp_path: Path) -> None:
             adding_frames=1, max_queued=3, max_frames_per_day=None,
         )  # fmt: skip
     assert over.value.retry_after > 0
+    with pytest.raises(QuotaError, match="4 jobs at once are more than ann may have") as never:
+        check_quota(
+            owner="ann", queued=0, frames_today=0, oldest_today=None, adding_jobs=4,
+            adding_frames=4, max_queued=3, max_frames_per_day=None,
+        )  # fmt: skip
+    assert never.value.retry_after is None  # no wait makes it fit: 422, not 429
     limiter = RateLimiter(60, burst=2)
     assert [limiter.take("ann") for _ in range(2)] == [0.0, 0.0]
     assert 0.5 < limiter.take("ann") <= 1.0 and limiter.take("bea") == 0.0

@@ -147,8 +147,9 @@ def test_3000_idle_connections_are_closed_and_nobody_waits(
     idle = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(3000)]
     try:
         time.sleep(0.5)  # the server accepts them (the connections, not their idling, cost)
-        with Health(server):
-            answers = [_answer(connection, 5) for connection in idle]
+        with Health(server):  # while they idle, before their header deadline closes them
+            time.sleep(1.0)
+        answers = [_answer(connection, 5) for connection in idle]
         assert all(a.startswith(b"HTTP/1.1 408") for a in answers)
     finally:
         for connection in idle:

@@ -38,6 +38,12 @@ def check_quota(
     ------
     QuotaError
     """
+    if max_queued is not None and adding_jobs > max_queued:
+        raise QuotaError(
+            f"{adding_jobs} jobs at once are more than {owner} may have waiting "
+            f"({max_queued}, max_queued_per_owner); send fewer",
+            None,
+        )
     if max_queued is not None and queued + adding_jobs > max_queued:
         raise QuotaError(
             f"{owner} has {queued} jobs waiting, and may have {max_queued} "

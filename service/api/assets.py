@@ -3,14 +3,13 @@
 An upload first takes one of the checking slots (or is told to come back), so that a body is
 never spooled for a check that could not run. The body is then read as it arrives into a
 file under the data folder, counted against ``max_upload_bytes`` (a stalled body is ended at
-the socket, :mod:`service.api.connections`); it is checked and normalised in a child process held to the conversion limits
-(:mod:`service.assets.isolated`), and stored only once it has passed everything. An upload
-cut off, stalled or refused leaves nothing behind.
+the socket, :mod:`service.api.connections`); it is checked and normalised in a child process
+held to the conversion limits (:mod:`service.assets.isolated`), and stored only once it has
+passed everything. An upload cut off, stalled or refused leaves nothing behind.
 """
 
 from __future__ import annotations
 
-import logging
 import shutil
 import threading
 import uuid
@@ -41,7 +40,6 @@ __all__ = ["UPLOAD_PATH", "AssetPage", "AssetPublic", "router"]
 
 UPLOAD_PATH = "/v1/assets"
 router = APIRouter(prefix=UPLOAD_PATH, tags=["assets"])
-_log = logging.getLogger(__name__)
 # Checking an upload takes a core for up to seconds: at most two at once, the rest are told
 # to come back rather than queued behind them.
 _CHECKING = threading.BoundedSemaphore(2)

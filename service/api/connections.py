@@ -41,14 +41,12 @@ class SocketLimits:
     max_connections: int = 4096
 
 
-def raise_open_files_limit(wanted: int) -> int:
-    """Raise this process's soft ``RLIMIT_NOFILE`` towards ``wanted``; return what it is."""
+def raise_open_files_limit(wanted: int) -> None:
+    """Raise this process's soft ``RLIMIT_NOFILE`` towards ``wanted`` (never past the hard one)."""
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     target = wanted if hard == resource.RLIM_INFINITY else min(wanted, hard)
     if target > soft:
         resource.setrlimit(resource.RLIMIT_NOFILE, (target, hard))
-        return target
-    return soft
 
 
 _REASONS = {

@@ -87,16 +87,6 @@ def check_capacity_for(state: AppState, owner: str, frames: list[int]) -> None:
     making room), or when they would take ``owner`` past a quota."""
     state.retention.make_room()  # deletes nothing unless retention is on and the store full
     limits = state.settings.limits
-    if limits.max_queued_per_owner is not None and len(frames) > limits.max_queued_per_owner:
-        raise AdmissionError(
-            [
-                (
-                    "",
-                    f"{len(frames)} jobs at once can never be queued: {owner} may have at most "
-                    f"{limits.max_queued_per_owner} waiting (max_queued_per_owner); send fewer",
-                )
-            ]
-        )
     check_capacity(
         queued=state.store.count(JobStatus.queued),
         adding=len(frames),

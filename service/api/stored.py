@@ -115,5 +115,6 @@ def stored_file(
     if span:
         headers["Content-Range"] = f"bytes {start}-{stop - 1}/{size}"
     headers["Content-Length"] = str(stop - start)
-    body = _read(store.open(key), start, stop) if request.method != "HEAD" else iter(())
+    # HEAD is answered by the middleware (service.api.head), which ends the answer after its head.
+    body = _read(store.open(key), start, stop)
     return StreamingResponse(body, status_code=status, media_type=media_type, headers=headers)

@@ -67,10 +67,6 @@ class EventStreams:
             if not self._open[owner]:
                 del self._open[owner]
 
-    def count(self) -> int:
-        with self._lock:
-            return sum(self._open.values())
-
 
 def _next_events(state: AppState, job_id: str, seq: int) -> tuple[list[EventRow], bool]:
     """Events after ``seq``, and whether the stream is over (the job ended, all sent)."""

@@ -9,9 +9,7 @@ USDA), a streaming pass over the bytes counts what a parser would build.
 
 from __future__ import annotations
 
-import base64
 import json
-import re
 import struct
 from collections.abc import Iterator
 from pathlib import Path
@@ -98,8 +96,9 @@ def _buffer_sizes(document: dict[str, Any], folder: Path, binary: int, where: st
         if uri is None:
             held = binary
         elif isinstance(uri, str) and uri.startswith("data:"):
-            payload = uri.split(",", 1)[-1]
-            held = len(base64.b64decode(payload, validate=False)) if len(payload) < 1 << 26 else 0
+            # What the base64 decodes to, from its length: nothing is decoded to price it.
+            payload = uri.split(",", 1)[-1].rstrip()
+            held = len(payload) * 3 // 4 - (len(payload) - len(payload.rstrip("=")))
         elif isinstance(uri, str) and (folder / uri).is_file():
             # The resolver refuses a URI outside the package; here only its size counts.
             held = (folder / uri).stat().st_size
@@ -309,8 +308,6 @@ def price_mesh(folder: Path, relative: str, fmt: str, limits: IngestLimits) -> N
 
 # Text layers
 
-_ARRAY_VALUE = re.compile(rb",")
-
 
 def price_text_layer(path: Path, where: str, limits: IngestLimits) -> None:
     """Refuse a USDA whose arrays hold more values than ``limits.max_array_values``.
@@ -321,7 +318,7 @@ def price_text_layer(path: Path, where: str, limits: IngestLimits) -> None:
     with path.open("rb") as file:
         if not file.read(8).startswith(b"#usda"):
             return
-    values = sum(len(_ARRAY_VALUE.findall(block)) for block in _chunks(path))
+    values = sum(block.count(b",") for block in _chunks(path))
     if values > limits.max_array_values:
         raise over_limit(
             f"layer {where}", values, "array values", limits.max_array_values, "max_array_values"

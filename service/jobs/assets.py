@@ -79,7 +79,8 @@ class AssetQuota:
                 f"of {self.max_bytes} (max_asset_bytes_per_owner)",
                 status,
             )
-        if self.max_store_bytes is not None and usage.store_bytes + adding > self.max_store_bytes:
+        grows = 0 if usage.package_stored else adding  # a package is stored once for all
+        if self.max_store_bytes is not None and usage.store_bytes + grows > self.max_store_bytes:
             raise AssetError(
                 f"the store holds {usage.store_bytes} bytes; this asset's {adding} would pass "
                 f"its limit of {self.max_store_bytes} (max_store_bytes)",

@@ -228,11 +228,13 @@ class Usage:
 
 @dataclass(frozen=True)
 class AssetUsage:
-    """An owner's assets, and the store's running total, as an upload is recorded."""
+    """An owner's assets, and the store's running total, as an upload is recorded; and
+    whether the store holds the package already (another owner's)."""
 
     count: int
     bytes: int
     store_bytes: int
+    package_stored: bool
 
 
 @dataclass(frozen=True)
@@ -822,17 +824,23 @@ class JobStore:
     def owner_bytes(self, owner: str) -> tuple[int, int, int]:
         """``(assets, their bytes, bytes of their jobs' own files)`` of ``owner``."""
         with self._lock:
-            assets = self._db.execute(
-                "SELECT COUNT(*), COALESCE(SUM(json_extract(document, '$.bytes')), 0)"
-                " FROM assets WHERE owner = ?",
-                (owner,),
-            ).fetchone()
+            assets = self._owner_assets(self._db, owner)
             files = self._db.execute(
                 "SELECT COALESCE(SUM(f.bytes), 0) FROM job_files f JOIN jobs j ON j.id = f.job_id"
                 " WHERE j.owner = ?",
                 (owner,),
             ).fetchone()
-        return int(assets[0]), int(assets[1]), int(files[0])
+        return (*assets, int(files[0]))
+
+    @staticmethod
+    def _owner_assets(db: sqlite3.Connection, owner: str) -> tuple[int, int]:
+        """How many assets ``owner`` holds, and their packages' bytes."""
+        row = db.execute(
+            "SELECT COUNT(*), COALESCE(SUM(json_extract(document, '$.bytes')), 0)"
+            " FROM assets WHERE owner = ?",
+            (owner,),
+        ).fetchone()
+        return int(row[0]), int(row[1])
 
     def stored_bytes(self) -> int:
         """Bytes of every artifact the store records."""
@@ -897,13 +905,12 @@ class JobStore:
                 "SELECT 1 FROM assets WHERE id = ? AND owner = ?", (asset_id, owner)
             ).fetchone()
             if mine is None:
-                held = db.execute(
-                    "SELECT COUNT(*), COALESCE(SUM(json_extract(document, '$.bytes')), 0)"
-                    " FROM assets WHERE owner = ?",
-                    (owner,),
-                ).fetchone()
+                count, held = self._owner_assets(db, owner)
                 total = db.execute("SELECT stored_bytes FROM totals").fetchone()[0]
-                check(AssetUsage(int(held[0]), int(held[1]), int(total)))
+                stored = db.execute(
+                    "SELECT 1 FROM asset_packages WHERE id = ?", (asset_id,)
+                ).fetchone()
+                check(AssetUsage(count, held, int(total), stored is not None))
             db.execute(
                 "INSERT OR IGNORE INTO asset_packages (id, bytes) VALUES (?, ?)",
                 (asset_id, int(document.get("bytes", 0))),

@@ -183,8 +183,8 @@ class Notifier:
 
         self._loop.call_soon_threadsafe(self._loop.call_later, delay, begin)
 
-    async def _attempt(self, delivery: _Delivery) -> str:
-        """One attempt: what came of it, in words that say nothing of what answered."""
+    async def _attempt(self, delivery: _Delivery) -> bool:
+        """One attempt: whether it was delivered (what answered goes to the server's log only)."""
         if self._client is None:
             self._client = httpx.AsyncClient(follow_redirects=False, timeout=self.timeout_s)
         headers = {
@@ -210,19 +210,18 @@ class Notifier:
                     await response.aclose()
         except TimeoutError:
             log.info("webhook %s: no answer within %g s", delivery.url, self.timeout_s)
-            return "not delivered"
+            return False
         except (httpx.HTTPError, httpx.InvalidURL, ValueError, OSError) as exc:
             log.info("webhook %s: %s: %s", delivery.url, type(exc).__name__, exc)
-            return "not delivered"
+            return False
         log.info("webhook %s: answered %d", delivery.url, response.status_code)
-        return "delivered" if response.is_success else "not delivered"
+        return response.is_success
 
     async def _deliver(self, delivery: _Delivery) -> None:
         lock = self._targets.setdefault(delivery.target, asyncio.Lock())
         async with lock:
             delivery.attempts += 1
-            result = await self._attempt(delivery)
-        delivered = result == "delivered"
+            delivered = await self._attempt(delivery)
         backoff = 2.0 ** (delivery.attempts - 1)
         retry = not delivered and time.monotonic() + backoff - delivery.first <= self.retry_for_s
         record = {
