@@ -86,7 +86,9 @@ def create_app(settings: Settings) -> FastAPI:
         quota = AssetQuota(
             limits.max_assets_per_owner, limits.max_asset_bytes_per_owner, limits.max_store_bytes
         )
-        library = AssetLibrary(store, artifacts.store, settings.data_dir / "asset-cache", quota)
+        library = AssetLibrary(
+            store.assets, artifacts.store, settings.data_dir / "asset-cache", quota
+        )
         runner = JobRunner(
             store,
             artifacts,

@@ -270,7 +270,7 @@ def list_assets(
     offset: Annotated[int, Query(ge=0, le=2**31)] = 0,
 ) -> AssetPage:
     """The caller's uploaded models (an admin's: everyone's), newest first."""
-    rows, total = state.store.assets(None if caller.admin else caller.name, limit, offset)
+    rows, total = state.assets.list(None if caller.admin else caller.name, limit, offset)
     return AssetPage(items=[asset_public(r) for r in rows], total=total, limit=limit, offset=offset)
 
 

@@ -16,7 +16,7 @@ from ..assets import AssetError, IngestedAsset, asset_scene
 from ..storage import InputCache, Store
 from ..storage.artifacts import file_digest
 from ..usd import Scene, SceneError
-from .store import AssetRow, AssetUsage, JobStore
+from .store import AssetRecords, AssetRow, AssetUsage
 
 __all__ = ["ASSET_PREFIX", "AssetLibrary", "AssetQuota", "asset_id_of"]
 
@@ -92,9 +92,13 @@ class AssetLibrary:
     """Owners' uploaded models: stored, listed, unpacked for use, deleted."""
 
     def __init__(
-        self, jobs: JobStore, store: Store, cache_dir: Path, quota: AssetQuota | None = None
+        self,
+        records: AssetRecords,
+        store: Store,
+        cache_dir: Path,
+        quota: AssetQuota | None = None,
     ) -> None:
-        self.jobs = jobs
+        self.records = records
         self.store = store
         self.quota = quota or AssetQuota()
         cache_dir.mkdir(parents=True, exist_ok=True)
@@ -117,9 +121,9 @@ class AssetLibrary:
             409 while the same package's files are being removed by its last owner's delete;
             429, 422 or 507 past a quota (:class:`AssetQuota`).
         """
-        existed = self.jobs.asset(asset.id, owner) is not None
+        existed = self.records.get(asset.id, owner) is not None
         document = _document(asset, source_bytes)
-        row = self.jobs.add_asset(
+        row = self.records.add(
             asset.id,
             owner,
             name,
@@ -142,7 +146,11 @@ class AssetLibrary:
 
     def get(self, asset_id: str, owner: str | None) -> AssetRow | None:
         """``owner``'s asset (None: anyone's); None for a malformed id too."""
-        return self.jobs.asset(asset_id, owner) if _ID.match(asset_id) else None
+        return self.records.get(asset_id, owner) if _ID.match(asset_id) else None
+
+    def list(self, owner: str | None, limit: int, offset: int) -> tuple[list[AssetRow], int]:
+        """A page of ``owner``'s assets (None: everyone's), newest first, and how many."""
+        return self.records.list(owner, limit, offset)
 
     def package(self, row: AssetRow) -> Path:
         """The unpacked package, fetched from the store unless the cache holds it."""
@@ -168,10 +176,10 @@ class AssetLibrary:
 
         Returns the number of unfinished jobs that use it: nothing is deleted unless it is 0.
         """
-        users, last = self.jobs.delete_asset(asset_id, owner)
+        users, last = self.records.delete(asset_id, owner)
         if last:
             try:
                 self.store.remove_tree(self.key(asset_id))
             finally:
-                self.jobs.asset_removed(asset_id)
+                self.records.removed(asset_id)
         return users
