@@ -16,39 +16,30 @@ running jobs back in the queue with their frames kept.
 from __future__ import annotations
 
 import functools
-import json
 import logging
 import shutil
-import tempfile
 import threading
 import time
-import zipfile
-from collections import deque
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from distributed import Client, Future, wait
 
-from ..analysis.compare import COMPARISON_SHEET, comparison_frames, write_comparison_usds
-from ..datasets import export_dataset
-from ..motion import Animation, animation_document, animation_from_plan, turntable_animation
-from ..render import RenderOptions, write_previews
-from ..render.output import read_png
+from ..analysis.compare import COMPARISON_SHEET, comparison_frames
 from ..render.presets import draft_options
-from ..rotation.quaternion import Array
 from ..storage import StoreSpec
-from ..usd import Scene, resolve_scene, write_animation, write_orbit
-from .admission import Limits, admit_job_drag
-from .artifacts import JobArtifacts, JobInputs
+from ..usd import resolve_scene
+from .admission import Limits
+from .artifacts import JobArtifacts
 from .assets import AssetLibrary, asset_id_of
-from .chunks import chunk_frames, frame_seconds
 from .failpoints import failpoint
+from .late import LateFiles
 from .models import DatasetSpec, FrameStatus, JobCreate, JobStatus
 from .retention import Retention
-from .store import JobRow, JobStore, StoredFrame
+from .running import Chunk, RunningJob, plan_chunks, stored_frame, task_options
+from .steps import staging, store_dataset, store_previews, write_motion
+from .store import JobRow, JobStore
 from .tasks import CHUNK_STARTED, FRAMES_STORING, render_chunk, render_comparison_chunk
 
 __all__ = ["JobRunner"]
@@ -57,62 +48,9 @@ log = logging.getLogger(__name__)
 
 #: Seconds between retention passes.
 RETENTION_EVERY_S = 60.0
-# A chunk of an ended job that was already rendering stores its files after the job's own
-# sweep; what it announces is swept this long after its last announcement.
-LATE_SWEEP_S = 5.0
 
 #: Chunks kept in flight per worker thread: one running, one waiting to start at once.
 IN_FLIGHT_PER_SLOT = 2
-
-
-@dataclass(frozen=True)
-class _Chunk:
-    """Frames rendered together, as drafts (a progressive job's first look) or finals, or
-    the frames of a drag job's mapping comparison (its ``compare-modes.png``)."""
-
-    frames: list[int]
-    draft: bool = False
-    comparison: bool = False
-
-
-@dataclass
-class _Running:
-    """A job with frames on the cluster; its drafts go before its finals."""
-
-    job: JobRow
-    request: JobCreate
-    inputs: JobInputs
-    options: dict[str, Any]
-    waiting: deque[_Chunk]
-    drafts: deque[_Chunk] = field(default_factory=deque)
-    draft_options: dict[str, Any] = field(default_factory=dict)
-    submitted: dict[Future, _Chunk] = field(default_factory=dict)
-    failures: list[str] = field(default_factory=list)
-    # Digests its chunks said they were storing: what a chunk run twice may leave behind.
-    stored: set[str] = field(default_factory=set)
-    # Whether the renderer's report (what it could not translate) is in the job's log yet.
-    reported: bool = False
-
-    @property
-    def rank(self) -> tuple[int, int, str]:
-        """Which job's chunk goes next: highest priority, fewest in flight, oldest."""
-        return -self.job.priority, len(self.submitted), self.job.created_at.isoformat()
-
-    @property
-    def outstanding(self) -> bool:
-        """Whether any of its chunks waits or is on the cluster."""
-        return bool(self.drafts or self.waiting or self.submitted)
-
-    def next_chunk(self) -> tuple[_Chunk, dict[str, Any]]:
-        """The chunk to submit next, and the options it renders with."""
-        if self.drafts:
-            return self.drafts.popleft(), self.draft_options
-        return self.waiting.popleft(), self.options
-
-
-def _payload(options: RenderOptions) -> dict[str, Any]:
-    """Render options as a chunk's task takes them (plain data, sent to the workers)."""
-    return {**asdict(options), "aovs": list(options.aovs)}
 
 
 class JobRunner:
@@ -159,9 +97,8 @@ class JobRunner:
         self.assets = assets
         self.retries = retries
         self.on_end = on_end
-        self._running: dict[str, _Running] = {}
-        self._late: dict[str, tuple[float, set[str]]] = {}
-        self._late_lock = threading.Lock()
+        self._running: dict[str, RunningJob] = {}
+        self._late = LateFiles()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="job-runner", daemon=True)
         self._slots = (0.0, 1)
@@ -186,16 +123,11 @@ class JobRunner:
         if running is not None:
             running.stored.update(message["digests"])
             return
-        with self._late_lock:
-            _, digests = self._late.get(message["job"], (0.0, set()))
-            self._late[message["job"]] = (time.monotonic(), digests | set(message["digests"]))
+        self._late.add(message["job"], message["digests"])
 
     def _sweep_late(self) -> None:
         """Remove what chunks of ended jobs stored after their job's sweep, once they are done."""
-        now = time.monotonic()
-        with self._late_lock:
-            due = [job for job, (last, _) in self._late.items() if now - last > LATE_SWEEP_S]
-            digests = set().union(*(self._late.pop(job)[1] for job in due))
+        digests = self._late.due()
         if not digests:
             return
         digests -= set().union(*(r.stored for r in list(self._running.values())))
@@ -257,7 +189,7 @@ class JobRunner:
             self.store.interrupt(running.job.id)
         self._running.clear()
 
-    def _guard(self, running: _Running, step: Callable[[], None]) -> None:
+    def _guard(self, running: RunningJob, step: Callable[[], None]) -> None:
         """Run one step of a job; whatever goes wrong in it ends that job, not the others."""
         try:
             step()
@@ -328,7 +260,7 @@ class JobRunner:
             if running.job.id in self._running:
                 self._guard(running, functools.partial(self._record, running, future))
 
-    def _record(self, running: _Running, future: Future) -> None:
+    def _record(self, running: RunningJob, future: Future) -> None:
         chunk = running.submitted.pop(future)
         try:
             results = future.result()
@@ -353,15 +285,7 @@ class JobRunner:
             running.reported = True
             self.store.log_event(running.job.id, "warning", {"renderer": results["report"]})
         for frame in results["frames"]:
-            stored = StoredFrame(
-                frame["index"],
-                frame["exr"],
-                frame["png"],
-                frame["thumb"],
-                frame["sizes"],
-                frame["spp"],
-                frame["noise"],
-            )
+            stored = stored_frame(frame)
             if chunk.draft:
                 self.store.frame_draft(running.job.id, stored)
                 continue
@@ -370,7 +294,7 @@ class JobRunner:
                 self.artifacts.frames.remove(replaced)
             failpoint("frame-recorded")
 
-    def _end(self, running: _Running, status: JobStatus, error: str | None) -> None:
+    def _end(self, running: RunningJob, status: JobStatus, error: str | None) -> None:
         """A job is over: what its chunks stored and no frame names goes, then its status."""
         self._running.pop(running.job.id, None)
         self.client.cancel(list(running.submitted))
@@ -396,17 +320,6 @@ class JobRunner:
 
     # A job's steps
 
-    def _animation(self, request: JobCreate) -> Animation:
-        settings = request.animation
-        if request.drag is not None:
-            plan, _ = admit_job_drag(request, self.limits)
-            return animation_from_plan(plan, fps=settings.fps, interpolation=settings.interpolation)
-        assert request.turntable is not None
-        spec = request.turntable
-        return turntable_animation(
-            frames=spec.frames, axis=spec.axis, degrees=spec.degrees, fps=settings.fps
-        )
-
     def _prepare(self, job: JobRow, request: JobCreate) -> None:
         """Keyframes and USD for the job, published once; recorded last, so a crash redoes them."""
         self.store.set_activity(job.id, "computing keyframes and writing the USD")
@@ -416,94 +329,39 @@ class JobRunner:
             if asset_id is None
             else self.assets.scene(asset_id, job.owner)
         )
-        with self._staging(job.id) as folder:
-            frames = self._write_motion(job, request, scene, folder)
+        with staging(self.staging_dir, job.id) as folder:
+            frames = write_motion(job.id, request, scene, folder, self.limits)
             failpoint("usd-written")
             self.artifacts.publish(job.id, folder)
         self.store.set_job_file_bytes(job.id, self.artifacts.job_bytes(job.id))
         self.store.prepare(job.id, frames)
 
-    @contextmanager
-    def _staging(self, job_id: str) -> Iterator[Path]:
-        """A new local folder for one of a job's steps, removed however the step ends."""
-        self.staging_dir.mkdir(parents=True, exist_ok=True)
-        folder = Path(tempfile.mkdtemp(prefix=f"{job_id}-", dir=self.staging_dir))
-        try:
-            yield folder
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
-
-    def _write_motion(self, job: JobRow, request: JobCreate, scene: Scene, folder: Path) -> int:
-        """``keyframes.json`` (an orbit's: its views' directions) and ``animation.usda`` of
-        the job's motion in ``folder``; returns its frames."""
-        fps, provenance, usd = request.animation.fps, {"job": job.id}, folder / "animation.usda"
-        keyframes = folder / "keyframes.json"
-        if request.orbit is not None:
-            directions = request.orbit.directions()
-            document = {"orbit": request.orbit.model_dump(), "directions": directions.tolist()}
-            keyframes.write_text(json.dumps(document), encoding="utf-8")
-            failpoint("keyframes-written")
-            spec = request.orbit
-            low, high = spec.elevation_deg
-            about = {
-                "pattern": spec.pattern,
-                "seed": spec.seed,
-                "elevation_deg": f"{low:g},{high:g}",
-            }
-            written = write_orbit(
-                directions, scene, usd, fps=fps, roll_deg=spec.roll_deg, ground=spec.ground,
-                pivot=request.pivot, provenance={**provenance, **about},
-            )  # fmt: skip
-            return written.time_samples
-        animation = self._animation(request)
-        if request.compare_modes:
-            assert request.drag is not None
-            settings = request.animation
-            write_comparison_usds(
-                request.drag, scene, folder, fps=settings.fps,
-                tolerance_deg=settings.tolerance_deg, interpolation=settings.interpolation,
-                pivot=request.pivot,
-            )  # fmt: skip
-        keyframes.write_text(json.dumps(animation_document(animation)), encoding="utf-8")
-        failpoint("keyframes-written")
-        # A dataset needs every frame's camera to say where its view is: the turn moves the
-        # camera instead of the model.
-        write_animation(
-            animation, scene, usd, pivot=request.pivot, provenance=provenance,
-            camera_motion=request.dataset is not None,
-        )  # fmt: skip
-        return len(animation.frame_times)
-
-    def _start(self, job: JobRow, request: JobCreate) -> _Running:
+    def _start(self, job: JobRow, request: JobCreate) -> RunningJob:
         """Prepare a job taken from the queue and split its outstanding frames into chunks."""
         if not job.prepared:
             self._prepare(job, request)
         options = request.render_options()
         frames = self.store.frames(job.id)
         pending = [f.index for f in frames if f.status != FrameStatus.done]
-        chunks = self._chunks(pending, options)
-        running = _Running(job, request, self.artifacts.inputs(job.id), _payload(options), chunks)
+        chunks = plan_chunks(pending, self.slots(), options)
+        running = RunningJob(
+            job, request, self.artifacts.inputs(job.id), task_options(options), chunks
+        )
         sheet = self.artifacts.key(job.id, COMPARISON_SHEET)
         if request.compare_modes and self.artifacts.store.size(sheet) is None:
             # Last: the job's own frames come first.
-            chunks.append(_Chunk(comparison_frames(len(frames)), comparison=True))
+            chunks.append(Chunk(comparison_frames(len(frames)), comparison=True))
         undrafted = [f.index for f in frames if f.version is None]
         activity = f"rendering {len(pending)} frames in {len(chunks)} chunks"
         if request.progressive and undrafted:
             draft = draft_options(options)
-            running.drafts = self._chunks(undrafted, draft, draft=True)
-            running.draft_options = _payload(draft)
+            running.drafts = plan_chunks(undrafted, self.slots(), draft, draft=True)
+            running.draft_options = task_options(draft)
             activity = f"drafting {len(undrafted)} frames, then {activity}"
         self.store.set_activity(job.id, activity)
         return running
 
-    def _chunks(
-        self, frames: list[int], options: RenderOptions, draft: bool = False
-    ) -> deque[_Chunk]:
-        size = chunk_frames(len(frames), self.slots(), frame_seconds(options))
-        return deque(_Chunk(frames[i : i + size], draft) for i in range(0, len(frames), size))
-
-    def _complete(self, running: _Running) -> None:
+    def _complete(self, running: RunningJob) -> None:
         """Every chunk has reported: previews for a job whose frames all rendered."""
         if running.failures:
             self._end(
@@ -523,56 +381,12 @@ class JobRunner:
         self._end(running, JobStatus.succeeded, None)
 
     def _dataset(self, job_id: str, spec: DatasetSpec) -> None:
-        """``dataset.zip`` of a finished job: its inputs and frames fetched to a staging
-        folder (files, not memory), exported, zipped and stored beside its previews."""
-        with self._staging(job_id) as folder:
-            inputs = self.artifacts.inputs(job_id)
-            pairs = [(key, folder / "job" / name) for name, key in inputs.keys.items()]
-            for frame in self.store.frames(job_id):
-                assert frame.exr is not None
-                target = folder / "job" / "frames" / f"frame.{frame.index:04d}.exr"
-                pairs.append((self.artifacts.frames.key(frame.exr), target))
-            for _, path in pairs:
-                path.parent.mkdir(parents=True, exist_ok=True)
-            self.artifacts.store.get_files(pairs)
-            written = export_dataset(
-                folder / "job" / "frames",
-                folder / "job" / "animation.usda",
-                folder / "dataset",
-                formats=spec.format,
-                split=spec.split,
-                seed=spec.seed,
-                points=spec.points,
-                masks=spec.masks,
-                depth=spec.depth,
-                normals=spec.normals,
-            )
-            archive = folder / "dataset.zip"
-            with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zipped:
-                for name in written.files:
-                    zipped.write(written.folder / name, name)
-            self.artifacts.store.put_file(archive, self.artifacts.key(job_id, archive.name))
+        with staging(self.staging_dir, job_id) as folder:
+            store_dataset(self.artifacts, self.store.frames(job_id), job_id, spec, folder)
 
     def _previews(self, job_id: str, fps: float) -> None:
-        """The contact sheet, animated GIF and MP4 of a finished job: the first two from its
-        frames' thumbnails, the MP4 from its PNGs, fetched one at a time as it is encoded."""
         frames = self.store.frames(job_id)
-        thumbs = [f.thumb for f in frames]
-        if not frames or None in thumbs:
+        if not frames or any(f.thumb is None for f in frames):
             return
-        with self._staging(job_id) as folder:
-
-            def full_size() -> Iterator[Array]:
-                for frame in frames:
-                    assert frame.png is not None
-                    path = folder / "frame.png"
-                    self.artifacts.store.get_files([(self.artifacts.frames.key(frame.png), path)])
-                    yield read_png(path)
-
-            paths = [folder / f"{f.index}.thumb.png" for f in frames]
-            keys = [self.artifacts.frames.key(t) for t in thumbs if t is not None]
-            self.artifacts.store.get_files(list(zip(keys, paths, strict=True)))
-            video = full_size() if all(f.png for f in frames) else None
-            written = write_previews(folder, paths, [str(f.index) for f in frames], fps, video)
-            for path in written:
-                self.artifacts.store.put_file(path, self.artifacts.key(job_id, path.name))
+        with staging(self.staging_dir, job_id) as folder:
+            store_previews(self.artifacts, frames, job_id, fps, folder)

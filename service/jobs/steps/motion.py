@@ -1,0 +1,73 @@
+"""A job's motion written out: ``keyframes.json`` and ``animation.usda`` (and, for a
+comparison, one USD per mode), in a staging folder the runner publishes whole."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ...analysis.compare import write_comparison_usds
+from ...motion import Animation, animation_document, animation_from_plan, turntable_animation
+from ...usd import Scene, write_animation, write_orbit
+from ..admission import Limits, admit_job_drag
+from ..failpoints import failpoint
+from ..models import JobCreate
+
+__all__ = ["job_animation", "write_motion"]
+
+
+def job_animation(request: JobCreate, limits: Limits) -> Animation:
+    """The motion a drag or turntable job asks for (a drag admitted against ``limits``)."""
+    settings = request.animation
+    if request.drag is not None:
+        plan, _ = admit_job_drag(request, limits)
+        return animation_from_plan(plan, fps=settings.fps, interpolation=settings.interpolation)
+    assert request.turntable is not None
+    spec = request.turntable
+    return turntable_animation(
+        frames=spec.frames, axis=spec.axis, degrees=spec.degrees, fps=settings.fps
+    )
+
+
+def write_motion(
+    job_id: str, request: JobCreate, scene: Scene, folder: Path, limits: Limits
+) -> int:
+    """``keyframes.json`` (an orbit's: its views' directions) and ``animation.usda`` of
+    the job's motion in ``folder``; returns its frames."""
+    fps, provenance, usd = request.animation.fps, {"job": job_id}, folder / "animation.usda"
+    keyframes = folder / "keyframes.json"
+    if request.orbit is not None:
+        directions = request.orbit.directions()
+        document = {"orbit": request.orbit.model_dump(), "directions": directions.tolist()}
+        keyframes.write_text(json.dumps(document), encoding="utf-8")
+        failpoint("keyframes-written")
+        spec = request.orbit
+        low, high = spec.elevation_deg
+        about = {
+            "pattern": spec.pattern,
+            "seed": spec.seed,
+            "elevation_deg": f"{low:g},{high:g}",
+        }
+        written = write_orbit(
+            directions, scene, usd, fps=fps, roll_deg=spec.roll_deg, ground=spec.ground,
+            pivot=request.pivot, provenance={**provenance, **about},
+        )  # fmt: skip
+        return written.time_samples
+    animation = job_animation(request, limits)
+    if request.compare_modes:
+        assert request.drag is not None
+        settings = request.animation
+        write_comparison_usds(
+            request.drag, scene, folder, fps=settings.fps,
+            tolerance_deg=settings.tolerance_deg, interpolation=settings.interpolation,
+            pivot=request.pivot,
+        )  # fmt: skip
+    keyframes.write_text(json.dumps(animation_document(animation)), encoding="utf-8")
+    failpoint("keyframes-written")
+    # A dataset needs every frame's camera to say where its view is: the turn moves the
+    # camera instead of the model.
+    write_animation(
+        animation, scene, usd, pivot=request.pivot, provenance=provenance,
+        camera_motion=request.dataset is not None,
+    )  # fmt: skip
+    return len(animation.frame_times)
