@@ -25,7 +25,7 @@ from pxr import Usd
 
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
-from service.render.frames import denoised_rgb
+from service.render.layers import denoised_rgb
 from service.render.presets import PRESETS
 from service.usd import resolve_scene, write_animation
 

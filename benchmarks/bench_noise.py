@@ -25,7 +25,7 @@ from pxr import Usd
 
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
-from service.render.frames import denoised_rgb
+from service.render.layers import denoised_rgb
 from service.render.noise import relative_noise
 from service.usd import read_animation, resolve_scene, write_animation
 

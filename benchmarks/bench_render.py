@@ -22,7 +22,7 @@ from pxr import Usd
 
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions, render_animation, translate_stage
-from service.render.frames import exr_pixels
+from service.render.layers import exr_pixels
 from service.render.output import write_exr
 from service.usd import read_animation, resolve_scene, write_animation
 

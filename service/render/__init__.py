@@ -5,7 +5,6 @@ Sits above :mod:`service.usd`; knows nothing of HTTP.
 
 from .frames import (
     THUMBNAIL_SUFFIX,
-    FrameRenderer,
     FrameResult,
     RenderResult,
     frame_count,
@@ -22,6 +21,7 @@ from .options import (
     samples_taken,
 )
 from .output import write_previews
+from .renderer import FrameRenderer
 from .translate import Translation, translate_stage, translation_report
 from .variant import DEFAULT_VARIANT, FALLBACK_VARIANT, select_variant
 

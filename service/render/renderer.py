@@ -1,0 +1,133 @@
+"""A USD stage translated once into Mitsuba and rendered at any of its time codes.
+
+Per frame only the vertex buffers of moving meshes change (``mi.traverse`` +
+``params.update()``) and the seed is opaque, so after frame 1 every kernel is a cache hit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Usd
+
+from ..rotation.quaternion import Array
+from ..usd import animated_prims
+from ..usd.geometry import transform_normals, transform_points
+from .layers import Image, Surfaces
+from .options import RenderOptions
+from .passes import Rendered, adaptive_frame
+from .translate import Translation, translate_stage
+from .variant import DEFAULT_VARIANT, select_variant
+
+__all__ = ["FrameRenderer"]
+
+
+class FrameRenderer:
+    """A stage translated once into Mitsuba, rendered at any of its time codes.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    options : RenderOptions
+    variant : str
+        Preferred Mitsuba variant; see :func:`~service.render.variant.select_variant`.
+    """
+
+    def __init__(
+        self, stage: Usd.Stage, options: RenderOptions, variant: str = DEFAULT_VARIANT
+    ) -> None:
+        import mitsuba as mi
+
+        self.variant = select_variant(variant)
+        self.mi = mi
+        self.stage = stage
+        self.options = options
+        self.translation: Translation = translate_stage(stage, options)
+        self.params = mi.traverse(self.translation.scene)
+        self._float = (
+            type(self.params[f"{self.translation.moving[0].key}.vertex_positions"])
+            if self.translation.moving
+            else None
+        )
+        camera = self.translation.camera
+        surface = self.translation.surface_sensor
+        self._surface_params = None if surface is None else mi.traverse(surface)
+        #: The camera-to-world matrix of the frame placed last (an orbit moves the camera).
+        self.camera_to_world = camera.to_world
+        self._camera_moves = camera.prim_path in {str(p.GetPath()) for p in animated_prims(stage)}
+        if self._camera_moves:  # set as a parameter before frame 0, so no later frame compiles
+            self._place_camera(camera.to_world)
+
+    def _place_camera(self, to_world: Array) -> None:
+        # Mitsuba's camera looks down +Z with +X to the left of the image: USD's −X and −Z.
+        self.camera_to_world = to_world
+        flipped = self.mi.ScalarTransform4f((to_world @ np.diag([-1.0, 1.0, -1.0, 1.0])).tolist())
+        self.params["sensor.to_world"] = flipped
+        if self._surface_params is not None:
+            self._surface_params["to_world"] = flipped
+            self._surface_params.update()
+        self.params.update()
+
+    @property
+    def fps(self) -> float:
+        return float(self.stage.GetTimeCodesPerSecond())
+
+    def move(self, transforms: dict[str, Array]) -> None:
+        """Place the moving meshes, and a moving camera, by their local-to-world matrices."""
+        camera = self.translation.camera.prim_path
+        if self._camera_moves and camera is not None:
+            self._place_camera(transforms[camera])
+        if not self.translation.moving:
+            return
+        assert self._float is not None
+        for mesh in self.translation.moving:
+            matrix = transforms[mesh.prim_path]
+            self.params[f"{mesh.key}.vertex_positions"] = self._float(
+                transform_points(matrix, mesh.points).astype(np.float32).ravel()
+            )
+            if mesh.normals is not None:
+                self.params[f"{mesh.key}.vertex_normals"] = self._float(
+                    transform_normals(matrix, mesh.normals).astype(np.float32).ravel()
+                )
+        self.params.update()
+
+    def render(self, index: int) -> Image:
+        """Render ``spp`` samples (as the sampler takes them) with frame ``index``'s seed;
+        returns (H, W, 4 + AOV channels) float32."""
+        return self.render_pass(index, self.options.samples)
+
+    def render_pass(self, seed: int, spp: int) -> Image:
+        """``spp`` samples with ``seed``. The AOVs come from a pass of their own with the same
+        seed, hence the same primary rays and the same coverage as the beauty pass."""
+        import drjit as dr
+
+        mi = self.mi
+        opaque = dr.opaque(mi.UInt32, seed) if self.variant.startswith(("llvm", "cuda")) else seed
+        scene = self.translation.scene
+        beauty = np.asarray(mi.render(scene, spp=spp, seed=opaque), dtype=np.float32)
+        if self.translation.aov_integrator is None:
+            return beauty
+        aovs = mi.render(scene, spp=spp, seed=opaque, integrator=self.translation.aov_integrator)
+        return np.concatenate([beauty, np.asarray(aovs, dtype=np.float32)], axis=-1)
+
+    def surfaces(self) -> Surfaces:
+        """What each pixel's centre sees, for the frame placed last: one surface per pixel,
+        no filter, no blend (``options.surface_aovs`` asks for this pass)."""
+        mi, translation = self.mi, self.translation
+        pixels = np.asarray(
+            mi.render(
+                translation.scene,
+                sensor=translation.surface_sensor,
+                integrator=translation.surface_integrator,
+                spp=1,
+            ),
+            dtype=np.float32,
+        )
+        hit = pixels[..., 0] > 0
+        return Surfaces(hit, pixels[..., 1:4] * hit[..., None], pixels[..., 4:7] * hit[..., None])
+
+    def render_frame(self, index: int) -> Rendered:
+        """Frame ``index`` as the options ask: ``spp`` samples, or adaptive passes
+        (:func:`~service.render.passes.adaptive_frame`)."""
+        if not self.options.adaptive:
+            return Rendered(self.render(index), self.options.samples, None)
+        return adaptive_frame(self.render_pass, index, self.options)
