@@ -11,7 +11,12 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
-from service.motion import animation_from_drag, parse_drag_path, turntable_animation
+from service.motion import (
+    animation_from_drag,
+    parse_drag_path,
+    split_wide_steps,
+    turntable_animation,
+)
 from service.rotation import (
     angle_between,
     axis_angle_from_quaternion,
@@ -23,7 +28,6 @@ from service.usd import (
     ROTATION_OPS,
     SceneError,
     UsdWriteError,
-    keys_for_usd,
     read_animation,
     resolve_scene,
     shipped_scenes,
@@ -232,7 +236,7 @@ def test_full_turntable_never_takes_the_short_way_back(tmp_path: Path) -> None:
 
 def test_keys_for_usd_splits_wide_steps() -> None:
     q = quaternion_from_axis_angle([0, 1, 0], np.radians([0.0, 170.0]))
-    times, keys = keys_for_usd(np.array([0.0, 1.0]), q)
+    times, keys = split_wide_steps(np.array([0.0, 1.0]), q)
     assert len(times) == 3 and np.allclose(np.degrees(axis_angle_from_quaternion(keys[1])[1]), 85.0)
 
 

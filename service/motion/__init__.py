@@ -14,6 +14,7 @@ from .animation import (
     Animation,
     animation_from_drag,
     animation_from_plan,
+    split_wide_steps,
     turntable_animation,
 )
 from .document import animation_document
@@ -66,5 +67,6 @@ __all__ = [
     "plan_motion",
     "reduce_keyframes",
     "sample_orientations",
+    "split_wide_steps",
     "turntable_animation",
 ]

@@ -13,11 +13,13 @@ from ..rotation import (
     IDENTITY,
     INTERPOLATIONS,
     Interpolation,
+    angle_between,
     frame_times,
     quaternion_from_axis_angle,
     quaternion_multiply,
     quaternion_normalize,
     sample_keyframes,
+    slerp,
 )
 from ..rotation.quaternion import Array
 from .dragpath import DragPath
@@ -35,6 +37,7 @@ __all__ = [
     "Animation",
     "animation_from_drag",
     "animation_from_plan",
+    "split_wide_steps",
     "turntable_animation",
 ]
 
@@ -226,3 +229,35 @@ def turntable_animation(
         tolerance=math.radians(DEFAULT_TOLERANCE_DEG),
         mode="turntable",
     )
+
+
+def split_wide_steps(
+    times: Array, orientations: Array, max_step_deg: float = MAX_KEY_STEP_DEG
+) -> tuple[Array, Array]:
+    """Insert slerp midpoints until consecutive keys are at most ``max_step_deg`` apart.
+
+    Both slerps take the short way, so this does not change the motion; it keeps every pair
+    of samples far from 180°, where float rounding could send another slerp (USD's
+    ``GfSlerp``, on single-precision quaternions) the other way round.
+
+    Parameters
+    ----------
+    times : ndarray, shape (K,)
+    orientations : ndarray, shape (K, 4)
+
+    Returns
+    -------
+    times : ndarray, shape (K',)
+    orientations : ndarray, shape (K', 4)
+    """
+    limit = math.radians(max_step_deg)
+    while len(times) > 1:
+        steps = angle_between(orientations[:-1], orientations[1:])
+        wide = np.flatnonzero(steps > limit)
+        if len(wide) == 0:
+            break
+        mid_t = 0.5 * (times[wide] + times[wide + 1])
+        mid_q = slerp(orientations[wide], orientations[wide + 1], 0.5)
+        times = np.insert(times, wide + 1, mid_t)
+        orientations = np.insert(orientations, wide + 1, mid_q, axis=0)
+    return times, orientations

@@ -20,7 +20,6 @@ from .writer import (
     ROTATION_OPS,
     UsdWriteError,
     WrittenAnimation,
-    keys_for_usd,
     write_animation,
     write_orbit,
 )
@@ -39,7 +38,6 @@ __all__ = [
     "WrittenAnimation",
     "animated_prims",
     "copy_scene",
-    "keys_for_usd",
     "read_animation",
     "resolve_scene",
     "shipped_scenes",

@@ -22,15 +22,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom
 
 from .. import __version__
-from ..motion import MAX_KEY_STEP_DEG, Animation
-from ..motion.orbits import orbit_poses
-from ..rotation import angle_between, euler_curve_from_quaternions, matrix_from_quaternion, slerp
+from ..motion import Animation, split_wide_steps
+from ..rotation import euler_curve_from_quaternions
 from ..rotation.euler import SEQUENCES
 from ..rotation.quaternion import Array
-from .scenes import PIVOT_OP, Scene, copy_scene
+from .cameras import author_camera_motion, author_orbit
+from .environment import ENVIRONMENT, hide_ground, pivot_at_origin, user_environment
+from .scenes import Scene, copy_scene
 
 __all__ = [
     "FORMATS",
@@ -38,7 +39,6 @@ __all__ = [
     "ROTATION_OPS",
     "UsdWriteError",
     "WrittenAnimation",
-    "keys_for_usd",
     "write_animation",
     "write_orbit",
 ]
@@ -52,11 +52,6 @@ NEAR_GIMBAL_LOCK_DEG = 2.0
 _ROTATE_OPS = {
     s: getattr(UsdGeom.XformOp, f"TypeRotate{s}") for s in _TAIT_BRYAN
 }  # USD's rotateYZX turns about Y first, then Z, then X: scipy's extrinsic "yzx"
-_DEFAULT_FOV_DEG = 30.0
-_ENVIRONMENT = "/World/Environment"
-#: The camera an orbit, or a turn moved onto the camera, renders through.
-ORBIT_CAMERA = "/World/OrbitCamera"
-_APERTURE_MM = 24.0
 
 
 class UsdWriteError(ValueError):
@@ -73,40 +68,25 @@ class WrittenAnimation:
     warnings: tuple[str, ...] = field(default=())
 
 
-def keys_for_usd(
-    times: Array, orientations: Array, max_step_deg: float = MAX_KEY_STEP_DEG
-) -> tuple[Array, Array]:
-    """Insert slerp midpoints until consecutive keys are at most ``max_step_deg`` apart.
-
-    Both slerps take the short way, so this does not change the motion; it keeps every pair
-    of samples far from 180°, where float rounding could send USD's ``GfSlerp`` (on
-    single-precision quaternions) the other way round.
-
-    Parameters
-    ----------
-    times : ndarray, shape (K,)
-    orientations : ndarray, shape (K, 4)
-
-    Returns
-    -------
-    times : ndarray, shape (K',)
-    orientations : ndarray, shape (K', 4)
-    """
-    limit = math.radians(max_step_deg)
-    while len(times) > 1:
-        steps = angle_between(orientations[:-1], orientations[1:])
-        wide = np.flatnonzero(steps > limit)
-        if len(wide) == 0:
-            break
-        mid_t = 0.5 * (times[wide] + times[wide + 1])
-        mid_q = slerp(orientations[wide], orientations[wide + 1], 0.5)
-        times = np.insert(times, wide + 1, mid_t)
-        orientations = np.insert(orientations, wide + 1, mid_q, axis=0)
-    return times, orientations
-
-
 def _relative(target: Path, start: Path) -> str:
     return "./" + Path(os.path.relpath(target, start)).as_posix()
+
+
+def _model_root(scene: Scene) -> tuple[str, list[str]]:
+    stage = scene.stage
+    if scene.model_prim is not None:
+        return scene.model_prim, []
+    if stage.GetDefaultPrim():
+        return str(stage.GetDefaultPrim().GetPath()), []
+    roots = [p for p in stage.GetPseudoRoot().GetChildren() if p.IsDefined()]
+    if not roots:
+        raise UsdWriteError(f"{scene.path}: no prim to reference")
+    skipped = (
+        [f"{scene.path.name} has no defaultPrim: only {roots[0].GetPath()} is used"]
+        if len(roots) > 1
+        else []
+    )
+    return str(roots[0].GetPath()), skipped
 
 
 def _gimbal_warning(op: str, locked: np.ndarray) -> list[str]:
@@ -127,7 +107,7 @@ def _author_rotation(
     if rotation_op == "orient":
         op = xform.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
         if animation.interpolation == "slerp":
-            times, keys = keys_for_usd(animation.key_times, animation.key_orientations)
+            times, keys = split_wide_steps(animation.key_times, animation.key_orientations)
             codes = times * fps
         else:  # a spline is not what USD interpolates: sample it at every frame
             keys, codes = (
@@ -147,114 +127,6 @@ def _author_rotation(
     for code, angles in enumerate(by_axis.tolist()):
         op.Set(Gf.Vec3f(*angles), float(code))
     return len(curve.angles), _gimbal_warning(f"rotate{sequence}", curve.gimbal_lock)
-
-
-def _model_root(scene: Scene) -> tuple[str, list[str]]:
-    stage = scene.stage
-    if scene.model_prim is not None:
-        return scene.model_prim, []
-    if stage.GetDefaultPrim():
-        return str(stage.GetDefaultPrim().GetPath()), []
-    roots = [p for p in stage.GetPseudoRoot().GetChildren() if p.IsDefined()]
-    if not roots:
-        raise UsdWriteError(f"{scene.path}: no prim to reference")
-    skipped = (
-        [f"{scene.path.name} has no defaultPrim: only {roots[0].GetPath()} is used"]
-        if len(roots) > 1
-        else []
-    )
-    return str(roots[0].GetPath()), skipped
-
-
-def _turning_radius(lower: Array, upper: Array) -> float:
-    """The radius about the origin of the sphere a box stays in however it turns."""
-    corners = np.array(
-        [
-            [x, y, z]
-            for x in (lower[0], upper[0])
-            for y in (lower[1], upper[1])
-            for z in (lower[2], upper[2])
-        ]
-    )
-    return float(np.max(np.linalg.norm(corners, axis=1))) or 1.0
-
-
-def _framing_camera(stage: Usd.Stage, path: str, lower: Array, upper: Array) -> None:
-    """A camera on +Z looking down −Z that sees the model's bounds in every orientation."""
-    radius = _turning_radius(lower, upper)
-    camera, distance = _define_camera(stage, path, radius, _DEFAULT_FOV_DEG)
-    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, distance))
-
-
-def _define_camera(
-    stage: Usd.Stage, path: str, radius: float, fov_deg: float, distance: float | None = None
-) -> tuple[UsdGeom.Camera, float]:
-    """A square-aperture perspective camera of ``fov_deg`` at ``path``, and the distance from
-    which a sphere of ``radius`` fits its view cone (or the ``distance`` given); its clipping
-    range holds the sphere seen from there."""
-    half_fov = math.radians(fov_deg) / 2
-    distance = 1.05 * radius / math.sin(half_fov) if distance is None else distance
-    camera = UsdGeom.Camera.Define(stage, path)
-    camera.CreateProjectionAttr(UsdGeom.Tokens.perspective)
-    camera.CreateHorizontalApertureAttr(_APERTURE_MM)
-    camera.CreateVerticalApertureAttr(_APERTURE_MM)
-    camera.CreateFocalLengthAttr(_APERTURE_MM / (2 * math.tan(half_fov)))
-    camera.CreateClippingRangeAttr(
-        Gf.Vec2f(max(distance - 1.5 * radius, 1e-3 * distance), distance + 1.5 * radius)
-    )
-    return camera, distance
-
-
-def _default_lights(stage: Usd.Stage, parent: str) -> None:
-    key = UsdLux.DistantLight.Define(stage, f"{parent}/Key")
-    key.CreateIntensityAttr(2.5)
-    key.AddRotateXYZOp().Set(Gf.Vec3f(-45.0, 30.0, 0.0))
-    sky = UsdLux.DomeLight.Define(stage, f"{parent}/Sky")
-    sky.CreateIntensityAttr(0.4)
-
-
-def _pivot_at_origin(stage: Usd.Stage, scene: Scene) -> Array:
-    """Zero the model's pivot op (an uploaded model's); return how far that moved it."""
-    attribute = scene.model().GetAttribute(PIVOT_OP)
-    value = attribute.Get() if attribute else None
-    if value is None:
-        return np.zeros(3)
-    model = stage.GetPrimAtPath("/World/Object/Model")
-    model.CreateAttribute(PIVOT_OP, Sdf.ValueTypeNames.Double3).Set(Gf.Vec3d(0.0, 0.0, 0.0))
-    return -np.asarray(value, dtype=float)
-
-
-def _user_environment(
-    stage: Usd.Stage, scene: Scene, asset: str, model_root: str, shift: Array
-) -> list[str]:
-    """Cameras and lights of a user's file, moved out of the turning object, or defaults.
-
-    ``shift`` is how far the model was moved from where its file puts it (its pivot).
-    """
-    environment = _ENVIRONMENT
-    UsdGeom.Xform.Define(stage, environment)
-    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
-    notes: list[str] = []
-    inner = [p for p in scene.cameras() + scene.lights() if p.GetPath().HasPrefix(model_root)]
-    for prim in inner:  # they would turn with the object: switch them off there…
-        stage.OverridePrim(
-            str(prim.GetPath()).replace(model_root, "/World/Object/Model", 1)
-        ).SetActive(False)
-    for prim in inner:  # …and bring them back, in place, outside it
-        moved = stage.DefinePrim(f"{environment}/{prim.GetName()}")
-        moved.GetReferences().AddReference(asset, prim.GetPath())
-        xformable = UsdGeom.Xformable(moved)
-        xformable.ClearXformOpOrder()
-        moved_by = Gf.Matrix4d().SetTranslate(Gf.Vec3d(*shift.tolist()))
-        xformable.AddTransformOp().Set(cache.GetLocalToWorldTransform(prim) * moved_by)
-    if not scene.cameras():
-        lower, upper = scene.bounds()
-        _framing_camera(stage, f"{environment}/Camera", lower + shift, upper + shift)
-        notes.append("added a camera framing the model")
-    if not scene.lights():
-        _default_lights(stage, environment)
-        notes.append("added default lights")
-    return notes
 
 
 def write_animation(
@@ -309,8 +181,8 @@ def write_animation(
 
     def author(stage: Usd.Stage) -> tuple[int, list[str]]:
         if camera_motion:
-            _hide_ground(stage)
-            return _author_camera_motion(stage, animation.frame_orientations)
+            hide_ground(stage)
+            return author_camera_motion(stage, animation.frame_orientations)
         xform = UsdGeom.Xform(stage.GetPrimAtPath("/World/Object"))
         return _author_rotation(xform, animation, rotation_op)
 
@@ -369,8 +241,8 @@ def write_orbit(
 
     def author(stage: Usd.Stage) -> tuple[int, list[str]]:
         if not ground:
-            _hide_ground(stage)
-        return _author_orbit(stage, np.asarray(directions, dtype=np.float64), roll_deg)
+            hide_ground(stage)
+        return author_orbit(stage, np.asarray(directions, dtype=np.float64), roll_deg)
 
     about = {
         "orbit": {
@@ -383,59 +255,6 @@ def write_orbit(
         "fps": fps,
     }
     return _write_stage(scene, Path(output), fps, len(directions), pivot, author, about)
-
-
-def _hide_ground(stage: Usd.Stage) -> None:
-    floor = stage.GetPrimAtPath(f"{_ENVIRONMENT}/Ground")
-    if floor:
-        floor.SetActive(False)
-
-
-def _retire_cameras(stage: Usd.Stage) -> tuple[float, Array]:
-    """Deactivate the stage's cameras; return the first one's horizontal field of view in
-    degrees and its camera-to-world matrix (column vectors)."""
-    cameras = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
-    fov, to_world = _DEFAULT_FOV_DEG, np.eye(4)
-    if cameras:
-        gf = UsdGeom.Camera(cameras[0]).GetCamera(Usd.TimeCode.Default())
-        fov = math.degrees(2.0 * math.atan(gf.horizontalAperture / (2.0 * gf.focalLength)))
-        to_world = np.array(gf.transform, dtype=np.float64).T  # USD: row vectors
-    for prim in cameras:
-        prim.SetActive(False)
-    return fov, to_world
-
-
-def _object_bounds(stage: Usd.Stage) -> tuple[Array, Array]:
-    bounds = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
-    box = bounds.ComputeWorldBound(stage.GetPrimAtPath("/World/Object")).ComputeAlignedRange()
-    return np.array(box.GetMin()), np.array(box.GetMax())
-
-
-def _author_poses(camera: UsdGeom.Camera, poses: Array) -> int:
-    """One time sample per frame of ``poses`` (camera-to-world, shape (N, 4, 4))."""
-    op = camera.AddTransformOp()
-    for frame, pose in enumerate(poses):
-        op.Set(Gf.Matrix4d(pose.T.tolist()), Usd.TimeCode(frame))  # USD: row vectors
-    return len(poses)
-
-
-def _author_orbit(stage: Usd.Stage, directions: Array, roll_deg: float) -> tuple[int, list[str]]:
-    fov, _ = _retire_cameras(stage)
-    lower, upper = _object_bounds(stage)
-    centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
-    camera, distance = _define_camera(stage, ORBIT_CAMERA, radius, fov)
-    return _author_poses(camera, orbit_poses(directions, centre, distance, roll_deg)), []
-
-
-def _author_camera_motion(stage: Usd.Stage, orientations: Array) -> tuple[int, list[str]]:
-    """The scene camera carried about the origin by the inverse of each frame's turn."""
-    fov, to_world = _retire_cameras(stage)
-    radius = _turning_radius(*_object_bounds(stage))
-    distance = float(np.linalg.norm(to_world[:3, 3]))
-    camera, _ = _define_camera(stage, ORBIT_CAMERA, radius, fov, distance)
-    turns = np.tile(np.eye(4), (len(orientations), 1, 1))
-    turns[:, :3, :3] = matrix_from_quaternion(orientations)
-    return _author_poses(camera, np.swapaxes(turns, 1, 2) @ to_world), []
 
 
 def _write_stage(
@@ -479,11 +298,11 @@ def _write_stage(
             asset, Sdf.Path(model_root)
         )
         if scene.environment_prim is not None:
-            environment = stage.DefinePrim(_ENVIRONMENT)
+            environment = stage.DefinePrim(ENVIRONMENT)
             environment.GetReferences().AddReference(asset, Sdf.Path(scene.environment_prim))
         else:
-            shift = _pivot_at_origin(stage, scene) if pivot == "origin" else np.zeros(3)
-            notes += _user_environment(stage, scene, asset, model_root, shift)
+            shift = pivot_at_origin(stage, scene) if pivot == "origin" else np.zeros(3)
+            notes += user_environment(stage, scene, asset, model_root, shift)
         samples, warnings = author(stage)
         stage.GetRootLayer().customLayerData = {
             "arcball": {"version": __version__, "scene": scene.name, **about}
