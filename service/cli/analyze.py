@@ -9,15 +9,13 @@ import typer
 
 from ..analysis import analyze_drag
 from ..motion import parse_drag_path
-from .common import LimitsOption, fail, read_limits, read_text, write_json
+from .common import DragPathArgument, LimitsOption, fail, read_limits, read_text, write_json
 
 __all__ = ["analyze"]
 
 
 def analyze(
-    drag_path: Annotated[
-        Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
-    ],
+    drag_path: DragPathArgument,
     output: Annotated[
         Path | None,
         typer.Option(

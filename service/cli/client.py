@@ -13,6 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
 from ..render.presets import DEFAULT_PRESET
 from .common import Denoise, PresetOption, Spp, fail, read_text
+from .options import Height, Width
 
 __all__ = ["assets", "cancel", "delete", "download", "job", "jobs", "retry", "submit", "upload"]
 
@@ -75,8 +76,8 @@ def submit(
     turntable: Annotated[
         int | None, typer.Option(help="Submit a turntable of this many frames instead.")
     ] = None,
-    width: int = 256,
-    height: int = 256,
+    width: Width = 256,
+    height: Height = 256,
     preset: PresetOption = DEFAULT_PRESET,
     spp: Spp = None,
     denoise: Denoise = None,

@@ -16,6 +16,7 @@ from ..jobs.admission import Limits
 __all__ = [
     "USAGE_ERROR",
     "Denoise",
+    "DragPathArgument",
     "Fps",
     "InterpolationChoice",
     "InterpolationOption",
@@ -62,6 +63,9 @@ ToleranceDeg = Annotated[
 ]
 InterpolationOption = Annotated[
     InterpolationChoice, typer.Option(help="slerp (as USD plays quatf samples) or a C² spline.")
+]
+DragPathArgument = Annotated[
+    Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
 ]
 LimitsOption = Annotated[
     Path | None,

@@ -20,6 +20,7 @@ from ..motion import (
 )
 from ..rotation import axis_angle_from_quaternion, check_sequence
 from .common import (
+    DragPathArgument,
     Fps,
     InterpolationChoice,
     InterpolationOption,
@@ -73,9 +74,7 @@ def _print_summary(animation: Animation, source: str) -> None:
 
 
 def keyframes(
-    drag_path: Annotated[
-        Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
-    ],
+    drag_path: DragPathArgument,
     fps: Fps = DEFAULT_FPS,
     tolerance_deg: ToleranceDeg = DEFAULT_TOLERANCE_DEG,
     interpolation: InterpolationOption = InterpolationChoice.slerp,

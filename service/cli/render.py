@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import warnings
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -20,98 +20,23 @@ from ..analysis.compare import (
 )
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, parse_drag_path, turntable_animation
 from ..motion.orbits import orbit_directions
-from ..render import MAX_SIZE, RenderOptions, frame_count, parse_frame_range, render_animation
-from ..render.presets import DEFAULT_PRESET, PRESET_FIELDS, preset_settings
+from ..render import RenderOptions, frame_count, parse_frame_range, render_animation
 from ..usd import write_orbit
 from .common import (
-    Denoise,
+    DragPathArgument,
     Fps,
     InterpolationChoice,
     InterpolationOption,
     LimitsOption,
-    PresetOption,
-    Spp,
     ToleranceDeg,
     fail,
     read_limits,
 )
 from .keyframes import animation_from_file
+from .options import RenderFlags, with_render_flags
 from .usd import FormatOption, SceneOption, scene_or_exit, stage_or_exit, with_format, write_usd
 
 __all__ = ["make", "orbit", "render", "turntable"]
-
-Width = Annotated[int, typer.Option(help=f"Image width in pixels (1 … {MAX_SIZE}).")]
-Height = Annotated[int, typer.Option(help=f"Image height in pixels (1 … {MAX_SIZE}).")]
-MaxDepth = Annotated[
-    int | None, typer.Option(help="Longest light path, in bounces; default: the preset's.")
-]
-Aov = Annotated[
-    str | None, typer.Option(help="Extra EXR layers: any of depth,normal,albedo,position.")
-]
-Float32 = Annotated[bool, typer.Option("--float", help="32-bit float EXR instead of half.")]
-Png = Annotated[bool, typer.Option("--png", help="Also write an sRGB PNG per frame.")]
-Preview = Annotated[
-    bool, typer.Option("--preview", help="Also write a contact sheet and an animated GIF.")
-]
-Integrator = Annotated[
-    str,
-    typer.Option(
-        help="clamped_path (firefly control) or path (Mitsuba's, unbiased, for references)."
-    ),
-]
-Sampler = Annotated[
-    str,
-    typer.Option(
-        help="multijitter (stratified in each pixel; may round --spp up: 50 takes 56), "
-        "independent, or orthogonal (the least noise per second from 25 spp; takes p² "
-        "samples, p prime: 48 takes 49, 50 takes 121)."
-    ),
-]
-ClampIndirect = Annotated[
-    float, typer.Option(help="clamped_path: most light an indirect path may carry (0: off).")
-]
-Noise = Annotated[
-    float | None,
-    typer.Option(
-        help="Render each frame until its estimated relative RMS error is this low "
-        "(--spp is then the most it may take), e.g. 0.02; 0: exactly --spp samples; "
-        "default: the preset's."
-    ),
-]
-TimeBudget = Annotated[
-    float | None, typer.Option(help="Or until a frame has rendered this many seconds.")
-]
-Caustics = Annotated[
-    bool,
-    typer.Option(
-        "--caustics/--no-caustics",
-        help="clamped_path: follow glossy reflections after a diffuse bounce.",
-    ),
-]
-
-
-#: Parameters passed to RenderOptions as they are.
-_PLAIN = ("width", "height", "float32", "png", "integrator", "sampler", "clamp_indirect")
-
-
-def _options(parameters: dict[str, Any]) -> RenderOptions:
-    """The render options of a command, from its parameters (``locals()``: the names match):
-    the preset's, under those given."""
-    aov = parameters["aov"]
-    aovs = tuple(a.strip() for a in aov.split(",") if a.strip()) if aov else ()
-    given = {name: parameters[name] for name in PRESET_FIELDS if parameters[name] is not None}
-    if given.get("noise") == 0:
-        given["noise"] = None
-    try:
-        return RenderOptions(
-            aovs=aovs,
-            caustics=parameters["caustics"],
-            time_budget_s=parameters["time_budget"],
-            **preset_settings(parameters["preset"], given),
-            **{name: parameters[name] for name in _PLAIN},
-        )
-    except ValueError as exc:
-        fail(str(exc))
 
 
 def _render(
@@ -149,34 +74,21 @@ def _render(
     )
 
 
+@with_render_flags()
 def render(
     animation: Annotated[Path, typer.Argument(help="A USD file with time-sampled transforms.")],
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the frames.")] = Path(
         "frames"
     ),
-    width: Width = 512,
-    height: Height = 512,
-    preset: PresetOption = DEFAULT_PRESET,
-    spp: Spp = None,
-    max_depth: MaxDepth = None,
     frames: Annotated[
         str | None, typer.Option(help="Frames to render: 0-47, 5 or 0,3,10-12 (default all).")
     ] = None,
-    aov: Aov = None,
-    denoise: Denoise = None,
-    float32: Float32 = False,
-    png: Png = False,
-    preview: Preview = False,
-    integrator: Integrator = "clamped_path",
-    sampler: Sampler = "multijitter",
-    clamp_indirect: ClampIndirect = 10.0,
-    caustics: Caustics = True,
-    noise: Noise = None,
-    time_budget: TimeBudget = None,
+    *,
+    flags: RenderFlags,
 ) -> None:
     """Render a USD animation to EXR frames with Mitsuba 3 on the CPU."""
-    options = _options(locals())
-    _render(stage_or_exit(animation), output, options, frames, preview)
+    options = flags.options()  # a bad option is told before a missing file
+    _render(stage_or_exit(animation), output, options, frames, flags.preview)
 
 
 def _axis(text: str) -> tuple[float, float, float]:
@@ -204,6 +116,7 @@ CameraMotion = Annotated[
 ]
 
 
+@with_render_flags()
 def turntable(
     scene: SceneOption = "gnomon",
     frames: Annotated[int, typer.Option(min=1, max=100_000, help="Frames in the turn.")] = 48,
@@ -218,25 +131,11 @@ def turntable(
         bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
     ] = False,
     camera_motion: CameraMotion = False,
-    width: Width = 512,
-    height: Height = 512,
-    preset: PresetOption = DEFAULT_PRESET,
-    spp: Spp = None,
-    max_depth: MaxDepth = None,
-    aov: Aov = None,
-    denoise: Denoise = None,
-    float32: Float32 = False,
-    png: Png = False,
-    preview: Preview = False,
-    integrator: Integrator = "clamped_path",
-    sampler: Sampler = "multijitter",
-    clamp_indirect: ClampIndirect = 10.0,
-    caustics: Caustics = True,
-    noise: Noise = None,
-    time_budget: TimeBudget = None,
+    *,
+    flags: RenderFlags,
 ) -> None:
     """Write a turntable of a scene as a USD animation and render it (OUT/animation.usda, OUT/frames/)."""
-    options = None if usd_only else _options(locals())
+    options = None if usd_only else flags.options()
     target = scene_or_exit(scene)
     try:
         animation = turntable_animation(frames=frames, axis=_axis(axis), degrees=degrees, fps=fps)
@@ -252,9 +151,10 @@ def turntable(
         camera_motion,
     )
     if options is not None:
-        _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview)
+        _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, flags.preview)
 
 
+@with_render_flags()
 def orbit(
     scene: SceneOption = "gnomon",
     pattern: Annotated[
@@ -276,26 +176,12 @@ def orbit(
     usd_only: Annotated[
         bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
     ] = False,
-    width: Width = 512,
-    height: Height = 512,
-    preset: PresetOption = DEFAULT_PRESET,
-    spp: Spp = None,
-    max_depth: MaxDepth = None,
-    aov: Aov = None,
-    denoise: Denoise = None,
-    float32: Float32 = False,
-    png: Png = False,
-    preview: Preview = False,
-    integrator: Integrator = "clamped_path",
-    sampler: Sampler = "multijitter",
-    clamp_indirect: ClampIndirect = 10.0,
-    caustics: Caustics = True,
-    noise: Noise = None,
-    time_budget: TimeBudget = None,
+    *,
+    flags: RenderFlags,
 ) -> None:
     """Orbit the camera around a still scene, one viewpoint a frame (OUT/animation.usda,
     OUT/frames/)."""
-    options = None if usd_only else _options(locals())
+    options = None if usd_only else flags.options()
     target = scene_or_exit(scene)
     try:
         low, high = (float(v) for v in elevation.split(","))
@@ -316,13 +202,12 @@ def orbit(
         fail(str(exc))
     typer.echo(f"wrote {written.path} ({views} views of scene {target.name})")
     if options is not None:
-        _render(Usd.Stage.Open(str(written.path)), output / "frames", options, None, preview)
+        _render(Usd.Stage.Open(str(written.path)), output / "frames", options, None, flags.preview)
 
 
+@with_render_flags(png=True, preview=True)
 def make(
-    drag_path: Annotated[
-        Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
-    ],
+    drag_path: DragPathArgument,
     scene: SceneOption = "gnomon",
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
         "out"
@@ -339,25 +224,12 @@ def make(
             "OUT/compare-modes.png, one row per mapping.",
         ),
     ] = False,
-    width: Width = 512,
-    height: Height = 512,
-    preset: PresetOption = DEFAULT_PRESET,
-    spp: Spp = None,
-    max_depth: MaxDepth = None,
-    aov: Aov = None,
-    denoise: Denoise = None,
-    float32: Float32 = False,
-    png: Png = True,
     limits: LimitsOption = None,
-    integrator: Integrator = "clamped_path",
-    sampler: Sampler = "multijitter",
-    clamp_indirect: ClampIndirect = 10.0,
-    caustics: Caustics = True,
-    noise: Noise = None,
-    time_budget: TimeBudget = None,
+    *,
+    flags: RenderFlags,
 ) -> None:
     """The whole main job: drag → keyframes → USD → EXR frames → previews (OUT/)."""
-    options = _options(locals())
+    options = flags.options()
     target = scene_or_exit(scene)
     animation, text = animation_from_file(
         drag_path, fps, tolerance_deg, interpolation, read_limits(limits)
@@ -366,7 +238,7 @@ def make(
     usd = write_usd(
         animation, target, output / "animation.usda", "orient", provenance, camera_motion
     )
-    _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview=True)
+    _render(Usd.Stage.Open(str(usd)), output / "frames", options, None, flags.preview)
     if compare_modes:
         write_comparison_usds(
             parse_drag_path(text), target, output, fps=fps, tolerance_deg=tolerance_deg,

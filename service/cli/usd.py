@@ -25,6 +25,7 @@ from ..usd import (
     write_animation,
 )
 from .common import (
+    DragPathArgument,
     Fps,
     InterpolationChoice,
     InterpolationOption,
@@ -117,9 +118,7 @@ def with_format(output: Path, file_format: FormatChoice | None) -> Path:
 
 
 def animate(
-    drag_path: Annotated[
-        Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
-    ],
+    drag_path: DragPathArgument,
     scene: SceneOption = "gnomon",
     output: Annotated[Path, typer.Option("--output", "-o", help="The USD file to write.")] = Path(
         "out/animation.usda"
