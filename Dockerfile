@@ -16,7 +16,9 @@ COPY pyproject.toml README.md ./
 COPY service service
 COPY clients clients
 COPY scenes scenes
-RUN pip install --no-cache-dir .
+# The synchronous client is made from the asynchronous one at build time (see the Makefile).
+RUN python clients/arcball_client/_build/make_sync.py \
+    && pip install --no-cache-dir .
 
 # The server's job state (SQLite), and its artifacts unless --store names a bucket; workers
 # need no volume: they read and write the store.

@@ -15,7 +15,12 @@ CHROMIUM ?= /usr/bin/chromium
 NODE ?= $(shell command -v node || echo /usr/bin/node)
 NPM ?= $(shell command -v npm || echo /usr/bin/npm)
 
-setup: $(STAMP) $(LIBLLVM)
+# The synchronous client is made from the asynchronous one (never edited, not in git).
+SYNC_CLIENT := clients/arcball_client/_client.py
+$(SYNC_CLIENT): clients/arcball_client/_async.py clients/arcball_client/_build/make_sync.py
+	$(PYTHON) clients/arcball_client/_build/make_sync.py
+
+setup: $(STAMP) $(LIBLLVM) $(SYNC_CLIENT)
 test-setup: setup $(CHROMIUM) $(NODE)
 
 # System packages, installed once (as root, or through sudo when not root).

@@ -387,15 +387,15 @@ def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
     from arcball_client import (
         ArcballClient,
         ArcballError,
-        NotFound,
-        ProblemError,
-        RateLimited,
-        Unauthorized,
+        AuthenticationError,
+        NotFoundError,
+        RateLimitError,
+        ValidationError,
     )
     from arcball_client import TransportError as ClientTransportError
 
     server, tokens = team
-    with ArcballClient(server.url) as nobody, pytest.raises(Unauthorized) as refused:
+    with ArcballClient(server.url) as nobody, pytest.raises(AuthenticationError) as refused:
         nobody.jobs()
     assert refused.value.status == 401 and "token" in refused.value.detail
     monkeypatch.setenv("ARCBALL_TOKEN", tokens["alice"])
@@ -414,14 +414,14 @@ def test_the_client_and_the_cli_speak_in_errors_and_carry_the_token(
         with pytest.raises(ArcballError, match="SHA-256"):
             alice.fetch(link, tmp_path / "frame.exr", digest)
         assert not (tmp_path / ".frame.exr.partial").exists()
-    with ArcballClient(token=tokens["bob"]) as bob, pytest.raises(NotFound):
+    with ArcballClient(token=tokens["bob"]) as bob, pytest.raises(NotFoundError):
         bob.job(job.id)
     with ArcballClient(token=tokens["gina"]) as gina:
         gina.cancel(gina.submit_turntable("die", turntable={"frames": 400}, render=TINY).id)
-        with pytest.raises(RateLimited) as limited:
+        with pytest.raises(RateLimitError) as limited:
             gina.submit_turntable("die", turntable={"frames": 1}, render=TINY)
         assert limited.value.retry_after > 30  # too long to wait out: raised at once
-        with pytest.raises(ProblemError) as never:
+        with pytest.raises(ValidationError) as never:
             gina.submit_turntable("die", turntable={"frames": 401}, render=TINY)
         assert never.value.status == 422 and "in a day" in never.value.detail
     with ArcballClient("http://127.0.0.1:9"), pytest.raises(ClientTransportError):

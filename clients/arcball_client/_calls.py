@@ -7,7 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, TypeVar
@@ -17,8 +17,10 @@ from pydantic import TypeAdapter
 
 from ._errors import ArcballError
 from ._models import Asset, AssetPage, Batch, Event, Frame, Job, JobPage, Limits, Usage
+from ._types import Action
 
 __all__ = [
+    "CHUNK_BYTES",
     "DEFAULT_SERVER",
     "FINISHED",
     "MAX_WAIT_S",
@@ -26,6 +28,7 @@ __all__ = [
     "EventLines",
     "checked",
     "connection",
+    "file_chunks",
     "resume_from",
 ]
 
@@ -33,6 +36,9 @@ T = TypeVar("T")
 
 #: The service ``make run`` starts; ``ARCBALL_SERVER`` overrides it.
 DEFAULT_SERVER = "http://127.0.0.1:8000"
+
+#: Bytes read from disk at a time for an upload.
+CHUNK_BYTES = 1 << 16
 
 #: The longest ``Retry-After`` (seconds) a client waits out by itself on a 429 or 503.
 MAX_WAIT_S = 30.0
@@ -75,18 +81,19 @@ class Call(Generic[T]):
     body: Any = None
     params: dict[str, Any] = field(default_factory=dict)
     headers: dict[str, str] = field(default_factory=dict)
-    content: bytes | None = None
+    #: A file sent as the body, streamed from disk by the client that sends the call.
+    body_file: Path | None = None
 
     def arguments(self) -> dict[str, Any]:
+        """``httpx`` keywords for everything but an upload's body."""
         extra: dict[str, Any] = {"params": self.params, "headers": self.headers}
-        if self.content is not None:
-            return {**extra, "content": self.content}
         return extra if self.body is None else {**extra, "json": self.body}
 
     # The routes
 
     @staticmethod
     def submit(path: str, body: Mapping[str, Any], key: str | None, kind: Any) -> Call[Any]:
+        """A submission; the key makes sending it again safe (the same job answers)."""
         headers = {"Idempotency-Key": key} if key else {}
         return Call("POST", path, _model(kind), dict(body), headers=headers)
 
@@ -140,8 +147,8 @@ class Call(Generic[T]):
         return Call("GET", f"/v1/jobs/{job_id}/frames", lambda r: _FRAMES.validate_python(r.json()))
 
     @staticmethod
-    def action(job_id: str, action: str) -> Call[Job]:
-        return Call("POST", f"/v1/jobs/{job_id}/{action}", _model(Job))
+    def action(job_id: str, action: Action) -> Call[Job]:
+        return Call("POST", f"/v1/jobs/{job_id}/{Action(action).value}", _model(Job))
 
     @staticmethod
     def priority(job_id: str, priority: int) -> Call[Job]:
@@ -158,12 +165,7 @@ class Call(Generic[T]):
         params = {"name": source.name, **{k: v for k, v in options.items() if v is not None}}
         headers = {"Content-Type": "application/octet-stream"}
         return Call(
-            "POST",
-            "/v1/assets",
-            _model(Asset),
-            params=params,
-            headers=headers,
-            content=source.read_bytes(),
+            "POST", "/v1/assets", _model(Asset), params=params, headers=headers, body_file=source
         )
 
     @staticmethod
@@ -205,6 +207,13 @@ class EventLines:
         return Event(
             int(fields["id"]), fields.get("event", "message"), json.loads(fields.get("data", "{}"))
         )
+
+
+def file_chunks(path: Path) -> Iterator[bytes]:
+    """A file's bytes, :data:`CHUNK_BYTES` at a time (an upload's body)."""
+    with path.open("rb") as file:
+        while block := file.read(CHUNK_BYTES):
+            yield block
 
 
 def resume_from(partial: Path) -> dict[str, str]:

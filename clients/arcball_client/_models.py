@@ -9,11 +9,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any, Literal
+from typing import Any, Generic, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict
 
-__all__ = ["Asset", "AssetPage", "Batch", "Event", "Frame", "Job", "JobPage", "Limits", "Usage"]
+__all__ = [
+    "Asset",
+    "AssetPage",
+    "Batch",
+    "Event",
+    "Frame",
+    "Job",
+    "JobPage",
+    "Limits",
+    "Page",
+    "Usage",
+]
+
+T = TypeVar("T")
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "canceled"]
 
@@ -61,11 +74,16 @@ class Frame(_Answer):
     links: dict[str, str]
 
 
-class JobPage(_Answer):
-    items: list[Job]
+class Page(_Answer, Generic[T]):
+    """One page of a listing: ``items`` from ``offset`` on, of ``total`` in all."""
+
+    items: list[T]
     total: int
     limit: int
     offset: int
+
+
+JobPage = Page[Job]
 
 
 class Batch(_Answer):
@@ -128,11 +146,7 @@ class Asset(_Answer):
     links: dict[str, str]
 
 
-class AssetPage(_Answer):
-    items: list[Asset]
-    total: int
-    limit: int
-    offset: int
+AssetPage = Page[Asset]
 
 
 class Usage(_Answer):

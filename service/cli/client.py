@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 import typer
-from arcball_client import DEFAULT_SERVER, ArcballClient, ArcballError, Job
+from arcball_client import DEFAULT_SERVER, ArcballClient, ArcballError, Job, RenderSettings
 from pydantic import BaseModel
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
@@ -91,8 +91,12 @@ def submit(
     meters_per_unit: MetersPerUnit = None,
 ) -> None:
     """Submit a drag path (or a turntable) to a running service."""
-    render: dict[str, object] = {"width": width, "height": height, "preset": preset}
-    render |= {k: v for k, v in (("spp", spp), ("denoise", denoise)) if v is not None}
+    # The service checks the preset's name (422 names it), as it checks every field.
+    render = RenderSettings(width=width, height=height, preset=cast(Any, preset))
+    if spp is not None:
+        render["spp"] = spp
+    if denoise is not None:
+        render["denoise"] = denoise
     with ArcballClient(server, token=token) as client:
         try:
             if model is not None:
