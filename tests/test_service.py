@@ -158,6 +158,15 @@ def test_idempotency_and_priority(server: Server) -> None:
             "/v1/jobs", json={**body, "scene": "die"}, headers={"Idempotency-Key": "abc-1"}
         )
         assert other.status_code == 422 and "Idempotency-Key" in other.json()["detail"]
+        assert other.json()["errors"][0]["path"] == "Idempotency-Key"
+        batch = {"scenes": ["die"], "turntable": {"frames": 1}, "renders": [TINY]}
+        made = client.post("/v1/batches", json=batch, headers={"Idempotency-Key": "abc-1"})
+        replayed = client.post("/v1/batches", json=batch, headers={"Idempotency-Key": "abc-1"})
+        assert made.status_code == replayed.status_code == 202  # a batch's keys are its own
+        assert made.json()["id"] == replayed.json()["id"]
+        changed = {**batch, "scenes": ["gnomon"]}
+        refused = client.post("/v1/batches", json=changed, headers={"Idempotency-Key": "abc-1"})
+        assert refused.status_code == 422 and "different request body" in refused.json()["detail"]
         wait_for(client, first.json()["id"], ("succeeded",))
 
 

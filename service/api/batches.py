@@ -3,20 +3,21 @@ together."""
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated
 
 from fastapi import APIRouter, Response
 
 from ..jobs.admission import AdmissionError
 from ..jobs.models import BatchCreate, BatchPublic, JobStatus
-from ..jobs.store import JobRow, NewJob, request_digest
+from ..jobs.store import JobRow, NewJob
+from ..jobs.submission import submit_once
 from .jobs import (
     IdempotencyKey,
     admit,
     check_capacity_for,
     check_notify,
     job_public,
-    reused_key,
 )
 from .problems import Problem, problems
 from .schema import json_body, request_body
@@ -62,12 +63,9 @@ def submit_batch(
 ) -> BatchPublic:
     """Queue one turntable (or orbit) job per scene and render setting; each is priced as a
     job is."""
-    body = request.model_dump(mode="json")
-    owner = caller.name
-    found = (
-        state.store.batch_by_idempotency_key(idempotency_key, owner) if idempotency_key else None
-    )
-    if found is None:
+    owner, body = caller.name, request.model_dump(mode="json")
+
+    def make() -> tuple[str, bool]:
         check_notify(state, request.notify)
         jobs, costs = request.jobs(), []
         for index, job in enumerate(jobs):
@@ -80,13 +78,10 @@ def submit_batch(
             NewJob(job.model_dump(mode="json"), job.kind, job.scene, job.priority, c.frames)
             for job, c in zip(jobs, costs, strict=True)
         ]
-        batch_id, created = state.store.create_batch(body, specs, idempotency_key, owner)
-        if not created:
-            found = state.store.batch_by_idempotency_key(idempotency_key or "", owner)
-    if found is not None:
-        batch_id, digest = found
-        if digest != request_digest(body):
-            raise reused_key()
+        return state.store.create_batch(body, specs, idempotency_key, owner)
+
+    find = functools.partial(state.store.batch_by_idempotency_key, owner=owner)
+    batch_id = submit_once(idempotency_key, body, find, make)
     response.headers["Location"] = f"/v1/batches/{batch_id}"
     listed = state.store.batch(batch_id)
     assert listed is not None

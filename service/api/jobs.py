@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Iterator
 from datetime import UTC, datetime
@@ -16,7 +17,8 @@ from ..accounts.quotas import DAY
 from ..jobs.admission import AdmissionError, JobCost, admit_job, check_capacity
 from ..jobs.assets import asset_id_of
 from ..jobs.models import FramePublic, JobCreate, JobPublic, JobStatus, Notify
-from ..jobs.store import FrameRow, JobRow, request_digest
+from ..jobs.store import FrameRow, JobRow
+from ..jobs.submission import submit_once
 from ..jobs.webhooks import target_problem
 from ..jsontypes import JsonInt
 from .problems import Problem, problems
@@ -31,7 +33,6 @@ __all__ = [
     "frame_public",
     "frames_public",
     "job_public",
-    "reused_key",
     "router",
 ]
 
@@ -56,15 +57,6 @@ def job_public(job: JobRow) -> JobPublic:
         "video": f"{base}/preview.mp4",
     }
     return JobPublic(**job.model_dump(exclude={"prepared"}), links=links)
-
-
-def reused_key() -> Problem:
-    """The answer to an ``Idempotency-Key`` sent again with another body."""
-    return Problem(
-        422,
-        "Idempotency-Key: this key was used with a different request body",
-        errors=[{"path": "Idempotency-Key", "message": "reused with a different body"}],
-    )
 
 
 def admit(state: AppState, owner: str, request: JobCreate) -> JobCost:
@@ -138,28 +130,17 @@ def submit_job(
     The job is priced first (frames, pixels × spp × frames, a drag's duration with its
     spins) and refused with 422 naming the field when over a limit in ``/v1/limits``.
     """
-    # A replay is answered with its job, even when the queue has filled up since.
-    owner = caller.name
-    found = state.store.by_idempotency_key(idempotency_key, owner) if idempotency_key else None
-    if found is None:
+    owner, body = caller.name, request.model_dump(mode="json")
+
+    def make() -> tuple[JobRow, bool]:
         check_notify(state, request.notify)
         cost = admit(state, owner, request)
         check_capacity_for(state, owner, [cost.frames])
-        job, created = state.store.create(
-            request.model_dump(mode="json"),
-            request.kind,
-            request.scene,
-            request.priority,
-            idempotency_key,
-            owner,
-            cost.frames,
-        )
-        if not created:  # a twin request won the race for the key
-            found = state.store.by_idempotency_key(idempotency_key or "", owner)
-    if found is not None:
-        job, digest = found
-        if digest != request_digest(request.model_dump(mode="json")):
-            raise reused_key()
+        kind, scene, priority = request.kind, request.scene, request.priority
+        return state.store.create(body, kind, scene, priority, idempotency_key, owner, cost.frames)
+
+    find = functools.partial(state.store.by_idempotency_key, owner=owner)
+    job = submit_once(idempotency_key, body, find, make)
     response.headers["Location"] = f"/v1/jobs/{job.id}"
     return job_public(job)
 
