@@ -4,6 +4,7 @@
 import { sampleOrientations } from "./arcball.js";
 import { button, element } from "./dom.js";
 import { recorder, state } from "./page.js";
+import { replaying } from "./replay.js";
 
 export function updateRecordingControls() {
   const drag = recorder.drag;
@@ -12,7 +13,7 @@ export function updateRecordingControls() {
     button(id).disabled = empty || recorder.isDragging;
   }
   button("render").disabled = empty || recorder.isDragging || state.job !== null;
-  button("replay").textContent = state.replay ? "Stop" : "Replay";
+  button("replay").textContent = replaying() ? "Stop" : "Replay";
   // One drag path has one mode and one camera: clear it to change either.
   for (const id of ["mode", "scene", "model-file"]) {
     const control = /** @type {HTMLSelectElement | HTMLInputElement} */ (element(id));

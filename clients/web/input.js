@@ -4,6 +4,7 @@
 import { updateRecordingControls } from "./controls.js";
 import { clearError, input, select, showError } from "./dom.js";
 import { canvas, preview, recorder, state } from "./page.js";
+import { stopReplay } from "./replay.js";
 import { requestDraw } from "./view.js";
 
 /** @param {PointerEvent} event */
@@ -43,7 +44,7 @@ function press(event) {
     return;
   }
   clearError();
-  state.replay = null;
+  stopReplay();
   canvas.setPointerCapture(event.pointerId);
   state.pointerId = event.pointerId;
   const [x, y] = canvasPoint(event);

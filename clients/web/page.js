@@ -1,6 +1,7 @@
 // @ts-check
 // What the parts of the page share: the canvas, its preview, the recorder, and the state
-// that outlives one event (the pointer held, the replay, the job under way).
+// that outlives one event. Each piece has one module that changes it: the size and the ball
+// view.js, the pointer and the keys input.js, the job jobs.js (the replay is replay.js's).
 
 import { element } from "./dom.js";
 import { ScenePreview } from "./preview.js";
@@ -9,13 +10,6 @@ import { DragRecorder } from "./recorder.js";
 export const canvas = /** @type {HTMLCanvasElement} */ (element("view"));
 export const preview = new ScenePreview(canvas);
 export const recorder = new DragRecorder();
-
-/**
- * @typedef {object} Replay
- * @property {number} start performance.now() when it began, in ms
- * @property {{times: number[], orientations: number[][]}} motion
- * @property {number[][][]} samples each stroke's [t, x, y] from the replay's start
- */
 
 export const state = {
   width: 0,
@@ -27,8 +21,6 @@ export const state = {
   /** @type {number[] | null} the pointer over the canvas, when not dragging */
   hover: null,
   modifiers: { shift: false, ctrl: false },
-  /** @type {Replay | null} */
-  replay: null,
   /** @type {any} the job under way, as the service answered */
   job: null,
 };

@@ -2,25 +2,18 @@
 // The recording's buttons: replay it over the preview, download it as JSON, clear it, and
 // ask the service to analyse it.
 
-import { sampleOrientations } from "./arcball.js";
 import { updateRecordingControls } from "./controls.js";
 import { button, clearError, element, select, showError } from "./dom.js";
-import { recorder, state } from "./page.js";
+import { recorder } from "./page.js";
+import { replaying, startReplay, stopReplay } from "./replay.js";
 import * as service from "./service.js";
 import { requestDraw } from "./view.js";
 
 function toggleReplay() {
-  if (state.replay) {
-    state.replay = null;
+  if (replaying()) {
+    stopReplay();
   } else {
-    /** @type {number[][][]} */
-    const samples = recorder.drag.strokes.map((/** @type {{samples: number[][]}} */ s) => s.samples);
-    const first = samples[0][0][0];
-    state.replay = {
-      start: performance.now(),
-      motion: sampleOrientations(recorder.drag),
-      samples: samples.map((stroke) => stroke.map(([t, x, y]) => [t - first, x, y])),
-    };
+    startReplay(recorder.drag);
   }
   updateRecordingControls();
   requestDraw();
@@ -37,7 +30,7 @@ function download() {
 
 function clear() {
   recorder.clear();
-  state.replay = null;
+  stopReplay();
   updateRecordingControls();
   requestDraw();
 }

@@ -18,6 +18,7 @@ import { updateRecordingControls } from "./controls.js";
 import { element, select } from "./dom.js";
 import { drawFeedback } from "./feedback.js";
 import { canvas, preview, recorder, state } from "./page.js";
+import { replaying, stopReplay } from "./replay.js";
 
 let drawPending = false;
 
@@ -100,11 +101,12 @@ function feedbackState(orientation, cursor) {
 
 /** @param {number} now */
 function currentOrientation(now) {
-  if (!state.replay) return { orientation: recorder.orientationAt(now), cursor: null };
-  const { start, motion, samples } = state.replay;
+  const replay = replaying();
+  if (!replay) return { orientation: recorder.orientationAt(now), cursor: null };
+  const { start, motion, samples } = replay;
   const t = (now - start) / 1000;
   if (t > (motion.times.at(-1) ?? 0)) {
-    state.replay = null;
+    stopReplay();
     updateRecordingControls();
     return { orientation: motion.orientations.at(-1) ?? [1, 0, 0, 0], cursor: null };
   }
@@ -134,7 +136,7 @@ function draw(now) {
   preview.draw(orientation, state.width, state.height);
   drawFeedback(preview.context, feedbackState(orientation, cursor));
   showOrientation(orientation);
-  if (state.replay || recorder.spinningAt(now)) requestDraw();
+  if (replaying() || recorder.spinningAt(now)) requestDraw();
 }
 
 /** @param {number[]} q */
