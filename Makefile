@@ -8,7 +8,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test-setup run test lint pytest jstest bench bench-peers clean
+.PHONY: setup test-setup run test test-all lint pytest jstest bench bench-peers clean
 
 # The browser tests drive Debian's Chromium (Playwright cannot download its own here).
 CHROMIUM ?= /usr/bin/chromium
@@ -67,6 +67,10 @@ lint: setup $(WEB_TOOLS)
 	$(WEB)/node_modules/.bin/tsc -p $(WEB)/jsconfig.json
 
 pytest: test-setup
+	CHROMIUM=$(CHROMIUM) $(BIN)/pytest -m "not slow"
+
+# Every test, the slow tier too (the 2 000-frame memory bound).
+test-all: lint jstest test-setup
 	CHROMIUM=$(CHROMIUM) $(BIN)/pytest
 
 # The web page's arcball against the vectors the Python suite checks.

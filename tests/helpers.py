@@ -82,11 +82,22 @@ SLOW_JOB = {
 }
 
 
-def make_token(data: Path, name: str, *options: str) -> str:
-    """A new token for ``name`` (``token create`` on the server's data folder)."""
-    made = cli("token", "create", name, "--data-dir", str(data), *options)
-    assert made.returncode == 0, made.stderr
-    return made.stdout.strip()
+def make_token(data: Path, name: str, admin: bool = False) -> str:
+    """A new token for ``name`` in the server's data folder, made in process (as ``token
+    create`` makes it: test_accounts runs that command itself)."""
+    return make_token_and_secret(data, name, admin)[0]
+
+
+def make_token_and_secret(data: Path, name: str, admin: bool = False) -> tuple[str, str]:
+    """A new token for ``name`` and its webhook secret."""
+    from service.accounts import TokenStore
+
+    data.mkdir(parents=True, exist_ok=True)
+    store = TokenStore(data / "jobs.sqlite3")
+    try:
+        return store.create(name, admin)
+    finally:
+        store.close()
 
 
 def as_user(server: Server, token: str) -> httpx.Client:

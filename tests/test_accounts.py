@@ -20,7 +20,7 @@ import pytest
 from service.accounts import RateLimiter, TokenStore, check_quota
 from service.accounts.quotas import QuotaError
 
-from .helpers import DRAG, Server, cli, wait_for
+from .helpers import DRAG, Server, cli, make_token_and_secret, wait_for
 from .modelfiles import write_stl
 
 TINY = {"width": 16, "height": 16, "spp": 1, "max_depth": 2}
@@ -37,11 +37,9 @@ LIMITS = {
 SECRETS: dict[str, str] = {}
 
 
-def make_token(data: Path, name: str, *options: str) -> str:
-    made = cli("token", "create", name, "--data-dir", str(data), *options)
-    assert made.returncode == 0, made.stderr
-    SECRETS[name] = made.stderr.split("webhook secret: ", 1)[1].split()[0]
-    return made.stdout.strip()
+def make_token(data: Path, name: str, admin: bool = False) -> str:
+    token, SECRETS[name] = make_token_and_secret(data, name, admin)
+    return token
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +48,7 @@ def team(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, dic
     data = root / "data"
     names = ("alice", "bob", "dave", "erin", "frank", "gina", "hana", "ivan")
     tokens = {name: make_token(data, name) for name in names}
-    tokens["root"] = make_token(data, "root", "--admin")
+    tokens["root"] = make_token(data, "root", admin=True)
     (root / "limits.json").write_text(json.dumps(LIMITS))
     server = Server(
         data,
@@ -166,7 +164,10 @@ def test_a_users_models_are_theirs_alone(
 
 def test_a_revoked_token_is_refused_at_once(team: tuple[Server, dict[str, str]]) -> None:
     server, tokens = team
-    temporary = make_token(server.data_dir, "temp")
+    made = cli("token", "create", "temp", "--admin", "--data-dir", str(server.data_dir))
+    assert made.returncode == 0 and "webhook secret: " in made.stderr  # shown once, on stderr
+    temporary = made.stdout.strip()
+    assert temporary.startswith("arc_") and len(made.stdout.splitlines()) == 1
     with as_(server, temporary) as temp:
         assert temp.get("/v1/jobs").status_code == 200
         revoked = cli("token", "revoke", "temp", "--data-dir", str(server.data_dir))

@@ -20,7 +20,7 @@ from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from service.api import Limits, Settings, create_app
 
-from .helpers import Server, cli
+from .helpers import Server, make_token
 
 # A request the schema allows may still be refused with 422 for what no schema can say (a
 # scene that is not shipped, times that go backwards, a price over a limit); every other
@@ -45,13 +45,12 @@ SMALL_LIMITS = {
 def fuzzed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, str]]:
     folder = tmp_path_factory.mktemp("fuzz")
     (folder / "limits.json").write_text(json.dumps(SMALL_LIMITS))
-    made = cli("token", "create", "fuzzer", "--data-dir", str(folder / "data"))
-    assert made.returncode == 0, made.stderr
+    token = make_token(folder / "data", "fuzzer")
     server = Server(
         folder / "data", "--workers", "1", "--limits", str(folder / "limits.json"),
         "--auth", "required",
     ).start()  # fmt: skip
-    yield server, made.stdout.strip()
+    yield server, token
     server.stop()
 
 

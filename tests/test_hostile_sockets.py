@@ -34,7 +34,7 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, d
     root = tmp_path_factory.mktemp("sockets")
     data = root / "data"
     tokens = {name: make_token(data, name) for name in ("alice", "bob", "eve", "hook", "quota")}
-    tokens["root"] = make_token(data, "root", "--admin")
+    tokens["root"] = make_token(data, "root", admin=True)
     (root / "limits.json").write_text(json.dumps(LIMITS))
     server = Server(
         data, "--workers", "1", "--auth", "required", "--limits", str(root / "limits.json")

@@ -77,7 +77,8 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
 ) -> None:
     data = tmp_path / "data"
     server = Server(data, "--workers", "1").start()
-    body = {"turntable": {"frames": 400}, "scene": "globe", "render": {**TINY, "width": 48}}
+    # Long enough to be mid-job when stopped (a second or two in), short enough to finish.
+    body = {"turntable": {"frames": 160}, "scene": "globe", "render": {**TINY, "width": 48}}
     events: list[tuple[int, str, dict[str, Any]]] = []
     try:
         with server.client() as client:
@@ -113,8 +114,8 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
         with back.client() as client:
             resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
             assert resumed[-1][2]["status"] == "succeeded"
-            assert_complete(client, data, job["id"], 400)
-            assert_complete(client, data, second["id"], 400)
+            assert_complete(client, data, job["id"], 160)
+            assert_complete(client, data, second["id"], 160)
             waiter.join(timeout=60)
             assert waited and waited[0].status == "succeeded"
     finally:
@@ -128,6 +129,7 @@ RSS_BOUND = 640 * 2**20
 SECOND_JOB_GROWTH = 32 * 2**20
 
 
+@pytest.mark.slow  # two 2 000-frame jobs: `make test-all` runs it
 def test_memory_stays_bounded_over_2000_frame_jobs(tmp_path: Path) -> None:
     """The server's own RSS (workers apart) over two 2 000-frame jobs, previews included."""
     server = Server(tmp_path / "data", "--workers", "2").start()

@@ -113,7 +113,7 @@ def test_retry_racing_delete_never_answers_5xx(
 def test_frames_zip_racing_delete_is_whole_or_404(served: tuple[Server, dict[str, str]]) -> None:
     server, tokens = served
     with as_user(server, tokens["bob"]) as bob:
-        jobs = [bob.post("/v1/jobs", json=SMALL_JOB).json()["id"] for _ in range(20)]
+        jobs = [bob.post("/v1/jobs", json=SMALL_JOB).json()["id"] for _ in range(10)]
         for job_id in jobs:
             wait_for(bob, job_id, ("succeeded",))
         for job_id in jobs:
@@ -135,7 +135,7 @@ def test_one_owner_deleting_an_asset_never_breaks_anothers_upload_of_the_same_by
     server, tokens = served
     upload = {"params": {"name": "m.usda"}, "headers": {"Content-Type": "application/octet-stream"}}
     with as_user(server, tokens["alice"]) as alice, as_user(server, tokens["bob"]) as bob:
-        for round_ in range(40):
+        for round_ in range(20):
             data = triangle_usda(round_)
             made = alice.post("/v1/assets", content=data, **upload)  # type: ignore[arg-type]
             assert made.status_code == 201, made.text

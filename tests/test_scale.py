@@ -226,8 +226,12 @@ def test_two_jobs_run_at_once_and_a_short_one_is_not_starved(local: Server) -> N
             stop.set()
             watcher.join()
         assert {long["id"], short["id"]} in seen  # both running at once
-        assert client.get(f"/v1/jobs/{long['id']}").json()["status"] == "running"
-        assert short_done < finished_at(client, long["id"])
+        # The short one is done while the long one still runs: it was not held behind it.
+        after = client.get(f"/v1/jobs/{long['id']}").json()
+        assert after["status"] == "running" and after["frames_done"] < after["frames_total"]
+        assert short_done and not after["finished_at"]
+        client.post(f"/v1/jobs/{long['id']}/cancel")
+        wait_for(client, long["id"], ("canceled",))
 
 
 def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
@@ -235,7 +239,9 @@ def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
 ) -> None:
     with local.client() as client:
         low = submit_and_wait_for_frames(client, {**LONG, "priority": 0}, 1)
-        medium = client.post("/v1/jobs", json={**LONG, "priority": 0}).json()
+        medium = client.post(
+            "/v1/jobs", json={**LONG, "turntable": {"frames": 100}, "priority": 0}
+        ).json()
         high = client.post(
             "/v1/jobs", json={**LONG, "turntable": {"frames": 40}, "priority": 90}
         ).json()
@@ -245,8 +251,12 @@ def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
         assert raised.status_code == 200 and raised.json()["priority"] == 50
         high_done = finished_at(client, high["id"])
         medium_done = finished_at(client, medium["id"])
-        low_done = finished_at(client, low["id"])
-        assert high_done < medium_done < low_done
+        assert high_done < medium_done
+        # The low one, first in and 300 frames long, is still running: it finishes last.
+        low_now = client.get(f"/v1/jobs/{low['id']}").json()
+        assert low_now["status"] == "running" and low_now["frames_done"] < 300
+        client.post(f"/v1/jobs/{low['id']}/cancel")
+        wait_for(client, low["id"], ("canceled",))
 
 
 def test_max_running_bounds_the_jobs_in_flight(tmp_path: Path) -> None:

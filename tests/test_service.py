@@ -118,7 +118,7 @@ def test_drag_job_end_to_end(server: Server, tmp_path: Path) -> None:
 def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
     with server.client() as client:
         body = {
-            "turntable": {"frames": 600},
+            "turntable": {"frames": 150},
             "scene": "knot",
             # Frames slow enough for more chunks than the two workers hold in flight.
             "render": {**TINY, "spp": 16, "width": 64, "height": 64},
@@ -128,7 +128,7 @@ def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
         canceled = client.post(f"/v1/jobs/{job['id']}/cancel")
         assert canceled.status_code == 200
         final = wait_for(client, job["id"], ("canceled",))
-        assert 4 <= final["frames_done"] < 600
+        assert 4 <= final["frames_done"] < 150
         left = client.get(f"/v1/jobs/{job['id']}/frames").json()
         assert {f["status"] for f in left} == {"done", "pending"}  # none left running
         never_started = [f for f in left if f["status"] == "pending" and f["attempts"] == 0]
@@ -139,7 +139,7 @@ def test_cancel_then_retry_keeps_rendered_frames(server: Server) -> None:
         assert retried.status_code == 200 and retried.json()["status"] == "queued"
         assert retried.json()["frames_done"] == final["frames_done"]  # kept
         done = wait_for(client, job["id"], ("succeeded",))
-        assert done["frames_done"] == 600
+        assert done["frames_done"] == 150
         attempts = [f["attempts"] for f in client.get(f"/v1/jobs/{job['id']}/frames").json()]
         assert max(attempts) <= 2 and attempts.count(1) >= final["frames_done"]
         assert client.post(f"/v1/jobs/{job['id']}/retry").status_code == 409

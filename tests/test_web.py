@@ -28,7 +28,7 @@ from service.rotation import (
     quaternion_multiply,
 )
 
-from .helpers import Server, cli, launch_chromium, wait_for
+from .helpers import Server, launch_chromium, make_token, wait_for
 from .modelfiles import write_glb
 
 
@@ -490,9 +490,7 @@ def test_the_preview_frames_the_model_as_the_render_does(
 def test_with_auth_required_the_page_asks_for_a_token_once(
     browser: Browser, tmp_path: Path
 ) -> None:
-    made = cli("token", "create", "painter", "--data-dir", str(tmp_path / "data"))
-    assert made.returncode == 0, made.stderr
-    token = made.stdout.strip()
+    token = make_token(tmp_path / "data", "painter")
     guarded = Server(tmp_path / "data", "--workers", "1", "--auth", "required").start()
     opened = browser.new_page(viewport={"width": 1200, "height": 800})
     asked: list[str] = []
