@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+import traceback
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -54,10 +55,29 @@ ROOT = Path(__file__).parents[1]
 DRAG: dict[str, Any] = json.loads((ROOT / "examples" / "flick-spin.json").read_text())
 
 
-def cli(
+def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    """Run ``arcball-render`` in this process, as Typer's ``CliRunner`` runs a command: the
+    same code, exit status and streams as the real process (test_cli runs that one too),
+    without its second of imports. An uncaught exception is a traceback on stderr, as the
+    process would print it."""
+    from typer.testing import CliRunner
+
+    from service.cli.main import app
+
+    result = CliRunner().invoke(app, list(args), input=stdin)
+    stderr = result.stderr
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        stderr += "".join(traceback.format_exception(result.exception))
+    return subprocess.CompletedProcess(
+        ["arcball-render", *args], result.exit_code, result.stdout, stderr
+    )
+
+
+def cli_process(
     *args: str, stdin: str | None = None, env: dict[str, str] | None = None
 ) -> subprocess.CompletedProcess[str]:
-    """Run ``arcball-render`` as a real process from the repository root."""
+    """Run ``arcball-render`` as a real process (``python -m service``) from the repository
+    root: for what a process of its own must show (its environment read at start)."""
     return subprocess.run(
         [sys.executable, "-m", "service", *args],
         capture_output=True,

@@ -11,7 +11,7 @@ import pytest
 
 from service.rotation import matrix_from_quaternion
 
-from .helpers import ROOT, cli
+from .helpers import ROOT, cli, cli_process
 
 EXAMPLE = ROOT / "examples" / "slow-stroke.json"
 
@@ -106,6 +106,23 @@ def test_bad_input_exits_2_with_one_line(args: list[str], stdin: str | None, mes
 def test_version() -> None:
     result = cli("--version")
     assert result.returncode == 0 and result.stdout.startswith("arcball-render ")
+
+
+def test_the_command_as_a_real_process_matches_it_in_process() -> None:
+    """The tests run commands in process (``cli``); ``python -m service`` is the same command:
+    its output, its bad-input line on stderr and its exit status."""
+    for args, stdin in (
+        (["--version"], None),
+        (["keyframes", "-", "--summary"], EXAMPLE.read_text()),
+        (["keyframes", "-"], "{"),
+    ):
+        real, inside = cli_process(*args, stdin=stdin), cli(*args, stdin=stdin)
+        assert (real.returncode, real.stdout, real.stderr) == (
+            inside.returncode,
+            inside.stdout,
+            inside.stderr,
+        ), args
+    assert real.returncode == 2 and real.stderr.startswith("arcball-render: error: -: not valid")
 
 
 def test_render_to_a_noise_target_from_the_command_line(tmp_path: Path) -> None:

@@ -35,7 +35,7 @@ from service.rotation import (
 from service.usd import resolve_scene, write_animation
 from service.usd.geometry import mesh_arrays
 
-from .helpers import ROOT, cli
+from .helpers import ROOT, cli, cli_process
 
 TINY = RenderOptions(width=64, height=64, spp=4, max_depth=3)
 
@@ -329,7 +329,7 @@ def test_llvm_probe_fails_cleanly_without_llvm() -> None:
 
 def test_fallback_to_scalar_with_a_warning(tmp_path: Path, tilted_turntable: Path) -> None:
     env = {**os.environ, "DRJIT_LIBLLVM_PATH": "/nonexistent/libLLVM.so"}
-    result = cli(
+    result = cli_process(
         "render",
         str(tilted_turntable),
         "-o",
