@@ -28,6 +28,9 @@ from .helpers import Server, make_token
 
 #: Cases per operation; ``ARCBALL_FUZZ_EXAMPLES=1000`` for a long run.
 EXAMPLES = int(os.environ.get("ARCBALL_FUZZ_EXAMPLES", "100"))
+#: An analysis report draws three plots for each valid drag (a tenth of a second each): a
+#: quarter of the cases, unless a long run asks for more.
+COSTLY = {"POST /v1/analysis/report": max(1, EXAMPLES // 4)}
 #: No generated request may take longer than this, in seconds.
 TIME_BOUND_S = 5.0
 SMALL_LIMITS = {
@@ -75,7 +78,7 @@ def test_every_generated_request_is_answered_as_documented(
 
     @given(case=operation.as_strategy())
     @settings(
-        max_examples=EXAMPLES,
+        max_examples=COSTLY.get(operation.label, EXAMPLES),
         deadline=None,
         suppress_health_check=list(HealthCheck),
         derandomize=True,

@@ -155,7 +155,7 @@ def test_a_worker_killed_mid_job_changes_nothing_a_user_sees(
         body = {
             "turntable": {"frames": 48},
             "scene": "knot",
-            "render": {**TINY, "width": 64, "height": 64, "spp": 16},
+            "render": {**TINY, "width": 64, "height": 64, "spp": 64},
         }
         job = submit_and_wait_for_frames(client, body, 2)
         other = client.post("/v1/jobs", json={**body, "scene": "die"}).json()  # two at once
@@ -172,6 +172,12 @@ def test_a_worker_killed_mid_job_changes_nothing_a_user_sees(
         for listed in client.get("/v1/jobs", params={"limit": 100}).json()["items"]:
             everyone |= referenced(client.get(f"/v1/jobs/{listed['id']}/frames").json())
         assert sorted(stored_frames(s3)) == sorted(everyone)  # each frame stored once
+        # The chunk the dead worker was rendering started again elsewhere: a retry, counted.
+        metrics = client.get("/metrics").text
+        retries = next(
+            line for line in metrics.splitlines() if line.startswith("arcball_chunk_retries_total")
+        )
+        assert float(retries.split()[-1]) >= 1
     cluster.workers[0] = cluster.add_worker("w0-again")
     with server.client() as client:
         wait_for_workers(client, 2)
@@ -201,7 +207,7 @@ def local(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     server.stop()
 
 
-# Frames slow enough to make chunks of a few frames, so that priorities act within the job.
+# Long enough to be split into several chunks, so that priorities act within the job.
 LONG = {
     "turntable": {"frames": 300},
     "scene": "knot",
@@ -240,10 +246,10 @@ def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
     with local.client() as client:
         low = submit_and_wait_for_frames(client, {**LONG, "priority": 0}, 1)
         medium = client.post(
-            "/v1/jobs", json={**LONG, "turntable": {"frames": 100}, "priority": 0}
+            "/v1/jobs", json={**LONG, "turntable": {"frames": 60}, "priority": 0}
         ).json()
         high = client.post(
-            "/v1/jobs", json={**LONG, "turntable": {"frames": 40}, "priority": 90}
+            "/v1/jobs", json={**LONG, "turntable": {"frames": 24}, "priority": 90}
         ).json()
         # A running job's priority changes too: the medium one overtakes the low one.
         wait_for(client, medium["id"], ("running",))

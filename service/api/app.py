@@ -9,6 +9,7 @@ from distributed import Client, LocalCluster
 from distributed.security import Security
 from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
+from prometheus_client import CollectorRegistry
 
 from .. import __version__
 from ..accounts import RateLimiter, TokenStore
@@ -17,15 +18,17 @@ from ..jobs.assets import AssetLibrary, AssetQuota
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
+from ..jobs.telemetry import RunnerMetrics
 from ..jobs.webhooks import Notifier
 from ..motion import compile_reduction
-from . import analysis, assets, batches, catalog, files, jobs, session
+from . import analysis, assets, batches, catalog, files, jobs, session, telemetry
 from .head import HeadAsGet
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
 from .settings import Settings
 from .state import AppState, authenticate
 from .streams import EventStreams
+from .telemetry import RequestTelemetry, ServiceGauges
 from .web import mount_web
 
 __all__ = ["begin_stop", "create_app"]
@@ -48,6 +51,7 @@ token sees all); anyone else's answer 404.
 
 def create_app(settings: Settings) -> FastAPI:
     """The service, with its cluster started (or joined) for the app's lifetime."""
+    registry = CollectorRegistry()  # the app's own: two apps in one process count apart
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -99,15 +103,27 @@ def create_app(settings: Settings) -> FastAPI:
             library,
             settings.retries,
             notifier.job_ended,
+            RunnerMetrics(registry),
         )
         rate = settings.limits.max_requests_per_minute
         limiter = RateLimiter(rate) if rate else None
         streams = EventStreams(
             settings.limits.max_event_streams, settings.limits.max_event_streams_per_owner
         )
-        app.state.arcball = AppState(
-            settings, store, artifacts, runner, retention, tokens, library, streams, limiter
+        state = AppState(
+            settings,
+            store,
+            artifacts,
+            runner,
+            retention,
+            tokens,
+            library,
+            streams,
+            registry,
+            limiter,
         )
+        registry.register(ServiceGauges(state))
+        app.state.arcball = state
         notifier.start()
         runner.start()
         try:
@@ -150,7 +166,9 @@ def create_app(settings: Settings) -> FastAPI:
     if settings.allowed_hosts:
         app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)
     app.add_middleware(HeadAsGet)
+    app.add_middleware(RequestTelemetry, registry=registry)
     app.include_router(catalog.health)
+    app.include_router(telemetry.router)
     app.include_router(session.router)
     for module in (catalog, analysis, jobs, batches, files, assets):
         app.include_router(

@@ -55,6 +55,7 @@ class ProblemDocument(BaseModel):
 _MEANINGS = {
     400: "The request is malformed (a Range header, for instance).",
     401: "No token, or one unknown or revoked (with --auth required); see WWW-Authenticate.",
+    403: "The token may not do this: it is not an admin's.",
     404: "No such job, batch, scene, asset or frame.",
     409: "The job is not in a state that allows this (or the asset is in use).",
     413: "The request body is larger than max_body_bytes (an upload: max_upload_bytes), or "
@@ -63,7 +64,8 @@ _MEANINGS = {
     416: "The Range is outside the file.",
     422: "A value is invalid or over a limit; errors name each field.",
     429: "Over a quota or the request rate of the caller; see Retry-After.",
-    503: "The queue is full or the service is stopping; see Retry-After.",
+    503: "The queue is full, the service is stopping, or (/readyz) a dependency it needs does "
+    "not answer; see Retry-After.",
     507: "The store is at max_store_bytes; delete finished jobs or assets.",
 }
 

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from prometheus_client import CollectorRegistry
 
 from ..accounts import ANONYMOUS, Principal, RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
@@ -44,6 +45,7 @@ class AppState:
     tokens: TokenStore
     assets: AssetLibrary
     streams: EventStreams
+    metrics: CollectorRegistry
     limiter: RateLimiter | None = None
 
     @property

@@ -18,6 +18,11 @@ from .common import LimitsOption, read_limits
 __all__ = ["Auth", "serve"]
 
 
+class LogFormat(enum.StrEnum):
+    text = "text"
+    json = "json"
+
+
 class Auth(enum.StrEnum):
     required = "required"
     off = "off"
@@ -92,6 +97,13 @@ def serve(
         list[str] | None,
         typer.Option(help="A host webhooks may notify (repeatable); default: loopback only."),
     ] = None,
+    log_format: Annotated[
+        LogFormat,
+        typer.Option(
+            help="text (uvicorn's lines) or json: one object per line, with the request id "
+            "and the job id wherever there is one."
+        ),
+    ] = LogFormat.text,
     retention_days: Annotated[
         float | None,
         typer.Option(
@@ -110,6 +122,7 @@ def serve(
 
     from ..api import ClusterTLS, Settings, begin_stop, create_app
     from ..api.connections import SocketLimits, bounded_http, raise_open_files_limit
+    from ..api.logformat import log_config
     from ..storage import StoreError
 
     chosen = read_limits(limits)
@@ -171,6 +184,7 @@ def serve(
         host=host,
         port=port,
         log_level="info",
+        log_config=log_config(log_format.value) or uvicorn.config.LOGGING_CONFIG,
         timeout_graceful_shutdown=5,
         timeout_keep_alive=5,
         http=bounded_http(sockets),

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from distributed import Client, Future, wait
+from prometheus_client import CollectorRegistry
 
 from ..analysis.compare import COMPARISON_SHEET, comparison_frames
 from ..render.presets import draft_options
@@ -35,12 +36,13 @@ from .artifacts import JobArtifacts
 from .assets import AssetLibrary, asset_id_of
 from .failpoints import failpoint
 from .late import LateFiles
-from .models import DatasetSpec, FrameStatus, JobCreate, JobStatus
+from .models import FrameStatus, JobCreate, JobStatus
 from .retention import Retention
 from .running import Chunk, RunningJob, plan_chunks, stored_frame, task_options
 from .steps import staging, store_dataset, store_previews, write_motion
 from .store import JobRow, JobStore
 from .tasks import CHUNK_STARTED, FRAMES_STORING, render_chunk, render_comparison_chunk
+from .telemetry import RunnerMetrics
 
 __all__ = ["JobRunner"]
 
@@ -73,6 +75,8 @@ class JobRunner:
         frames count as failed.
     on_end : callable, optional
         Told of each job that ends, ``(job, request, status, error)``; it must return at once.
+    metrics : RunnerMetrics, optional
+        Where frames, their seconds and chunk retries are counted (``/metrics``).
     """
 
     def __init__(
@@ -86,6 +90,7 @@ class JobRunner:
         assets: AssetLibrary,
         retries: int = 2,
         on_end: Callable[[JobRow, JobCreate, JobStatus, str | None], None] | None = None,
+        metrics: RunnerMetrics | None = None,
     ) -> None:
         self.store = store
         self.artifacts = artifacts
@@ -97,6 +102,7 @@ class JobRunner:
         self.assets = assets
         self.retries = retries
         self.on_end = on_end
+        self.metrics = metrics or RunnerMetrics(CollectorRegistry())
         self._running: dict[str, RunningJob] = {}
         self._late = LateFiles()
         self._stop = threading.Event()
@@ -114,6 +120,9 @@ class JobRunner:
 
     def _chunk_started(self, event: tuple[float, dict[str, Any]]) -> None:
         _, message = event
+        running = self._running.get(message["job"])
+        if running is not None and not running.first_start(message["frames"], message.get("draft")):
+            self.metrics.chunk_retries.inc()
         if not message.get("draft"):  # a frame's attempts count its final renders
             self.store.frames_started(message["job"], message["frames"])
 
@@ -194,7 +203,7 @@ class JobRunner:
         try:
             step()
         except Exception as exc:
-            log.exception("job %s failed", running.job.id)
+            log.exception("job %s failed", running.job.id, extra={"job_id": running.job.id})
             self._end(running, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
 
     def _take_queued(self) -> None:
@@ -206,7 +215,7 @@ class JobRunner:
             try:
                 self._running[job.id] = self._start(job, request)
             except Exception as exc:
-                log.exception("job %s failed", job.id)
+                log.exception("job %s failed", job.id, extra={"job_id": job.id})
                 self._finish(job, request, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
 
     def _follow_requests(self) -> None:
@@ -290,6 +299,8 @@ class JobRunner:
                 self.store.frame_draft(running.job.id, stored)
                 continue
             replaced = self.store.frame_done(running.job.id, stored)
+            self.metrics.frames.inc()
+            self.metrics.frame_seconds.observe(frame["seconds"])
             if replaced:
                 self.artifacts.frames.remove(replaced)
             failpoint("frame-recorded")
@@ -301,7 +312,12 @@ class JobRunner:
         orphans = self.store.unreferenced(running.stored)
         if orphans:
             self.artifacts.frames.remove(orphans)
-            log.info("job %s: removed %d unreferenced frame file(s)", running.job.id, len(orphans))
+            log.info(
+                "job %s: removed %d unreferenced frame file(s)",
+                running.job.id,
+                len(orphans),
+                extra={"job_id": running.job.id},
+            )
         self._finish(running.job, running.request, status, error)
 
     def _finish(
@@ -309,6 +325,7 @@ class JobRunner:
     ) -> None:
         self.store.set_job_file_bytes(job.id, self.artifacts.job_bytes(job.id))
         self.store.finish(job.id, status, error)
+        log.info("job %s %s", job.id, status.value, extra={"job_id": job.id})
         if self.on_end is not None:
             self.on_end(job, request, status, error)
 
@@ -373,20 +390,11 @@ class JobRunner:
             return
         job_id = running.job.id
         self.store.set_activity(job_id, "making the contact sheet and the GIF")
-        self._previews(job_id, running.request.animation.fps)
+        frames, fps = self.store.frames(job_id), running.request.animation.fps
+        store_previews(self.artifacts, frames, job_id, fps, self.staging_dir)
         failpoint("previews-written")
         if running.request.dataset is not None:
             self.store.set_activity(job_id, "exporting the dataset")
-            self._dataset(job_id, running.request.dataset)
+            spec = running.request.dataset
+            store_dataset(self.artifacts, frames, job_id, spec, self.staging_dir)
         self._end(running, JobStatus.succeeded, None)
-
-    def _dataset(self, job_id: str, spec: DatasetSpec) -> None:
-        with staging(self.staging_dir, job_id) as folder:
-            store_dataset(self.artifacts, self.store.frames(job_id), job_id, spec, folder)
-
-    def _previews(self, job_id: str, fps: float) -> None:
-        frames = self.store.frames(job_id)
-        if not frames or any(f.thumb is None for f in frames):
-            return
-        with staging(self.staging_dir, job_id) as folder:
-            store_previews(self.artifacts, frames, job_id, fps, folder)

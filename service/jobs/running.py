@@ -44,6 +44,15 @@ class RunningJob:
     stored: set[str] = field(default_factory=set)
     # Whether the renderer's report (what it could not translate) is in the job's log yet.
     reported: bool = False
+    # The chunks a worker has begun, by frames and kind: a second start is a retry.
+    started: set[tuple[tuple[int, ...], bool]] = field(default_factory=set)
+
+    def first_start(self, frames: list[int], draft: bool | None) -> bool:
+        """Record that a worker began this chunk; False if one had begun it before."""
+        key = (tuple(frames), bool(draft))
+        new = key not in self.started
+        self.started.add(key)
+        return new
 
     @property
     def rank(self) -> tuple[int, int, str]:

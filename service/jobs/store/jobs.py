@@ -150,6 +150,17 @@ class JobQueries(EventLog):
             )
         return rows, int(total)
 
+    def count_by_status(self) -> dict[JobStatus, int]:
+        """How many jobs there are of each status (those of none left out)."""
+        with self._lock:
+            rows = self._db.execute("SELECT status, COUNT(*) FROM jobs GROUP BY status").fetchall()
+        return {JobStatus(status): int(count) for status, count in rows}
+
+    def ping(self) -> None:
+        """Ask the database something: raises when it cannot answer."""
+        with self._lock:
+            self._db.execute("SELECT 1").fetchone()
+
     def count(self, status: JobStatus) -> int:
         """Jobs of one status."""
         with self._lock:
