@@ -88,27 +88,27 @@ class Notify(TypedDict, total=False):
     events: list[Literal["succeeded", "failed", "canceled"]]
 
 
-class JobSettings(TypedDict, total=False):
-    """What a job takes besides its motion and scene."""
+class _Submission(TypedDict, total=False):
+    """What jobs and batches both take."""
 
     pivot: Literal["center", "origin"]
     animation: AnimationSettings
-    render: RenderSettings
+    dataset: DatasetSpec
     priority: int
     notify: Notify
-    dataset: DatasetSpec
+
+
+class JobSettings(_Submission, total=False):
+    """What a job takes besides its motion and scene."""
+
+    render: RenderSettings
     compare_modes: bool
     progressive: bool
 
 
-class BatchSettings(TypedDict, total=False):
+class BatchSettings(_Submission, total=False):
     """What a batch takes besides its scenes: one job per scene and render setting."""
 
-    pivot: Literal["center", "origin"]
     turntable: TurntableSpec
     orbit: OrbitSpec
-    dataset: DatasetSpec
-    animation: AnimationSettings
     renders: list[RenderSettings]
-    priority: int
-    notify: Notify
