@@ -87,6 +87,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_noise
 	$(BIN)/python -m benchmarks.bench_samplers
 	$(BIN)/python -m benchmarks.bench_service
+	$(BIN)/python -m benchmarks.bench_startup
 	$(BIN)/python -m benchmarks.bench_load
 	$(BIN)/python -m benchmarks.bench_scale
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web

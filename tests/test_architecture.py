@@ -15,7 +15,7 @@ from .helpers import ROOT
 
 #: Lowest first: a package may import the packages of any earlier layer, and its own.
 LAYERS: list[set[str]] = [
-    {"service", "jsontypes", "rotation", "storage", "accounts"},  # "service": its __version__
+    {"service", "lazy", "jsontypes", "rotation", "storage", "accounts"},  # "service": __version__
     {"motion"},
     {"usd"},
     {"render", "datasets"},

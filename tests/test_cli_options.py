@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from service.cli.main import app
+from service.cli.main import COMMANDS, _first_line, app
 from service.cli.options import RenderFlags, with_render_flags
 
 RENDERING = ("render", "turntable", "orbit", "make")
@@ -22,7 +23,8 @@ OWN_DEFAULTS = {"make": {"png": True, "preview": True}}
 
 def _options(name: str) -> dict[str, Any]:
     """A command's options by name, as Typer hands them to click."""
-    command = typer.main.get_command(app).commands[name]  # type: ignore[attr-defined]
+    group = typer.main.get_command(app)
+    command = group.get_command(typer.Context(group), name)  # type: ignore[attr-defined]
     return {p.name: p for p in command.params if p.param_type_name == "option"}
 
 
@@ -49,6 +51,19 @@ def test_flags_resolve_to_the_presets_options_under_those_given() -> None:
     assert options.denoise  # the draft preset's, not given
     final = RenderFlags(preset="final", time_budget=2.0).options()
     assert final.noise is not None and final.time_budget_s == 2.0
+
+
+def test_help_lists_every_command_with_its_own_first_line() -> None:
+    """``--help`` reads the commands' first lines from their source, importing none of them:
+    each must still be the command's own."""
+    group = typer.main.get_command(app)
+    listed = CliRunner().invoke(app, ["--help"]).output
+    for name in COMMANDS:
+        command = group.get_command(typer.Context(group), name)  # type: ignore[attr-defined]
+        assert command is not None and name in listed
+        own = command.help or inspect.getdoc(command.callback) or ""
+        assert _first_line(name) == own.split("\n\n")[0].replace("\n", " ") != "", name
+    assert group.get_command(typer.Context(group), "nope") is None
 
 
 def test_a_bad_flag_is_one_line_and_status_2() -> None:

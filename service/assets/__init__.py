@@ -4,13 +4,21 @@ Above :mod:`service.usd` (it writes and reads layers through it), below the jobs
 API; it knows no HTTP and no Dask. An upload becomes a *package*: a folder holding the
 wrapper layer ``asset.usda`` and only the files it reaches, named by the SHA-256 of those
 files.
+
+Each name below is imported from its module when first used: the limits (which the job
+limits and the command line read) do not load USD or trimesh.
 """
 
-from .formats import CONTENT_TYPES, FORMATS, format_of
-from .ingest import IngestedAsset, ingest, package_digest
-from .limits import AssetError, IngestLimits
-from .normalise import ASSET_PRIM, WRAPPER, asset_scene, units_matrix
-from .probe import as_rendered
+from typing import TYPE_CHECKING
+
+from ..lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from .formats import CONTENT_TYPES, FORMATS, format_of
+    from .ingest import IngestedAsset, ingest, package_digest
+    from .limits import AssetError, IngestLimits
+    from .normalise import ASSET_PRIM, WRAPPER, asset_scene, units_matrix
+    from .probe import as_rendered
 
 __all__ = [
     "ASSET_PRIM",
@@ -27,3 +35,14 @@ __all__ = [
     "package_digest",
     "units_matrix",
 ]
+
+__getattr__ = lazy_exports(
+    __name__,
+    {
+        **dict.fromkeys(["CONTENT_TYPES", "FORMATS", "format_of"], "formats"),
+        **dict.fromkeys(["IngestedAsset", "ingest", "package_digest"], "ingest"),
+        **dict.fromkeys(["AssetError", "IngestLimits"], "limits"),
+        **dict.fromkeys(["ASSET_PRIM", "WRAPPER", "asset_scene", "units_matrix"], "normalise"),
+        "as_rendered": "probe",
+    },
+)

@@ -11,7 +11,7 @@ from typing import Annotated, NoReturn
 import typer
 from pydantic import ValidationError
 
-from ..jobs.admission import Limits
+from ..jobs.limits import Limits
 
 __all__ = [
     "USAGE_ERROR",

@@ -16,9 +16,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..analysis.compare import comparison_frames, comparison_options
 from ..motion import (
     MAX_FPS,
     MAX_TOLERANCE_DEG,
@@ -30,12 +29,11 @@ from ..motion import (
     parse_drag_path,
     plan_motion,
 )
-from ..render import samples_taken
 from ..rotation import MODES, frames_for
-from ..usd import shipped_scenes
-from .assets import asset_id_of
 from .limits import Limits
-from .models import JobCreate
+
+if TYPE_CHECKING:
+    from .models import JobCreate
 
 __all__ = [
     "AdmissionError",
@@ -213,6 +211,12 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     ------
     AdmissionError
     """
+    # Here, not at the top: pricing a drag on the command line needs none of them.
+    from ..analysis.compare import comparison_frames, comparison_options
+    from ..render import samples_taken
+    from ..usd import shipped_scenes
+    from .assets import asset_id_of
+
     scenes = shipped_scenes()
     # An upload's name is checked against its owner's assets where the owner is known.
     if asset_id_of(request.scene) is None and request.scene not in scenes:

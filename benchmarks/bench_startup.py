@@ -1,0 +1,70 @@
+"""How long the command line takes to start: ``--help`` and pricing a drag (``keyframes``).
+
+Each is run as a fresh process, as a person runs it, against two baselines measured in the
+same run: Python itself starting (``python -c pass``), and importing every command's module
+at once, as the command line did before it imported each when used.
+Goals on the 2-core development machine: ``--help`` within 1.0 s, ``keyframes
+examples/slow-stroke.json`` within 1.5 s.
+Run: ``python -m benchmarks.bench_startup [--runs N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+EVERY_COMMAND = (
+    "import service.cli.analyze, service.cli.client, service.cli.dataset, "
+    "service.cli.keyframes, service.cli.render, service.cli.serve, service.cli.tokens, "
+    "service.cli.usd"
+)
+CASES = {
+    "python -c pass (baseline)": [sys.executable, "-c", "pass"],
+    "every command's module (before)": [sys.executable, "-c", EVERY_COMMAND],
+    "arcball-render --help": [sys.executable, "-m", "service", "--help"],
+    "arcball-render keyframes": [
+        sys.executable,
+        "-m",
+        "service",
+        "keyframes",
+        "examples/slow-stroke.json",
+    ],
+}
+GOALS = {"arcball-render --help": 1.0, "arcball-render keyframes": 1.5}
+
+
+def seconds(command: list[str], runs: int) -> float:
+    """The median wall time of ``runs`` runs (after one to warm the disk cache)."""
+    times = []
+    for _ in range(runs + 1):
+        began = time.perf_counter()
+        subprocess.run(command, cwd=ROOT, check=True, capture_output=True)
+        times.append(time.perf_counter() - began)
+    return statistics.median(times[1:])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+    measured = {name: seconds(command, args.runs) for name, command in CASES.items()}
+    python, before = (
+        measured["python -c pass (baseline)"],
+        measured["every command's module (before)"],
+    )
+    print(f"{'case':34} {'median s':>9} {'× python':>9} {'× before':>9}  goal")
+    for name, took in measured.items():
+        goal = GOALS.get(name)
+        verdict = "" if goal is None else f"≤ {goal:.1f} s: {'met' if took <= goal else 'MISSED'}"
+        print(f"{name:34} {took:9.2f} {took / python:9.1f} {took / before:9.2f}  {verdict}")
+
+
+if __name__ == "__main__":
+    main()
