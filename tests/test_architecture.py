@@ -129,3 +129,19 @@ def test_no_module_is_over_400_lines() -> None:
         if (lines := len(path.read_text(encoding="utf-8").splitlines())) > MAX_LINES
     }
     assert long == {}
+
+
+def test_a_lazy_package_names_no_module_as_one_of_its_names() -> None:
+    """Importing a module sets its package's attribute of that name: a lazily exported name
+    that is also a module's would be the module or the function by import order."""
+    for init in (ROOT / "service").rglob("__init__.py"):
+        source = init.read_text(encoding="utf-8")
+        if "lazy_exports(" not in source:
+            continue
+        exported = next(
+            ast.literal_eval(node.value)
+            for node in ast.parse(source).body
+            if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "__all__"
+        )
+        modules = {path.stem for path in init.parent.glob("*.py")}
+        assert not set(exported) & modules, init

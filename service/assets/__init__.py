@@ -6,7 +6,9 @@ wrapper layer ``asset.usda`` and only the files it reaches, named by the SHA-256
 files.
 
 Each name below is imported from its module when first used: the limits (which the job
-limits and the command line read) do not load USD or trimesh.
+limits and the command line read) do not load USD or trimesh. No module of the package is
+named as one of the names (the reader is ``ingestion.ingest``): importing a module sets the
+package's attribute of its name, which would hide the function of that name.
 """
 
 from typing import TYPE_CHECKING
@@ -15,7 +17,7 @@ from ..lazy import lazy_exports
 
 if TYPE_CHECKING:
     from .formats import CONTENT_TYPES, FORMATS, format_of
-    from .ingest import IngestedAsset, ingest, package_digest
+    from .ingestion import IngestedAsset, ingest, package_digest
     from .limits import AssetError, IngestLimits
     from .normalise import ASSET_PRIM, WRAPPER, asset_scene, units_matrix
     from .probe import as_rendered
@@ -40,7 +42,7 @@ __getattr__ = lazy_exports(
     __name__,
     {
         **dict.fromkeys(["CONTENT_TYPES", "FORMATS", "format_of"], "formats"),
-        **dict.fromkeys(["IngestedAsset", "ingest", "package_digest"], "ingest"),
+        **dict.fromkeys(["IngestedAsset", "ingest", "package_digest"], "ingestion"),
         **dict.fromkeys(["AssetError", "IngestLimits"], "limits"),
         **dict.fromkeys(["ASSET_PRIM", "WRAPPER", "asset_scene", "units_matrix"], "normalise"),
         "as_rendered": "probe",

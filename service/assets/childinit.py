@@ -14,4 +14,4 @@ import OpenImageIO as oiio
 oiio.attribute("threads", 1)
 
 from ..usd import preview  # noqa: E402, F401
-from . import convert, images, ingest, pricing  # noqa: E402, F401
+from . import convert, images, ingestion, pricing  # noqa: E402, F401
