@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 __all__ = ["LATE_SWEEP_S", "LateFiles"]
 
@@ -36,17 +36,3 @@ class LateFiles:
         with self._lock:
             quiet = [job for job, (last, _) in self._jobs.items() if now - last > LATE_SWEEP_S]
             return set().union(*(self._jobs.pop(job)[1] for job in quiet))
-
-    def sweep(
-        self,
-        in_use: set[str],
-        unreferenced: Callable[[set[str]], list[str]],
-        remove: Callable[[list[str]], None],
-    ) -> int:
-        """Remove what is due but what running jobs' chunks are storing (``in_use``) and what a
-        frame names (``unreferenced`` keeps the rest); returns how many files went."""
-        digests = self.due() - in_use
-        orphans = unreferenced(digests) if digests else []
-        if orphans:
-            remove(orphans)
-        return len(orphans)

@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import logging
 import shutil
-import statistics
 import threading
 import time
 from collections.abc import Callable
@@ -137,9 +136,14 @@ class JobRunner:
 
     def _sweep_late(self) -> None:
         """Remove what chunks of ended jobs stored after their job's sweep, once they are done."""
-        in_use = set().union(*(r.stored for r in list(self._running.values())))
-        if swept := self._late.sweep(in_use, self.store.unreferenced, self.artifacts.frames.remove):
-            log.info("removed %d frame file(s) stored by chunks of ended jobs", swept)
+        digests = self._late.due()
+        if not digests:
+            return
+        digests -= set().union(*(r.stored for r in list(self._running.values())))
+        orphans = self.store.unreferenced(digests)
+        if orphans:
+            self.artifacts.frames.remove(orphans)
+            log.info("removed %d frame file(s) stored by chunks of ended jobs", len(orphans))
 
     def _sweep_unrecorded(self) -> None:
         """After a crash: remove frames stored since the oldest unfinished job began that no
@@ -300,9 +304,6 @@ class JobRunner:
             if replaced:
                 self.artifacts.frames.remove(replaced)
             failpoint("frame-recorded")
-        if not (chunk.draft or running.measured) and results["frames"]:
-            seconds = statistics.median(f["seconds"] for f in results["frames"])  # frame 0 compiles
-            running.resize(seconds, self.slots())
 
     def _end(self, running: RunningJob, status: JobStatus, error: str | None) -> None:
         """A job is over: what its chunks stored and no frame names goes, then its status."""

@@ -46,8 +46,6 @@ class RunningJob:
     reported: bool = False
     # The chunks a worker has begun, by frames and kind: a second start is a retry.
     started: set[tuple[tuple[int, ...], bool]] = field(default_factory=set)
-    # Whether the final chunks not yet submitted are cut to a frame time measured on a worker.
-    measured: bool = False
 
     def first_start(self, frames: list[int], draft: bool | None) -> bool:
         """Record that a worker began this chunk; False if one had begun it before."""
@@ -65,19 +63,6 @@ class RunningJob:
     def outstanding(self) -> bool:
         """Whether any of its chunks waits or is on the cluster."""
         return bool(self.drafts or self.waiting or self.submitted)
-
-    def resize(self, seconds_per_frame: float, slots: int) -> None:
-        """Cut the final chunks not yet submitted to the frame time a worker measured: the
-        estimate the plan began from (:func:`~service.jobs.chunks.frame_seconds`) counts
-        pixels, samples and bounces, not what a scene's materials and lights cost, and can be
-        off several times over."""
-        self.measured = True
-        frames = [f for c in self.waiting if not (c.draft or c.comparison) for f in c.frames]
-        kept = [c for c in self.waiting if c.draft or c.comparison]
-        if frames:
-            size = chunk_frames(len(frames), slots, max(seconds_per_frame, 1e-4))
-            self.waiting = deque(Chunk(frames[i : i + size]) for i in range(0, len(frames), size))
-            self.waiting.extend(kept)
 
     def next_chunk(self) -> tuple[Chunk, dict[str, Any]]:
         """The chunk to submit next, and the options it renders with."""
