@@ -4,6 +4,7 @@ each imported only when it is used."""
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 from pathlib import Path
 from typing import Annotated
@@ -44,10 +45,15 @@ COMMANDS = {
 }
 
 
+@functools.cache
+def _parsed(module: str) -> ast.Module:
+    """A module of this package, parsed once however many of its commands are listed."""
+    return ast.parse((Path(__file__).parent / f"{module}.py").read_text(encoding="utf-8"))
+
+
 def _first_line(name: str) -> str:
     """The first paragraph of a command's docstring, read from its module's source."""
-    source = (Path(__file__).parent / f"{COMMANDS[name]}.py").read_text(encoding="utf-8")
-    for node in ast.walk(ast.parse(source)):
+    for node in ast.walk(_parsed(COMMANDS[name])):
         if isinstance(node, ast.FunctionDef) and node.name == name:
             return (ast.get_docstring(node) or "").split("\n\n")[0].replace("\n", " ")
         if isinstance(node, ast.Call) and any(  # a group: typer.Typer(name=…, help=…)
