@@ -21,13 +21,20 @@ $(SYNC_CLIENT): clients/arcball_client/_async.py clients/arcball_client/_build/m
 	$(PYTHON) clients/arcball_client/_build/make_sync.py
 
 setup: $(STAMP) $(LIBLLVM) $(SYNC_CLIENT)
-test-setup: setup $(CHROMIUM) $(NODE)
+test-setup: setup $(CHROMIUM) $(NODE) $(PG_CTL)
 
 # System packages, installed once (as root, or through sudo when not root).
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 $(LIBLLVM):
 	$(SUDO) apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libllvm19
+
+# The tests start PostgreSQL servers of their own from Debian's binaries (initdb, pg_ctl).
+PG_BIN ?= $(lastword $(sort $(wildcard /usr/lib/postgresql/*/bin)))
+PG_CTL := $(if $(PG_BIN),$(PG_BIN)/pg_ctl,/usr/lib/postgresql/15/bin/pg_ctl)
+$(PG_CTL):
+	$(SUDO) apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq postgresql
 
 $(CHROMIUM):
 	$(SUDO) apt-get update -qq

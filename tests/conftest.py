@@ -1,8 +1,40 @@
-"""Settings every test shares."""
+"""Settings and fixtures every test shares."""
 
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
 from hypothesis import settings
+
+from .postgres import PostgresServer
 
 # Speed is measured in benchmarks/, not timed in tests: Hypothesis's per-example deadline only
 # tells how busy the machine was (two cores running servers, workers and a browser).
 settings.register_profile("arcball", deadline=None)
 settings.load_profile("arcball")
+
+
+@pytest.fixture(scope="session")
+def postgres() -> Iterator[PostgresServer]:
+    """The test session's PostgreSQL server, started on first use.
+
+    Its folder is not under pytest's (a folder only root may enter), since the server runs
+    as ``postgres`` when the tests run as root.
+    """
+    folder = Path(tempfile.mkdtemp(prefix="arcball-pg-"))
+    try:
+        with PostgresServer(folder).running() as server:
+            yield server
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_spec(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """Where a test's job database is, on each backend in turn: a file, or a server's URL."""
+    if request.param == "sqlite":
+        return str(tmp_path / "jobs.sqlite3")
+    server: PostgresServer = request.getfixturevalue("postgres")
+    return server.fresh()

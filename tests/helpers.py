@@ -111,13 +111,13 @@ def make_token(data: Path, name: str, admin: bool = False) -> str:
 def make_token_and_secret(data: Path, name: str, admin: bool = False) -> tuple[str, str]:
     """A new token for ``name`` and its webhook secret."""
     from service.accounts import TokenStore
+    from service.database import SqliteDatabase
 
-    data.mkdir(parents=True, exist_ok=True)
-    store = TokenStore(data / "jobs.sqlite3")
+    database = SqliteDatabase(data / "jobs.sqlite3")
     try:
-        return store.create(name, admin)
+        return TokenStore(database).create(name, admin)
     finally:
-        store.close()
+        database.close()
 
 
 def as_user(server: Server, token: str) -> httpx.Client:

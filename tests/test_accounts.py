@@ -19,6 +19,7 @@ import pytest
 
 from service.accounts import RateLimiter, TokenStore, check_quota
 from service.accounts.quotas import QuotaError
+from service.database import SqliteDatabase
 
 from .helpers import DRAG, Server, cli, make_token_and_secret, wait_for
 from .modelfiles import write_stl
@@ -251,7 +252,8 @@ def test_serving_a_public_address_without_auth_is_refused(tmp_path: Path) -> Non
 
 
 def test_tokens_quotas_and_rates_in_process(tmp_path: Path) -> None:
-    store = TokenStore(tmp_path / "jobs.sqlite3")
+    database = SqliteDatabase(tmp_path / "jobs.sqlite3")
+    store = TokenStore(database)
     token, secret = store.create("ann")
     assert token.startswith("arc_") and len(secret) == 64
     assert store.principal(token) == store.principal(token)
@@ -265,7 +267,7 @@ def test_tokens_quotas_and_rates_in_process(tmp_path: Path) -> None:
         with pytest.raises(ValueError):
             store.create(bad)
     assert store.webhook_secret("ann") == secret
-    store.close()
+    database.close()
     shown = cli("token", "anonymous-secret", "--data-dir", str(tmp_path))
     assert shown.returncode == 0 and len(shown.stdout.strip()) == 64
     again = cli("token", "anonymous-secret", "--data-dir", str(tmp_path)).stdout

@@ -15,8 +15,8 @@ from .helpers import ROOT
 
 #: Lowest first: a package may import the packages of any earlier layer, and its own.
 LAYERS: list[set[str]] = [
-    {"service", "lazy", "jsontypes", "rotation", "storage", "accounts"},  # "service": __version__
-    {"motion"},
+    {"service", "lazy", "jsontypes", "rotation", "storage", "database"},  # "service": __version__
+    {"accounts", "motion"},
     {"usd"},
     {"render", "datasets"},
     {"analysis", "assets"},

@@ -1,7 +1,8 @@
 """API tokens: made once and shown once, kept only as their SHA-256, revoked at once.
 
-Tokens live in the job database (``jobs.sqlite3``), a table of their own, so that the command
-line can make and revoke them while the server runs: each request looks its token up anew.
+Tokens live in the job database (``jobs.sqlite3``, or the PostgreSQL server every node
+shares), a table of their own, so that the command line can make and revoke them while the
+server runs: each request looks its token up anew, on whichever node it reaches.
 Each name also has a webhook secret, shown with its token, that signs the events sent for its
 jobs.
 """
@@ -10,23 +11,20 @@ from __future__ import annotations
 
 import hashlib
 import secrets
-import sqlite3
-import threading
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from pathlib import Path
+
+from ..database import Database
 
 __all__ = ["ANONYMOUS", "Principal", "TokenRecord", "TokenStore"]
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS tokens (
+_SCHEMA = """CREATE TABLE IF NOT EXISTS tokens (
     name TEXT PRIMARY KEY,
     sha256 TEXT UNIQUE,
-    admin INTEGER NOT NULL,
+    admin BIGINT NOT NULL,
     webhook_secret TEXT NOT NULL,
     created_at TEXT NOT NULL
-);
-"""
+)"""
 
 #: Whoever calls when auth is off: sees and acts on every job.
 ANONYMOUS = "anonymous"
@@ -57,19 +55,14 @@ def _digest(token: str) -> str:
 
 
 class TokenStore:
-    """The tokens table of the job database at ``path``; safe to share between threads."""
+    """The tokens table of the job database; safe to share between threads."""
 
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None, timeout=30)
-        self._lock = threading.Lock()
-        with self._lock:
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.executescript(_SCHEMA)
-
-    def close(self) -> None:
-        with self._lock:
-            self._db.close()
+    def __init__(self, database: Database) -> None:
+        self._database = database
+        self._db = database.connection
+        self._lock = database.lock
+        with database.transaction("schema") as db:
+            db.execute(_SCHEMA)
 
     def create(self, name: str, admin: bool = False) -> tuple[str, str]:
         """A new token for ``name`` and its webhook secret, to be shown once.
@@ -85,15 +78,14 @@ class TokenStore:
             raise ValueError(f"{ANONYMOUS!r} is the name of requests made with auth off")
         token = _PREFIX + secrets.token_urlsafe(32)
         secret = secrets.token_hex(32)
-        try:
-            with self._lock:
-                self._db.execute(
-                    "INSERT INTO tokens (name, sha256, admin, webhook_secret, created_at)"
-                    " VALUES (?, ?, ?, ?, ?)",
-                    (name, _digest(token), int(admin), secret, datetime.now(UTC).isoformat()),
-                )
-        except sqlite3.IntegrityError:
-            raise ValueError(f"{name!r} has a token already: revoke it first") from None
+        with self._database.transaction() as db:
+            made = db.execute(
+                "INSERT INTO tokens (name, sha256, admin, webhook_secret, created_at)"
+                " VALUES (?, ?, ?, ?, ?) ON CONFLICT DO NOTHING",
+                (name, _digest(token), int(admin), secret, datetime.now(UTC).isoformat()),
+            ).rowcount
+        if not made:
+            raise ValueError(f"{name!r} has a token already: revoke it first")
         return token, secret
 
     def principal(self, token: str) -> Principal | None:
@@ -115,24 +107,20 @@ class TokenStore:
 
     def revoke(self, name: str) -> bool:
         """Forget ``name``'s token (its jobs stay theirs); False if it had none."""
-        with self._lock:
-            return self._db.execute("DELETE FROM tokens WHERE name = ?", (name,)).rowcount > 0
+        with self._database.transaction() as db:
+            return db.execute("DELETE FROM tokens WHERE name = ?", (name,)).rowcount > 0
 
     def webhook_secret(self, name: str) -> str:
         """The secret that signs ``name``'s webhook events; made for the anonymous owner on
         first use (``arcball-render token anonymous-secret`` shows it)."""
-        with self._lock:
-            row = self._db.execute(
-                "SELECT webhook_secret FROM tokens WHERE name = ?", (name,)
-            ).fetchone()
-            if row is not None:
-                return str(row[0])
-            if name != ANONYMOUS:
-                raise KeyError(name)
-            secret = secrets.token_hex(32)
-            self._db.execute(
-                "INSERT INTO tokens (name, sha256, admin, webhook_secret, created_at)"
-                " VALUES (?, NULL, 1, ?, ?)",
-                (name, secret, datetime.now(UTC).isoformat()),
-            )
-            return secret
+        with self._database.transaction() as db:
+            if name == ANONYMOUS:  # two nodes asking first make one secret between them
+                db.execute(
+                    "INSERT INTO tokens (name, sha256, admin, webhook_secret, created_at)"
+                    " VALUES (?, NULL, 1, ?, ?) ON CONFLICT DO NOTHING",
+                    (name, secrets.token_hex(32), datetime.now(UTC).isoformat()),
+                )
+            row = db.execute("SELECT webhook_secret FROM tokens WHERE name = ?", (name,)).fetchone()
+        if row is None:
+            raise KeyError(name)
+        return str(row[0])

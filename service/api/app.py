@@ -13,6 +13,7 @@ from prometheus_client import CollectorRegistry
 
 from .. import __version__
 from ..accounts import RateLimiter, TokenStore
+from ..database import open_database
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.assets import AssetLibrary, AssetQuota
 from ..jobs.retention import Retention
@@ -80,11 +81,12 @@ def create_app(settings: Settings) -> FastAPI:
             client = Client(cluster, security=security)
         artifacts = JobArtifacts(settings.store_spec().open())
         artifacts.store.check()
-        store = JobStore(settings.data_dir / "jobs.sqlite3", size_of=artifacts.frames.size)
+        database = open_database(settings.database_spec())
+        store = JobStore(database, size_of=artifacts.frames.size)
         retention = Retention(
             store, artifacts, settings.retention_days, settings.limits.max_store_bytes
         )
-        tokens = TokenStore(settings.data_dir / "jobs.sqlite3")
+        tokens = TokenStore(database)
         notifier = Notifier(store, tokens.webhook_secret)
         limits = settings.limits
         quota = AssetQuota(
@@ -136,8 +138,7 @@ def create_app(settings: Settings) -> FastAPI:
             client.close()
             if cluster is not None:
                 cluster.close()
-            store.close()
-            tokens.close()
+            database.close()
 
     app = FastAPI(
         title="arcball-render", version=__version__, description=DESCRIPTION, lifespan=lifespan

@@ -39,7 +39,11 @@ class Settings:
     Attributes
     ----------
     data_dir : Path
-        ``jobs.sqlite3``; and the store, unless ``store`` names another.
+        ``jobs.sqlite3`` unless ``database`` names a server; the store, unless ``store``
+        names another; and this node's scratch (staging, the asset cache).
+    database : str or None
+        The job database: ``postgresql://USER@HOST:PORT/DB``, shared by every API node;
+        None: ``data_dir/jobs.sqlite3``.
     store : str or None
         Where artifacts live: a folder or ``s3://bucket/prefix``; None: ``data_dir``. The
         store holds ``artifacts/`` (frames by content) and ``jobs/ID/`` (USD, keyframes,
@@ -70,6 +74,7 @@ class Settings:
     """
 
     data_dir: Path = Path("data")
+    database: str | None = None
     store: str | None = None
     s3_endpoint: str | None = None
     s3_region: str | None = None
@@ -83,6 +88,9 @@ class Settings:
     webhook_hosts: tuple[str, ...] = ()
     retention_days: float | None = None
     limits: Limits = field(default_factory=Limits)
+
+    def database_spec(self) -> str | Path:
+        return self.database or self.data_dir / "jobs.sqlite3"
 
     def store_spec(self) -> StoreSpec:
         return StoreSpec(self.store or str(self.data_dir), self.s3_endpoint, self.s3_region)

@@ -38,8 +38,20 @@ def serve(
     host: Annotated[str, typer.Option(help="Address to listen on.")] = "127.0.0.1",
     port: Annotated[int, typer.Option(min=0, max=65535, help="Port (0 picks a free one).")] = 8000,
     data_dir: Annotated[
-        Path, typer.Option(help="Job state (SQLite), and the store unless --store names one.")
+        Path,
+        typer.Option(
+            help="Job state (SQLite) unless --database names a server; the store unless "
+            "--store names one; this node's scratch."
+        ),
     ] = Path("data"),
+    database: Annotated[
+        str | None,
+        typer.Option(
+            envvar="ARCBALL_DATABASE",
+            help="The job database every API node shares: postgresql://USER@HOST:PORT/DB "
+            "(a password from PGPASSWORD or ~/.pgpass); default: --data-dir/jobs.sqlite3.",
+        ),
+    ] = None,
     store: Annotated[
         str | None,
         typer.Option(
@@ -123,6 +135,7 @@ def serve(
     from ..api import ClusterTLS, Settings, begin_stop, create_app
     from ..api.connections import SocketLimits, bounded_http, raise_open_files_limit
     from ..api.logformat import log_config
+    from ..database import DatabaseUnavailableError, is_database_url, open_database
     from ..storage import StoreError
 
     chosen = read_limits(limits)
@@ -135,6 +148,7 @@ def serve(
         )
     settings = Settings(
         data_dir=data_dir,
+        database=database,
         store=store,
         s3_endpoint=s3_endpoint,
         s3_region=s3_region,
@@ -148,9 +162,12 @@ def serve(
         retention_days=retention_days,
         limits=chosen,
     )
+    if database is not None and not is_database_url(database):
+        _refuse(f"--database {database}: not a postgresql://USER@HOST:PORT/DB address")
     try:
         settings.store_spec().open().check()
-    except StoreError as exc:
+        open_database(settings.database_spec()).close()
+    except (StoreError, DatabaseUnavailableError) as exc:
         _refuse(str(exc))
     app = create_app(settings)
 

@@ -3,32 +3,37 @@ forgetting finished jobs."""
 
 from __future__ import annotations
 
-import sqlite3
 from datetime import datetime
 from typing import Any
 
+from ...database import Connection
 from ..models import JobStatus
 from .assets import owner_assets
 from .database import Tables
 from .rows import StoredFrame
 
-__all__ = ["Artifacts", "count_sizes", "unreferenced"]
+__all__ = ["ARTIFACTS", "Artifacts", "count_sizes", "unreferenced"]
+
+#: The lock of every change that adds or forgets artifacts: a digest two jobs share is no
+#: one row, so a frame naming it and a delete finding it unnamed must not overlap.
+ARTIFACTS = "artifacts"
 
 
-def count_sizes(db: sqlite3.Connection, frame: StoredFrame) -> None:
+def count_sizes(db: Connection, frame: StoredFrame) -> None:
     """Count a recorded frame's files among the stored bytes (each digest once)."""
     db.executemany(
-        "INSERT OR IGNORE INTO artifacts (digest, bytes) VALUES (?, ?)", list(frame.sizes.items())
+        "INSERT INTO artifacts (digest, bytes) VALUES (?, ?) ON CONFLICT DO NOTHING",
+        list(frame.sizes.items()),
     )
 
 
-def unreferenced(db: sqlite3.Connection, digests: set[str]) -> list[str]:
+def unreferenced(db: Connection, digests: set[str]) -> list[str]:
     """Those of ``digests`` that no frame of any job names, sorted."""
     return [
         d
         for d in sorted(digests)
         if db.execute(
-            "SELECT 1 FROM frames WHERE exr = ?1 OR png = ?1 OR thumb = ?1 LIMIT 1", (d,)
+            "SELECT 1 FROM frames WHERE exr = ? OR png = ? OR thumb = ? LIMIT 1", (d, d, d)
         ).fetchone()
         is None
     ]
@@ -62,8 +67,8 @@ class Artifacts(Tables):
             if db.execute("SELECT 1 FROM jobs WHERE id = ?", (job_id,)).fetchone() is None:
                 return
             db.execute(
-                "INSERT INTO job_files (job_id, bytes) VALUES (?1, ?2)"
-                " ON CONFLICT (job_id) DO UPDATE SET bytes = ?2",
+                "INSERT INTO job_files (job_id, bytes) VALUES (?, ?)"
+                " ON CONFLICT (job_id) DO UPDATE SET bytes = excluded.bytes",
                 (job_id, total),
             )
 
@@ -98,8 +103,10 @@ class Artifacts(Tables):
 
         Returns the digests whose files may go, or None when the job is not finished.
         """
-        with self._transaction() as db:
-            row = db.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        with self._transaction(ARTIFACTS) as db:
+            row = db.execute(
+                f"SELECT status FROM jobs WHERE id = ?{self._database.for_update}", (job_id,)
+            ).fetchone()
             if row is None or not JobStatus(row["status"]).finished:
                 return None
             digests = {

@@ -4,17 +4,21 @@ many owners hold it, counted once in the store's running total."""
 from __future__ import annotations
 
 import json
-import sqlite3
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
+from ...database import Connection, Row
 from ..models import JobStatus
 from .database import Tables
 from .rows import utc_now
 
-__all__ = ["AssetRecords", "AssetRow", "AssetUsage", "owner_assets"]
+__all__ = ["ASSETS", "AssetRecords", "AssetRow", "AssetUsage", "owner_assets"]
+
+#: The lock of every change to who holds which package: an owner's quota and a package's
+#: last owner span rows that no one row lock covers.
+ASSETS = "assets"
 
 
 @dataclass(frozen=True)
@@ -39,7 +43,7 @@ class AssetRow:
     created_at: datetime
 
 
-def _asset_row(row: sqlite3.Row) -> AssetRow:
+def _asset_row(row: Row) -> AssetRow:
     return AssetRow(
         row["id"],
         row["owner"],
@@ -49,11 +53,11 @@ def _asset_row(row: sqlite3.Row) -> AssetRow:
     )
 
 
-def owner_assets(db: sqlite3.Connection, owner: str) -> tuple[int, int]:
+def owner_assets(db: Connection, owner: str) -> tuple[int, int]:
     """How many assets ``owner`` holds, and their packages' bytes."""
     row = db.execute(
-        "SELECT COUNT(*), COALESCE(SUM(json_extract(document, '$.bytes')), 0)"
-        " FROM assets WHERE owner = ?",
+        "SELECT COUNT(*), COALESCE(SUM(p.bytes), 0)"
+        " FROM assets a JOIN asset_packages p ON p.id = a.id WHERE a.owner = ?",
         (owner,),
     ).fetchone()
     return int(row[0]), int(row[1])
@@ -76,7 +80,7 @@ class AssetRecords(Tables):
         in the same transaction, and raises to refuse it. None while the package's files are
         being removed (its last owner deleted it): its record would name files about to go.
         """
-        with self._transaction() as db:
+        with self._transaction(ASSETS) as db:
             if db.execute("SELECT 1 FROM assets_removing WHERE id = ?", (asset_id,)).fetchone():
                 return None
             mine = db.execute(
@@ -90,12 +94,12 @@ class AssetRecords(Tables):
                 ).fetchone()
                 check(AssetUsage(count, held, int(total), stored is not None))
             db.execute(
-                "INSERT OR IGNORE INTO asset_packages (id, bytes) VALUES (?, ?)",
+                "INSERT INTO asset_packages (id, bytes) VALUES (?, ?) ON CONFLICT DO NOTHING",
                 (asset_id, int(document.get("bytes", 0))),
             )
             db.execute(
-                "INSERT OR IGNORE INTO assets (id, owner, name, document, created_at)"
-                " VALUES (?, ?, ?, ?, ?)",
+                "INSERT INTO assets (id, owner, name, document, created_at)"
+                " VALUES (?, ?, ?, ?, ?) ON CONFLICT DO NOTHING",
                 (asset_id, owner, name, json.dumps(document), utc_now()),
             )
         found = self.get(asset_id, owner)
@@ -141,7 +145,7 @@ class AssetRecords(Tables):
             as being removed until :meth:`removed`, and no one may claim it meanwhile.
         """
         unfinished = [s.value for s in JobStatus if not s.finished]
-        with self._transaction() as db:
+        with self._transaction(ASSETS) as db:
             users = db.execute(
                 "SELECT COUNT(*) FROM jobs WHERE owner = ? AND scene = ? AND status IN"
                 f" ({', '.join('?' * len(unfinished))})",
@@ -152,11 +156,14 @@ class AssetRecords(Tables):
             db.execute("DELETE FROM assets WHERE id = ? AND owner = ?", (asset_id, owner))
             left = db.execute("SELECT COUNT(*) FROM assets WHERE id = ?", (asset_id,)).fetchone()
             if left[0] == 0:
-                db.execute("INSERT OR IGNORE INTO assets_removing (id) VALUES (?)", (asset_id,))
+                db.execute(
+                    "INSERT INTO assets_removing (id) VALUES (?) ON CONFLICT DO NOTHING",
+                    (asset_id,),
+                )
                 db.execute("DELETE FROM asset_packages WHERE id = ?", (asset_id,))
         return 0, left[0] == 0
 
     def removed(self, asset_id: str) -> None:
         """The package's files are gone: it may be uploaded again."""
-        with self._transaction() as db:
+        with self._transaction(ASSETS) as db:
             db.execute("DELETE FROM assets_removing WHERE id = ?", (asset_id,))

@@ -1,70 +1,40 @@
-"""The job state's SQLite file (WAL): opened and upgraded once, shared by every part of the
-store under one lock, each change of state one transaction."""
+"""The job state's database, brought to the current schema once, and what every part of the
+store works through: its connection, its lock and its transactions."""
 
 from __future__ import annotations
 
-import sqlite3
-import threading
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import AbstractContextManager, contextmanager
-from pathlib import Path
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from typing import Any
 
+from ...database import Connection, Database
 from .migrations import migrate
 from .rows import JOB_COLUMNS, JobRow, request_digest
-from .schema import SCHEMA, SCHEMA_VERSION
+from .schema import SCHEMA_VERSION, statements
 
-__all__ = ["Database", "JobTables", "Tables"]
+__all__ = ["JobTables", "Tables", "open_job_state"]
 
 
-class Database:
-    """One SQLite file, its lock, and transactions over it; safe to share between threads."""
+def open_job_state(database: Database, size_of: Callable[[str], int]) -> None:
+    """Make the job state's tables in ``database``, upgrading those an earlier version wrote.
 
-    def __init__(self, path: Path, size_of: Callable[[str], int]) -> None:
-        """Open (or make) the job state at ``path``, upgrading one an earlier version wrote.
+    ``size_of`` gives a stored artifact's size, for an upgrade from a version that did not
+    record it: required, so that no upgrade can count the store as empty by forgetting it.
 
-        ``size_of`` gives a stored artifact's size, for an upgrade from a version that did not
-        record it: required, so that no upgrade can count the store as empty by forgetting it.
-        """
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.connection = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
-        self.connection.row_factory = sqlite3.Row
-        self.lock = threading.RLock()
-        db = self.connection
-        with self.lock:
-            version = db.execute("PRAGMA user_version").fetchone()[0]
-            made = db.execute(
-                "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'jobs'"
-            ).fetchone()
-            if made:
-                version = migrate(db, version, request_digest, size_of)
-            if made and version != SCHEMA_VERSION:
-                raise RuntimeError(
-                    f"{path} holds job state of schema {version}, newer than this version's "
-                    f"{SCHEMA_VERSION}: upgrade arcball-render, or serve from a new --data-dir"
-                )
-            db.execute("PRAGMA journal_mode=WAL")
-            db.execute("PRAGMA foreign_keys=ON")
-            db.executescript(SCHEMA)
-            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-
-    def close(self) -> None:
-        """Checkpoint the write-ahead log and close the file."""
-        with self.lock:
-            self.connection.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-            self.connection.close()
-
-    @contextmanager
-    def transaction(self) -> Iterator[sqlite3.Connection]:
-        """The connection, inside ``BEGIN IMMEDIATE`` … ``COMMIT`` (rolled back on an error)."""
-        with self.lock:
-            self.connection.execute("BEGIN IMMEDIATE")
-            try:
-                yield self.connection
-            except BaseException:
-                self.connection.execute("ROLLBACK")
-                raise
-            self.connection.execute("COMMIT")
+    Raises
+    ------
+    RuntimeError
+        When a newer version wrote the state.
+    """
+    version = database.version()
+    if "jobs" in database.tables():
+        version = migrate(database, version, request_digest, size_of)
+        if version != SCHEMA_VERSION:
+            raise RuntimeError(
+                f"{database.name} holds job state of schema {version}, newer than this "
+                f"version's {SCHEMA_VERSION}: upgrade arcball-render, or use a new database"
+            )
+    database.run_script([*statements(database.dialect)], SCHEMA_VERSION)
 
 
 class Tables:
@@ -75,8 +45,8 @@ class Tables:
         self._db = database.connection
         self._lock = database.lock
 
-    def _transaction(self) -> AbstractContextManager[sqlite3.Connection]:
-        return self._database.transaction()
+    def _transaction(self, *locks: str) -> AbstractContextManager[Connection]:
+        return self._database.transaction(*locks)
 
 
 class JobTables(Tables):

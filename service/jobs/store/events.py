@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
-import sqlite3
 from typing import Any
 
-from .database import Database, JobTables
+from ...database import Connection, Database
+from .database import JobTables
 from .rows import EventRow
 
 __all__ = ["EventLog"]
@@ -38,10 +38,11 @@ class EventLog(JobTables):
         an event stream reads the log only when it has changed."""
         return self._marks.get(job_id, 0)
 
-    def _event(self, db: sqlite3.Connection, job_id: str, kind: str, data: dict[str, Any]) -> None:
+    def _event(self, db: Connection, job_id: str, kind: str, data: dict[str, Any]) -> None:
         self._marks[job_id] = self._marks.get(job_id, 0) + 1
         seq = db.execute(
-            "SELECT COALESCE(MAX(seq), 0) + 1 FROM events WHERE job_id = ?", (job_id,)
+            "UPDATE jobs SET event_seq = event_seq + 1 WHERE id = ? RETURNING event_seq",
+            (job_id,),
         ).fetchone()[0]
         db.execute(
             "INSERT INTO events (job_id, seq, type, data) VALUES (?, ?, ?, ?)",

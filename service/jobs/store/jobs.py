@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import json
-import sqlite3
 import uuid
 from datetime import datetime
 from typing import Any
 
+from ...database import Connection
 from ..models import JobKind, JobStatus
 from .events import EventLog
 from .rows import JobRow, NewJob, Usage, request_digest, scoped, utc_now
 
 __all__ = ["JobQueries"]
+
+
+def _key_lock(key: str | None) -> tuple[str, ...]:
+    """The lock that makes two nodes' submissions with one key look and make in turn."""
+    return () if key is None else (f"idempotency:{key}",)
 
 
 class JobQueries(EventLog):
@@ -31,7 +36,7 @@ class JobQueries(EventLog):
         """A new queued job of ``owner``, priced at ``frames``, or the one they already made
         with this idempotency key (and False)."""
         key = None if idempotency_key is None else scoped(owner, idempotency_key)
-        with self._transaction() as db:
+        with self._transaction(*_key_lock(key)) as db:
             if key is not None:
                 row = db.execute("SELECT id FROM jobs WHERE idempotency_key = ?", (key,)).fetchone()
                 if row is not None:
@@ -42,7 +47,7 @@ class JobQueries(EventLog):
 
     def _insert_job(
         self,
-        db: sqlite3.Connection,
+        db: Connection,
         job: NewJob,
         idempotency_key: str | None,
         batch_id: str | None,
@@ -91,7 +96,7 @@ class JobQueries(EventLog):
         """A batch of ``owner``'s turntable jobs made at once, or the one they already made
         with this key. Returns its id and whether it is new."""
         key = None if idempotency_key is None else scoped(owner, idempotency_key)
-        with self._transaction() as db:
+        with self._transaction(*_key_lock(key)) as db:
             if key is not None:
                 row = db.execute(
                     "SELECT id FROM batches WHERE idempotency_key = ?", (key,)
@@ -122,7 +127,7 @@ class JobQueries(EventLog):
         (None: anyone's). Both are one indexed lookup, so neither answers sooner."""
         with self._lock:
             row = self._db.execute(
-                "SELECT 1 FROM batches WHERE id = ?1 AND (?2 IS NULL OR owner = ?2)",
+                "SELECT 1 FROM batches WHERE id = ? AND owner = COALESCE(?, owner)",
                 (batch_id, owner),
             ).fetchone()
             if row is None:
@@ -175,11 +180,14 @@ class JobQueries(EventLog):
         ``since``."""
         with self._lock:
             row = self._db.execute(
-                "SELECT SUM(status = 'queued') AS queued, SUM(status = 'running') AS running,"
-                " SUM(CASE WHEN created_at >= ?2 THEN frames_asked ELSE 0 END) AS frames,"
-                " MIN(CASE WHEN created_at >= ?2 THEN created_at END) AS oldest"
-                " FROM jobs WHERE owner = ?1",
-                (owner, since.isoformat()),
+                "SELECT SUM(CASE WHEN status = 'queued' THEN 1 ELSE 0 END) AS queued,"
+                " SUM(CASE WHEN status = 'running' THEN 1 ELSE 0 END) AS running,"
+                " SUM(CASE WHEN created_at >= ? THEN frames_asked ELSE 0 END) AS frames,"
+                " MIN(CASE WHEN created_at >= ? THEN created_at END) AS oldest"
+                " FROM jobs WHERE owner = ?",
+                (since.isoformat(), since.isoformat(), owner),
             ).fetchone()
         oldest = None if row["oldest"] is None else datetime.fromisoformat(row["oldest"])
-        return Usage(row["queued"] or 0, row["running"] or 0, row["frames"] or 0, oldest)
+        return Usage(
+            int(row["queued"] or 0), int(row["running"] or 0), int(row["frames"] or 0), oldest
+        )

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import sqlite3
 from collections.abc import Sequence
 
+from ...database import Connection
 from ..models import FrameStatus, JobStatus
-from .artifacts import count_sizes, unreferenced
+from .artifacts import ARTIFACTS, count_sizes, unreferenced
 from .events import EventLog
 from .rows import FrameRow, JobRow, StoredFrame, utc_now
 
@@ -28,7 +28,7 @@ class JobLifecycle(EventLog):
         with self._transaction() as db:
             row = db.execute(
                 f"SELECT id FROM jobs WHERE status = 'queued'{quota}"
-                " ORDER BY priority DESC, created_at LIMIT 1"
+                f" ORDER BY priority DESC, created_at LIMIT 1{self._database.skip_locked}"
             ).fetchone()
             if row is None:
                 return None
@@ -52,9 +52,7 @@ class JobLifecycle(EventLog):
         with self._transaction() as db:
             self._back_to_queue(db, job_id, "requeued: the service stopped", "stop")
 
-    def _back_to_queue(
-        self, db: sqlite3.Connection, job_id: str, activity: str, reason: str
-    ) -> None:
+    def _back_to_queue(self, db: Connection, job_id: str, activity: str, reason: str) -> None:
         db.execute(
             "UPDATE jobs SET status = 'queued', activity = ?, updated_at = ? WHERE id = ?",
             (activity, utc_now(), job_id),
@@ -63,7 +61,7 @@ class JobLifecycle(EventLog):
         self._event(db, job_id, "status", {"status": "queued", "reason": reason})
 
     @staticmethod
-    def _release(db: sqlite3.Connection, job_id: str) -> None:
+    def _release(db: Connection, job_id: str) -> None:
         db.execute(
             "UPDATE frames SET status = 'pending' WHERE job_id = ? AND status = 'running'",
             (job_id,),
@@ -73,7 +71,8 @@ class JobLifecycle(EventLog):
         """Record that a job's keyframes and USD are written and it has ``count`` frames."""
         with self._transaction() as db:
             db.executemany(
-                "INSERT OR IGNORE INTO frames (job_id, idx, status) VALUES (?, ?, 'pending')",
+                "INSERT INTO frames (job_id, idx, status) VALUES (?, ?, 'pending')"
+                " ON CONFLICT DO NOTHING",
                 [(job_id, i) for i in range(count)],
             )
             db.execute(
@@ -112,7 +111,9 @@ class JobLifecycle(EventLog):
     def frames_started(self, job_id: str, indices: Sequence[int]) -> None:
         """A worker began rendering these frames: one more attempt each."""
         with self._transaction() as db:
-            running = db.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            running = db.execute(
+                f"SELECT status FROM jobs WHERE id = ?{self._database.for_update}", (job_id,)
+            ).fetchone()
             # A start reported after its chunk's result, or after a cancel, changes no status.
             status = "CASE WHEN status = 'pending' THEN 'running' ELSE status END"
             if running is None or running["status"] != "running":
@@ -126,10 +127,10 @@ class JobLifecycle(EventLog):
     def frame_done(self, job_id: str, frame: StoredFrame) -> list[str]:
         """A frame is rendered and its artifacts are in the store.
 
-        Returns the digests of the draft it replaces that no frame names any more (their
-        files may go).
+        Returns the digests that no frame names any more (their files may go): the draft's it
+        replaces, or this result's own when the frame was done already.
         """
-        with self._transaction() as db:
+        with self._transaction(ARTIFACTS) as db:
             count_sizes(db, frame)
             draft = db.execute(
                 "SELECT exr, png, thumb FROM frames WHERE job_id = ? AND idx = ?"
@@ -159,6 +160,8 @@ class JobLifecycle(EventLog):
                 {"frame": frame.index, "frames_done": done, "frames_total": total},
             )
             replaced = {d for d in (draft or ()) if d} - set(frame.sizes)
+            if not changed:  # a retried chunk's second result: what it alone names goes
+                replaced |= set(frame.sizes)
             orphans = unreferenced(db, replaced)
             db.executemany("DELETE FROM artifacts WHERE digest = ?", [(d,) for d in orphans])
         return orphans
@@ -166,7 +169,7 @@ class JobLifecycle(EventLog):
     def frame_draft(self, job_id: str, frame: StoredFrame) -> None:
         """A progressive job's draft of a frame is in the store: its files are the frame's
         until the final one comes (a frame already done keeps its own)."""
-        with self._transaction() as db:
+        with self._transaction(ARTIFACTS) as db:
             changed = db.execute(
                 "UPDATE frames SET exr = ?, png = ?, thumb = ?, spp = ?, noise = ?,"
                 " version = 'draft' WHERE job_id = ? AND idx = ? AND version IS NULL",
@@ -227,7 +230,9 @@ class JobLifecycle(EventLog):
         """Cancel a queued job at once; ask a running one to stop. None if it has finished."""
         now = utc_now()
         with self._transaction() as db:
-            row = db.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            row = db.execute(
+                f"SELECT status FROM jobs WHERE id = ?{self._database.for_update}", (job_id,)
+            ).fetchone()
             if row is None or JobStatus(row["status"]).finished:
                 return None
             if row["status"] == "queued":

@@ -5,15 +5,19 @@ Each upgrade is one transaction, so an interrupted one leaves the file as it was
 thumbnails and no table of the stored artifacts' sizes. Schema 2 (before accounts) had no
 owners: its jobs and batches become the ``anonymous`` owner's, as jobs made with auth off are,
 and its idempotency keys theirs. Schema 3 kept no frame's samples and noise, schema 4 no frame's
-version (drafts came with schema 5).
+version (drafts came with schema 5), schema 5 no job's last event number.
+
+The versions before 5 were SQLite's alone; a PostgreSQL database is made at 6 or later, and
+every upgrade from 6 on is written for both backends.
 """
 
 from __future__ import annotations
 
 import json
-import sqlite3
 from collections.abc import Callable
 from typing import Any
+
+from ...database import Connection, Database
 
 __all__ = ["migrate"]
 
@@ -33,7 +37,7 @@ _FROM_0 = [
 
 
 def _from_0(
-    db: sqlite3.Connection,
+    db: Connection,
     digest: Callable[[dict[str, Any]], str],
     size_of: Callable[[str], int],
 ) -> None:
@@ -64,7 +68,7 @@ _FROM_2 = [
 
 
 def _from_2(
-    db: sqlite3.Connection,
+    db: Connection,
     digest: Callable[[dict[str, Any]], str],
     size_of: Callable[[str], int],
 ) -> None:
@@ -73,7 +77,7 @@ def _from_2(
 
 
 def _from_3(
-    db: sqlite3.Connection,
+    db: Connection,
     digest: Callable[[dict[str, Any]], str],
     size_of: Callable[[str], int],
 ) -> None:
@@ -82,7 +86,7 @@ def _from_3(
 
 
 def _from_4(
-    db: sqlite3.Connection,
+    db: Connection,
     digest: Callable[[dict[str, Any]], str],
     size_of: Callable[[str], int],
 ) -> None:
@@ -90,29 +94,42 @@ def _from_4(
     db.execute("UPDATE frames SET version = 'final' WHERE status = 'done'")
 
 
-_UPGRADES = {0: (_from_0, 2), 2: (_from_2, 3), 3: (_from_3, 4), 4: (_from_4, 5)}
+def _from_5(
+    db: Connection,
+    digest: Callable[[dict[str, Any]], str],
+    size_of: Callable[[str], int],
+) -> None:
+    db.execute("ALTER TABLE jobs ADD COLUMN event_seq BIGINT NOT NULL DEFAULT 0")
+    db.execute(
+        "UPDATE jobs SET event_seq ="
+        " (SELECT COALESCE(MAX(seq), 0) FROM events e WHERE e.job_id = jobs.id)"
+    )
+
+
+_UPGRADES = {
+    0: (_from_0, 2),
+    2: (_from_2, 3),
+    3: (_from_3, 4),
+    4: (_from_4, 5),
+    5: (_from_5, 6),
+}
 
 
 def migrate(
-    db: sqlite3.Connection,
+    database: Database,
     version: int,
     digest: Callable[[dict[str, Any]], str],
     size_of: Callable[[str], int],
 ) -> int:
-    """Upgrade ``db`` (in autocommit mode) from schema ``version``; returns the new version.
+    """Upgrade ``database`` from schema ``version``; returns the new version.
 
     ``digest`` hashes a stored request as new ones are hashed; ``size_of`` gives the size in
     bytes of a stored artifact.
     """
     while version in _UPGRADES:
         upgrade, target = _UPGRADES[version]
-        db.execute("BEGIN IMMEDIATE")
-        try:
+        with database.transaction("schema") as db:
             upgrade(db, digest, size_of)
-            db.execute(f"PRAGMA user_version = {target}")
-        except BaseException:
-            db.execute("ROLLBACK")
-            raise
-        db.execute("COMMIT")
+            database.set_version(target)
         version = target
     return version

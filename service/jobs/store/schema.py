@@ -1,10 +1,17 @@
-"""The job state's tables (SQLite), made when missing: one script, run at every open."""
+"""The job state's tables, made when missing: one set of statements, run at every open.
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION"]
+The tables are written once, in types both backends read alike (``BIGINT``, ``DOUBLE
+PRECISION``, ``TEXT``). What differs is how the running total of stored bytes is kept (each
+backend's triggers) and the ``rowid`` that orders a batch's jobs (SQLite has one of its own).
+"""
 
-SCHEMA_VERSION = 5
+from __future__ import annotations
 
-SCHEMA = """CREATE TABLE IF NOT EXISTS batches (
+__all__ = ["SCHEMA_VERSION", "statements"]
+
+SCHEMA_VERSION = 6
+
+_TABLES = """CREATE TABLE IF NOT EXISTS batches (
     id TEXT PRIMARY KEY,
     idempotency_key TEXT UNIQUE,
     request TEXT NOT NULL,
@@ -13,18 +20,18 @@ SCHEMA = """CREATE TABLE IF NOT EXISTS batches (
     owner TEXT NOT NULL DEFAULT 'anonymous'
 );
 CREATE TABLE IF NOT EXISTS jobs (
-    id TEXT PRIMARY KEY,
+    id TEXT PRIMARY KEY,{rowid}
     kind TEXT NOT NULL,
     status TEXT NOT NULL,
-    cancel_requested INTEGER NOT NULL DEFAULT 0,
+    cancel_requested BIGINT NOT NULL DEFAULT 0,
     scene TEXT NOT NULL,
-    priority INTEGER NOT NULL,
+    priority BIGINT NOT NULL,
     request TEXT NOT NULL,
     request_sha256 TEXT NOT NULL,
     idempotency_key TEXT UNIQUE,
-    prepared INTEGER NOT NULL DEFAULT 0,
-    frames_total INTEGER NOT NULL DEFAULT 0,
-    frames_done INTEGER NOT NULL DEFAULT 0,
+    prepared BIGINT NOT NULL DEFAULT 0,
+    frames_total BIGINT NOT NULL DEFAULT 0,
+    frames_done BIGINT NOT NULL DEFAULT 0,
     activity TEXT NOT NULL DEFAULT '',
     error TEXT,
     created_at TEXT NOT NULL,
@@ -32,7 +39,10 @@ CREATE TABLE IF NOT EXISTS jobs (
     finished_at TEXT,
     batch_id TEXT REFERENCES batches(id),
     owner TEXT NOT NULL DEFAULT 'anonymous',
-    frames_asked INTEGER NOT NULL DEFAULT 0
+    frames_asked BIGINT NOT NULL DEFAULT 0,
+    -- The last event's number: taken with the job's row lock, so that two nodes writing
+    -- events for one job never number two alike.
+    event_seq BIGINT NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_queue ON jobs (status, priority DESC, created_at);
 CREATE INDEX IF NOT EXISTS jobs_finished ON jobs (finished_at);
@@ -41,15 +51,15 @@ CREATE INDEX IF NOT EXISTS jobs_owner ON jobs (owner, status);
 CREATE INDEX IF NOT EXISTS jobs_owner_created ON jobs (owner, created_at);
 CREATE TABLE IF NOT EXISTS frames (
     job_id TEXT NOT NULL REFERENCES jobs(id),
-    idx INTEGER NOT NULL,
+    idx BIGINT NOT NULL,
     status TEXT NOT NULL,
-    attempts INTEGER NOT NULL DEFAULT 0,
+    attempts BIGINT NOT NULL DEFAULT 0,
     exr TEXT,
     png TEXT,
     thumb TEXT,
     error TEXT,
-    spp INTEGER,
-    noise REAL,
+    spp BIGINT,
+    noise DOUBLE PRECISION,
     version TEXT,
     PRIMARY KEY (job_id, idx)
 );
@@ -58,18 +68,15 @@ CREATE INDEX IF NOT EXISTS frames_png ON frames (png);
 CREATE INDEX IF NOT EXISTS frames_thumb ON frames (thumb);
 CREATE TABLE IF NOT EXISTS artifacts (
     digest TEXT PRIMARY KEY,
-    bytes INTEGER NOT NULL
+    bytes BIGINT NOT NULL
 );
 -- The store's size as a running total: a submission reads it, and a SUM would grow with it.
 CREATE TABLE IF NOT EXISTS totals (
-    id INTEGER PRIMARY KEY CHECK (id = 0),
-    stored_bytes INTEGER NOT NULL
+    id BIGINT PRIMARY KEY CHECK (id = 0),
+    stored_bytes BIGINT NOT NULL
 );
-INSERT OR IGNORE INTO totals SELECT 0, COALESCE(SUM(bytes), 0) FROM artifacts;
-CREATE TRIGGER IF NOT EXISTS artifact_stored AFTER INSERT ON artifacts
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
-CREATE TRIGGER IF NOT EXISTS artifact_removed AFTER DELETE ON artifacts
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
+INSERT INTO totals (id, stored_bytes) SELECT 0, COALESCE(SUM(bytes), 0) FROM artifacts
+    WHERE true ON CONFLICT DO NOTHING;
 -- Uploaded models, one row per owner: the same bytes from two owners are one package.
 CREATE TABLE IF NOT EXISTS assets (
     id TEXT NOT NULL,
@@ -86,26 +93,67 @@ CREATE TABLE IF NOT EXISTS assets_removing (id TEXT PRIMARY KEY);
 -- Bytes the store holds beside the frames, counted in the running total with them: each
 -- job's own files (its USD, previews, comparison sheet, dataset) and each asset package
 -- (once, however many owners hold it).
-CREATE TABLE IF NOT EXISTS job_files (job_id TEXT PRIMARY KEY, bytes INTEGER NOT NULL);
-CREATE TABLE IF NOT EXISTS asset_packages (id TEXT PRIMARY KEY, bytes INTEGER NOT NULL);
-CREATE TRIGGER IF NOT EXISTS job_files_added AFTER INSERT ON job_files
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
-CREATE TRIGGER IF NOT EXISTS job_files_changed AFTER UPDATE ON job_files
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes - OLD.bytes; END;
-CREATE TRIGGER IF NOT EXISTS job_files_removed AFTER DELETE ON job_files
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
-CREATE TRIGGER IF NOT EXISTS asset_package_added AFTER INSERT ON asset_packages
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END;
-CREATE TRIGGER IF NOT EXISTS asset_package_removed AFTER DELETE ON asset_packages
-    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END;
--- Packages recorded before they were counted are counted once, when this runs first.
-INSERT OR IGNORE INTO asset_packages
-    SELECT id, MAX(json_extract(document, '$.bytes')) FROM assets GROUP BY id;
+CREATE TABLE IF NOT EXISTS job_files (job_id TEXT PRIMARY KEY, bytes BIGINT NOT NULL);
+CREATE TABLE IF NOT EXISTS asset_packages (id TEXT PRIMARY KEY, bytes BIGINT NOT NULL);
 CREATE TABLE IF NOT EXISTS events (
     job_id TEXT NOT NULL REFERENCES jobs(id),
-    seq INTEGER NOT NULL,
+    seq BIGINT NOT NULL,
     type TEXT NOT NULL,
     data TEXT NOT NULL,
     PRIMARY KEY (job_id, seq)
 );
-"""
+-- Which node runs the jobs: the holder of a lease it renews (service.jobs.leader).
+CREATE TABLE IF NOT EXISTS leases (
+    name TEXT PRIMARY KEY,
+    holder TEXT NOT NULL,
+    expires_at DOUBLE PRECISION NOT NULL,
+    term BIGINT NOT NULL
+)"""
+
+_SQLITE_COUNTING = [
+    """CREATE TRIGGER IF NOT EXISTS artifact_stored AFTER INSERT ON artifacts
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END""",
+    """CREATE TRIGGER IF NOT EXISTS artifact_removed AFTER DELETE ON artifacts
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END""",
+    """CREATE TRIGGER IF NOT EXISTS job_files_added AFTER INSERT ON job_files
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END""",
+    """CREATE TRIGGER IF NOT EXISTS job_files_changed AFTER UPDATE ON job_files
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes - OLD.bytes; END""",
+    """CREATE TRIGGER IF NOT EXISTS job_files_removed AFTER DELETE ON job_files
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END""",
+    """CREATE TRIGGER IF NOT EXISTS asset_package_added AFTER INSERT ON asset_packages
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes; END""",
+    """CREATE TRIGGER IF NOT EXISTS asset_package_removed AFTER DELETE ON asset_packages
+    BEGIN UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes; END""",
+    # Packages recorded before they were counted are counted once, when this runs first.
+    """INSERT OR IGNORE INTO asset_packages
+    SELECT id, MAX(json_extract(document, '$.bytes')) FROM assets GROUP BY id""",
+]
+
+_POSTGRES_COUNTING = [
+    """CREATE OR REPLACE FUNCTION count_stored_bytes() RETURNS trigger AS $$
+BEGIN
+    IF TG_OP = 'INSERT' THEN
+        UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes;
+    ELSIF TG_OP = 'UPDATE' THEN
+        UPDATE totals SET stored_bytes = stored_bytes + NEW.bytes - OLD.bytes;
+    ELSE
+        UPDATE totals SET stored_bytes = stored_bytes - OLD.bytes;
+    END IF;
+    RETURN NULL;
+END $$ LANGUAGE plpgsql""",
+    *(
+        f"""CREATE OR REPLACE TRIGGER {table}_counted
+    AFTER INSERT OR UPDATE OR DELETE ON {table}
+    FOR EACH ROW EXECUTE FUNCTION count_stored_bytes()"""
+        for table in ("artifacts", "job_files", "asset_packages")
+    ),
+]
+
+
+def statements(dialect: str) -> list[str]:
+    """The statements that make the current schema where it is missing, for ``dialect``
+    (``"sqlite"`` or ``"postgresql"``)."""
+    postgres = dialect == "postgresql"
+    tables = _TABLES.format(rowid="\n    rowid BIGSERIAL," if postgres else "")
+    return [*tables.split(";\n"), *(_POSTGRES_COUNTING if postgres else _SQLITE_COUNTING)]
