@@ -16,6 +16,7 @@ from ..accounts import RateLimiter, TokenStore
 from ..database import open_database
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.assets import AssetLibrary, AssetQuota
+from ..jobs.leader import Leadership, Lease
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
 from ..jobs.store import JobStore
@@ -107,6 +108,7 @@ def create_app(settings: Settings) -> FastAPI:
             notifier.job_ended,
             RunnerMetrics(registry),
         )
+        leadership = Leadership(Lease(database, settings.node_name()), runner)
         rate = settings.limits.max_requests_per_minute
         limiter = RateLimiter(rate) if rate else None
         streams = EventStreams(
@@ -117,6 +119,7 @@ def create_app(settings: Settings) -> FastAPI:
             store,
             artifacts,
             runner,
+            leadership,
             retention,
             tokens,
             library,
@@ -127,13 +130,13 @@ def create_app(settings: Settings) -> FastAPI:
         registry.register(ServiceGauges(state))
         app.state.arcball = state
         notifier.start()
-        runner.start()
+        leadership.start()
         try:
             yield
         finally:
             # Running jobs go back to the queue before the cluster goes away, so their
             # outstanding chunks end as canceled rather than as failed.
-            runner.stop()
+            leadership.stop()
             notifier.stop()
             client.close()
             if cluster is not None:

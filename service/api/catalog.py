@@ -12,6 +12,7 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, Field
 
 from ..accounts.quotas import DAY
+from ..database import DatabaseUnavailableError
 from ..jobs.admission import AdmissionError, Limits, admit_drag
 from ..jobs.models import JobStatus
 from ..motion import (
@@ -49,12 +50,17 @@ router = APIRouter()
 
 @health.get("/healthz", tags=["service"])
 def healthz(state: State) -> dict[str, Any]:
-    """Whether the service is up (``ok``) or stopping, its queue, workers and stored bytes."""
+    """Whether the service is up (``ok``) or stopping, its queue, workers and stored bytes
+    (the last two null while the job database does not answer: ``/readyz`` says so)."""
+    try:
+        queued, stored = state.store.count(JobStatus.queued), state.store.stored_bytes()
+    except DatabaseUnavailableError:  # the process is alive all the same
+        queued = stored = None
     return {
         "status": "stopping" if state.stopping else "ok",
-        "queued": state.store.count(JobStatus.queued),
+        "queued": queued,
         "workers": state.runner.worker_count(),
-        "store_bytes": state.store.stored_bytes(),
+        "store_bytes": stored,
     }
 
 

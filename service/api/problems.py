@@ -16,6 +16,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from ..accounts import QuotaError
+from ..database import DatabaseUnavailableError
 from ..jobs.admission import AdmissionError, CapacityError
 
 __all__ = [
@@ -64,8 +65,8 @@ _MEANINGS = {
     416: "The Range is outside the file.",
     422: "A value is invalid or over a limit; errors name each field.",
     429: "Over a quota or the request rate of the caller; see Retry-After.",
-    503: "The queue is full, the service is stopping, or (/readyz) a dependency it needs does "
-    "not answer; see Retry-After.",
+    503: "The queue is full, the service is stopping, the job database does not answer (no "
+    "change was made), or (/readyz) a dependency it needs does not answer; see Retry-After.",
     507: "The store is at max_store_bytes; delete finished jobs or assets.",
 }
 
@@ -154,6 +155,11 @@ def install_problem_handlers(app: FastAPI) -> None:
             return problem_response(422, str(exc), request.url.path)
         headers = {"Retry-After": str(exc.retry_after)}
         return problem_response(429, str(exc), request.url.path, headers=headers)
+
+    @app.exception_handler(DatabaseUnavailableError)
+    async def _no_database(request: Request, exc: DatabaseUnavailableError) -> JSONResponse:
+        headers = {"Retry-After": "5"}
+        return problem_response(503, f"{exc}: try again", request.url.path, headers=headers)
 
     @app.exception_handler(CapacityError)
     async def _full(request: Request, exc: CapacityError) -> JSONResponse:

@@ -89,7 +89,8 @@ async def run_priced(work: Callable[[], T], units: float) -> T:
 
 
 def install_openapi(app: FastAPI) -> None:
-    """Make ``app.openapi`` add the models cited by reference to the document's components."""
+    """Make ``app.openapi`` add the models cited by reference to the document's components,
+    and the 503 of a job database that does not answer to every route of the API."""
     plain = app.openapi
 
     def openapi() -> dict[str, Any]:

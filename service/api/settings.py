@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +45,8 @@ class Settings:
     database : str or None
         The job database: ``postgresql://USER@HOST:PORT/DB``, shared by every API node;
         None: ``data_dir/jobs.sqlite3``.
+    node : str or None
+        This node's name in the metrics and the logs; None: the host's name.
     store : str or None
         Where artifacts live: a folder or ``s3://bucket/prefix``; None: ``data_dir``. The
         store holds ``artifacts/`` (frames by content) and ``jobs/ID/`` (USD, keyframes,
@@ -75,6 +78,7 @@ class Settings:
 
     data_dir: Path = Path("data")
     database: str | None = None
+    node: str | None = None
     store: str | None = None
     s3_endpoint: str | None = None
     s3_region: str | None = None
@@ -88,6 +92,9 @@ class Settings:
     webhook_hosts: tuple[str, ...] = ()
     retention_days: float | None = None
     limits: Limits = field(default_factory=Limits)
+
+    def node_name(self) -> str:
+        return self.node or socket.gethostname()
 
     def database_spec(self) -> str | Path:
         return self.database or self.data_dir / "jobs.sqlite3"

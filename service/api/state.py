@@ -12,6 +12,7 @@ from prometheus_client import CollectorRegistry
 from ..accounts import ANONYMOUS, Principal, RateLimiter, TokenStore
 from ..jobs.artifacts import JobArtifacts
 from ..jobs.assets import AssetLibrary
+from ..jobs.leader import Leadership
 from ..jobs.readers import JobReaders
 from ..jobs.retention import Retention
 from ..jobs.runner import JobRunner
@@ -41,6 +42,7 @@ class AppState:
     store: JobStore
     artifacts: JobArtifacts
     runner: JobRunner
+    leadership: Leadership
     retention: Retention
     tokens: TokenStore
     assets: AssetLibrary

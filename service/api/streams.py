@@ -2,7 +2,8 @@
 
 An open stream costs a socket and a task, never a core: it reads the job's log only when
 the store says the log has changed (:meth:`~service.jobs.store.JobStore.event_mark`), and
-at least every few seconds otherwise. Streams are counted per owner and in all, and each
+at least every few seconds otherwise (twice a second when other nodes share the database:
+their writes leave no mark here). Streams are counted per owner and in all, and each
 one asks every few seconds whether the token that opened it still stands: a revoked token's
 streams end with a ``revoked`` event.
 """
@@ -26,6 +27,8 @@ _IDLE_S = 0.25
 # How often a stream reads the log even though this process wrote nothing to it, and asks
 # whether its token still stands.
 _RECHECK_S = 5.0
+# How often it reads a log that other nodes write to (a database they share).
+_SHARED_POLL_S = 0.5
 
 
 class EventStreams:
@@ -95,6 +98,8 @@ async def event_stream(
     given back when the stream ends, however it ends.
     """
     seq, mark, checked = after, -1, time.monotonic()
+    poll = _SHARED_POLL_S if state.store.database.shared else _RECHECK_S
+    read = checked
     try:
         while True:
             now = time.monotonic()
@@ -105,9 +110,9 @@ async def event_stream(
                     yield _sse(seq, "revoked", {"reason": "the token was revoked"})
                     return
             current = state.store.event_mark(job_id)
-            if current != mark or recheck:
-                mark = current
-                # The store is SQLite: read it on a worker thread, never on the event loop.
+            if current != mark or recheck or now - read >= poll:
+                mark, read = current, now
+                # The store blocks: read it on a worker thread, never on the event loop.
                 events, over = await asyncio.to_thread(_next_events, state, job_id, seq)
                 for event in events:
                     seq = event.seq

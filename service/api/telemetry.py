@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextvars
 import re
 import secrets
-import socket
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -98,9 +97,9 @@ class RequestTelemetry:
 class ServiceGauges(Collector):
     """What is read at each scrape: jobs by status, the queue, workers, bytes, the leader."""
 
-    def __init__(self, state: AppState, node: str | None = None) -> None:
+    def __init__(self, state: AppState) -> None:
         self.state = state
-        self.node = node or socket.gethostname()
+        self.node = state.settings.node_name()
 
     def collect(self) -> Iterator[Metric]:
         store, runner = self.state.store, self.state.runner
@@ -115,11 +114,10 @@ class ServiceGauges(Collector):
         yield GaugeMetricFamily("arcball_workers", "Dask workers connected.", value=workers)
         stored = store.stored_bytes()
         yield GaugeMetricFamily("arcball_store_bytes", "Bytes the store holds.", value=stored)
-        # One node runs the queue today; the label says which, for when there are several.
         leader = GaugeMetricFamily(
-            "arcball_leader", "1 on the node that runs the queue.", labels=["node"]
+            "arcball_leader", "1 on the node that runs the queue, 0 on the others.", labels=["node"]
         )
-        leader.add_metric([self.node], 1.0)
+        leader.add_metric([self.node], 1.0 if self.state.leadership.leading else 0.0)
         yield leader
 
 

@@ -52,6 +52,12 @@ def serve(
             "(a password from PGPASSWORD or ~/.pgpass); default: --data-dir/jobs.sqlite3.",
         ),
     ] = None,
+    node: Annotated[
+        str | None,
+        typer.Option(
+            envvar="ARCBALL_NODE", help="This node's name in the metrics; default: the host name."
+        ),
+    ] = None,
     store: Annotated[
         str | None,
         typer.Option(
@@ -149,6 +155,7 @@ def serve(
     settings = Settings(
         data_dir=data_dir,
         database=database,
+        node=node,
         store=store,
         s3_endpoint=s3_endpoint,
         s3_region=s3_region,

@@ -54,6 +54,8 @@ class Database(ABC):
         through this process's own bookkeeping.
     name : str
         Where it is, for messages (a server's URL without its password).
+    now : str
+        An SQL expression of the database's clock, in POSIX seconds.
     for_update, skip_locked : str
         What ends a ``SELECT`` in a transaction to lock the rows it reads until the end (and
         to pass over those another transaction holds). SQLite needs neither: one writer at a
@@ -62,6 +64,7 @@ class Database(ABC):
 
     dialect = ""
     shared = False
+    now = ""
     for_update = ""
     skip_locked = ""
 

@@ -141,6 +141,7 @@ class PostgresDatabase(Database):
     """
 
     dialect = "postgresql"
+    now = "EXTRACT(EPOCH FROM clock_timestamp())"
     shared = True
     for_update = " FOR UPDATE"
     skip_locked = " FOR UPDATE SKIP LOCKED"

@@ -21,6 +21,7 @@ class SqliteDatabase(Database):
     """
 
     dialect = "sqlite"
+    now = "(julianday('now') - 2440587.5) * 86400.0"
 
     def __init__(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -7,11 +7,17 @@ job has been quiet for :data:`LATE_SWEEP_S`: by then its last chunk has finished
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Iterable
 
-__all__ = ["LATE_SWEEP_S", "LateFiles"]
+from ..storage import ContentStore
+from .store import JobStore
+
+__all__ = ["LATE_SWEEP_S", "LateFiles", "sweep_unrecorded"]
+
+log = logging.getLogger(__name__)
 
 #: Seconds after a job's last announcement before what it announced is swept.
 LATE_SWEEP_S = 5.0
@@ -36,3 +42,22 @@ class LateFiles:
         with self._lock:
             quiet = [job for job, (last, _) in self._jobs.items() if now - last > LATE_SWEEP_S]
             return set().union(*(self._jobs.pop(job)[1] for job in quiet))
+
+    def sweep(self, store: JobStore, frames: ContentStore, keep: set[str]) -> None:
+        """Remove what is :meth:`due` that no frame names and ``keep`` (running jobs'
+        chunks' files) does not hold."""
+        digests = self.due() - keep
+        orphans = store.unreferenced(digests) if digests else []
+        if orphans:
+            frames.remove(orphans)
+            log.info("removed %d frame file(s) stored by chunks of ended jobs", len(orphans))
+
+
+def sweep_unrecorded(store: JobStore, frames: ContentStore) -> None:
+    """After a crash: remove frames stored since the oldest unfinished job began that no
+    record names (the chunk that stored them never reported)."""
+    began = store.oldest_unfinished()
+    if began is not None:
+        swept = frames.sweep(store.referenced_digests(), began - 1.0)
+        if swept:
+            log.info("removed %d unrecorded frame file(s)", swept)

@@ -11,6 +11,7 @@ Restart safety. A job's keyframes and USD are published to the store whole and c
 stored and recorded; previews are remade until the job is marked succeeded. A crash at any
 point resumes where the record says, and a stop (:meth:`JobRunner.request_stop`) puts the
 running jobs back in the queue with their frames kept.
+The node that leads (:mod:`.leader`) calls the runner's turns.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from distributed import Client, Future, wait
 from prometheus_client import CollectorRegistry
 
 from ..analysis.compare import COMPARISON_SHEET, comparison_frames
+from ..database import DatabaseUnavailableError
 from ..render.presets import draft_options
 from ..storage import StoreSpec
 from ..usd import resolve_scene
@@ -35,7 +37,7 @@ from .admission import Limits
 from .artifacts import JobArtifacts
 from .assets import AssetLibrary, asset_id_of
 from .failpoints import failpoint
-from .late import LateFiles
+from .late import LateFiles, sweep_unrecorded
 from .models import FrameStatus, JobCreate, JobStatus
 from .retention import Retention
 from .running import Chunk, RunningJob, plan_chunks, stored_frame, task_options
@@ -106,17 +108,22 @@ class JobRunner:
         self._running: dict[str, RunningJob] = {}
         self._late = LateFiles()
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="job-runner", daemon=True)
         self._slots = (0.0, 1)
+        self._next_retention = 0.0
 
-    def start(self) -> None:
-        self.store.requeue_running()
-        shutil.rmtree(self.staging_dir, ignore_errors=True)
-        self._sweep_unrecorded()
-        self.retention.tick()
+    def subscribe(self) -> None:
+        """Hear from the workers of chunks starting and of files being stored."""
         self.client.subscribe_topic(CHUNK_STARTED, self._chunk_started)
         self.client.subscribe_topic(FRAMES_STORING, self._frames_storing)
-        self._thread.start()
+
+    def begin_term(self) -> None:
+        """Begin running the queue (at start, or on taking the lead): jobs left running go
+        back to the queue, and frames no record names go."""
+        self.store.requeue_running()
+        shutil.rmtree(self.staging_dir, ignore_errors=True)
+        sweep_unrecorded(self.store, self.artifacts.frames)
+        self.retention.tick()
+        self._next_retention = time.monotonic() + RETENTION_EVERY_S
 
     def _chunk_started(self, event: tuple[float, dict[str, Any]]) -> None:
         _, message = event
@@ -134,38 +141,17 @@ class JobRunner:
             return
         self._late.add(message["job"], message["digests"])
 
-    def _sweep_late(self) -> None:
-        """Remove what chunks of ended jobs stored after their job's sweep, once they are done."""
-        digests = self._late.due()
-        if not digests:
-            return
-        digests -= set().union(*(r.stored for r in list(self._running.values())))
-        orphans = self.store.unreferenced(digests)
-        if orphans:
-            self.artifacts.frames.remove(orphans)
-            log.info("removed %d frame file(s) stored by chunks of ended jobs", len(orphans))
-
-    def _sweep_unrecorded(self) -> None:
-        """After a crash: remove frames stored since the oldest unfinished job began that no
-        record names (the chunk that stored them never reported)."""
-        began = self.store.oldest_unfinished()
-        if began is not None:
-            swept = self.artifacts.frames.sweep(self.store.referenced_digests(), began - 1.0)
-            if swept:
-                log.info("removed %d unrecorded frame file(s)", swept)
-
     def request_stop(self) -> None:
         """Stop soon: running jobs' outstanding chunks are canceled and they are requeued."""
         self._stop.set()
 
-    def stop(self, timeout: float = 30.0) -> None:
-        """Stop and wait for the running jobs to be put back."""
-        self._stop.set()
-        self._thread.join(timeout=timeout)
-
     @property
     def stopping(self) -> bool:
         return self._stop.is_set()
+
+    def wait(self, seconds: float) -> None:
+        """Sleep, waking at once when asked to stop."""
+        self._stop.wait(seconds)
 
     def worker_count(self) -> int:
         return len(self.client.scheduler_info().get("workers", {}))
@@ -180,28 +166,40 @@ class JobRunner:
 
     # The loop
 
-    def _loop(self) -> None:
-        next_retention = time.monotonic() + RETENTION_EVERY_S
-        while not self._stop.is_set():
-            if time.monotonic() >= next_retention:
-                self.retention.tick()
-                next_retention = time.monotonic() + RETENTION_EVERY_S
-            self._take_queued()
-            self._sweep_late()
-            self._follow_requests()
-            self._submit()
-            self._collect()
-            for running in [r for r in self._running.values() if not r.outstanding]:
-                self._guard(running, functools.partial(self._complete, running))
+    def step(self) -> None:
+        """One turn: take queued jobs, follow requests, submit chunks, record results."""
+        if time.monotonic() >= self._next_retention:
+            self.retention.tick()
+            self._next_retention = time.monotonic() + RETENTION_EVERY_S
+        self._take_queued()
+        stored = {d for r in list(self._running.values()) for d in r.stored}
+        self._late.sweep(self.store, self.artifacts.frames, stored)
+        self._follow_requests()
+        self._submit()
+        self._collect()
+        for running in [r for r in self._running.values() if not r.outstanding]:
+            self._guard(running, functools.partial(self._complete, running))
+
+    def put_back(self) -> None:
+        """Stopping: the running jobs' chunks are canceled and the jobs requeued."""
         for running in self._running.values():
             self.client.cancel(list(running.submitted))
             self.store.interrupt(running.job.id)
         self._running.clear()
 
+    def abandon(self) -> None:
+        """Not leading: cancel the chunks and write nothing (the next leader requeues)."""
+        for running in self._running.values():
+            self.client.cancel(list(running.submitted))
+        self._running.clear()
+
     def _guard(self, running: RunningJob, step: Callable[[], None]) -> None:
-        """Run one step of a job; whatever goes wrong in it ends that job, not the others."""
+        """Run one step of a job; whatever goes wrong in it ends that job, not the others
+        (but a database that does not answer ends the leader's turn, not the job)."""
         try:
             step()
+        except DatabaseUnavailableError:
+            raise
         except Exception as exc:
             log.exception("job %s failed", running.job.id, extra={"job_id": running.job.id})
             self._end(running, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
@@ -214,6 +212,8 @@ class JobRunner:
             request = JobCreate.model_validate(self.store.request(job.id))
             try:
                 self._running[job.id] = self._start(job, request)
+            except DatabaseUnavailableError:
+                raise
             except Exception as exc:
                 log.exception("job %s failed", job.id, extra={"job_id": job.id})
                 self._finish(job, request, JobStatus.failed, f"{exc.__class__.__name__}: {exc}")
