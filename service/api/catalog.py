@@ -52,6 +52,8 @@ router = APIRouter()
 def healthz(state: State) -> dict[str, Any]:
     """Whether the service is up (``ok``) or stopping, its queue, workers and stored bytes
     (the last two null while the job database does not answer: ``/readyz`` says so)."""
+    queued: int | None
+    stored: int | None
     try:
         queued, stored = state.store.count(JobStatus.queued), state.store.stored_bytes()
     except DatabaseUnavailableError:  # the process is alive all the same
