@@ -8,7 +8,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test-setup run test test-all lint pytest jstest bench bench-peers clean
+.PHONY: setup test-setup run test test-all lint pytest jstest bench bench-peers clean \
+	cluster-setup test-cluster cluster
 
 # The browser tests drive Debian's Chromium (Playwright cannot download its own here).
 CHROMIUM ?= /usr/bin/chromium
@@ -74,11 +75,34 @@ lint: setup $(WEB_TOOLS)
 	$(WEB)/node_modules/.bin/tsc -p $(WEB)/jsconfig.json
 
 pytest: test-setup
-	CHROMIUM=$(CHROMIUM) $(BIN)/pytest -m "not slow"
+	CHROMIUM=$(CHROMIUM) $(BIN)/pytest -m "not slow and not cluster"
 
-# Every test, the slow tier too (the 2 000-frame memory bound).
-test-all: lint jstest test-setup
+# Every test, the slow tier too (the 2 000-frame memory bound), and the cluster bed.
+test-all: lint jstest test-setup cluster-setup
 	CHROMIUM=$(CHROMIUM) $(BIN)/pytest
+
+# The bed of separate hosts (network namespaces; root): PostgreSQL, a real S3 gateway
+# (versitygw, built from the Go module proxy), a scheduler, two API nodes and two workers.
+GO ?= $(shell command -v go || echo /usr/local/go/bin/go)
+VERSITYGW := .tools/bin/versitygw
+VERSITYGW_VERSION := v1.8.0
+$(VERSITYGW):
+	command -v $(GO) >/dev/null || { $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq golang-go; }
+	GOBIN=$(abspath .tools/bin) GOTOOLCHAIN=auto $(GO) install github.com/versity/versitygw/cmd/versitygw@$(VERSITYGW_VERSION)
+
+IPROUTE := /usr/sbin/ip
+$(IPROUTE):
+	$(SUDO) apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq iproute2
+
+cluster-setup: test-setup $(VERSITYGW) $(IPROUTE)
+
+test-cluster: cluster-setup
+	$(BIN)/pytest -m cluster tests/cluster
+
+# The bed, up for a person to try, until Ctrl-C.
+cluster: cluster-setup
+	$(BIN)/python -m tests.cluster
 
 # The web page's arcball against the vectors the Python suite checks.
 jstest: test-setup
@@ -112,4 +136,4 @@ bench-peers: setup $(PEERS)/.installed
 	$(BIN)/python -m benchmarks.bench_peers --blender-python $(PEERS)/bin/python
 
 clean:
-	rm -rf $(VENV) $(PEERS) .pytest_cache .mypy_cache .ruff_cache .hypothesis $(WEB)/node_modules
+	rm -rf $(VENV) $(PEERS) .tools .pytest_cache .mypy_cache .ruff_cache .hypothesis $(WEB)/node_modules

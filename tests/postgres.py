@@ -41,11 +41,20 @@ class PostgresServer:
         Made and handed to the ``postgres`` user when running as root.
     host : str
         The address it listens on (another host's, in the cluster bed).
+    trusted : str
+        The network whose clients connect without a password.
     """
 
-    def __init__(self, folder: Path, host: str = "127.0.0.1", port: int | None = None) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        trusted: str = "127.0.0.1/32",
+    ) -> None:
         self.folder = folder
         self.host = host
+        self.trusted = trusted
         self.port = port or free_port()
         self.bin = postgres_bin()
         self._as: list[str] = ["runuser", "-u", "postgres", "--"] if os.geteuid() == 0 else []
@@ -65,6 +74,8 @@ class PostgresServer:
                 str(self.bin / "initdb"), "-D", str(data), "-U", self.user,
                 "--auth=trust", "--no-sync", "-E", "UTF8",
             )  # fmt: skip
+            with (data / "pg_hba.conf").open("a") as rules:
+                rules.write(f"host all all {self.trusted} trust\n")
         options = (
             f"-h {self.host} -p {self.port} -k {self.folder} -c fsync=off"
             " -c synchronous_commit=off -c full_page_writes=off -c max_connections=200"

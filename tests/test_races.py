@@ -169,7 +169,7 @@ def test_run_cancel_delete_leaves_no_unreferenced_file(
 ) -> None:
     server, tokens = served
     # Enough frames that the cancel always lands first: the job is stopped at four.
-    many = {"turntable": {"frames": 200}, "scene": "gnomon", "render": {**TINY, "spp": 4}}
+    many = {"turntable": {"frames": 96}, "scene": "gnomon", "render": {**TINY, "spp": 4}}
     with as_user(server, tokens["carol"]) as carol:
         for _ in range(5):
             job = carol.post("/v1/jobs", json=many).json()

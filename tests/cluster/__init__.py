@@ -1,0 +1,1 @@
+"""The cluster bed: separate hosts made of network namespaces (``make cluster``)."""
