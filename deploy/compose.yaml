@@ -16,6 +16,7 @@ x-store-env: &store-env
 x-api: &api
   build: ..
   image: arcball-render
+  restart: unless-stopped
   depends_on: [db, store, scheduler]
   environment:
     <<: *store-env
@@ -26,12 +27,14 @@ x-api: &api
 
 x-worker: &worker
   image: arcball-render
+  # A Dask worker ends when its scheduler goes away: it is started again to rejoin.
+  restart: unless-stopped
   depends_on: [scheduler, store]
   environment:
     <<: *store-env
   command: [
     "dask", "worker", "tcp://scheduler:8786", "--nthreads", "1", "--nworkers", "1",
-    "--no-dashboard", "--local-directory", "/tmp/dask",
+    "--no-dashboard", "--dashboard-address", ":0", "--local-directory", "/tmp/dask",
     "--preload", "service.jobs.worker_setup",
   ]
 
@@ -60,7 +63,7 @@ services:
 
   scheduler:
     image: arcball-render
-    command: ["dask", "scheduler", "--port", "8786", "--no-dashboard"]
+    command: ["dask", "scheduler", "--port", "8786", "--no-dashboard", "--dashboard-address", ":8787"]
 
   api-1:
     <<: *api

@@ -84,7 +84,8 @@ spec:
       containers:
         - name: scheduler
           image: arcball-render:latest
-          command: ["dask", "scheduler", "--port", "8786", "--no-dashboard"]
+          command: ["dask", "scheduler", "--port", "8786", "--no-dashboard",
+                    "--dashboard-address", ":8787"]
           ports: [{containerPort: 8786}]
 ---
 apiVersion: v1
@@ -144,7 +145,8 @@ spec:
         - name: worker
           image: arcball-render:latest
           command: ["dask", "worker", "tcp://scheduler:8786", "--nthreads", "1",
-                    "--nworkers", "1", "--no-dashboard", "--local-directory", "/tmp/dask",
+                    "--nworkers", "1", "--no-dashboard", "--dashboard-address", ":0",
+                    "--local-directory", "/tmp/dask",
                     "--preload", "service.jobs.worker_setup"]
           env:
             - {name: AWS_ENDPOINT_URL, value: "http://store:7070"}

@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from ..storage import ContentStore
 from .store import JobStore
 
-__all__ = ["LATE_SWEEP_S", "LateFiles", "sweep_unrecorded"]
+__all__ = ["LATE_SWEEP_S", "LateFiles", "remove_unnamed", "sweep_unrecorded"]
 
 log = logging.getLogger(__name__)
 
@@ -46,11 +46,14 @@ class LateFiles:
     def sweep(self, store: JobStore, frames: ContentStore, keep: set[str]) -> None:
         """Remove what is :meth:`due` that no frame names and ``keep`` (running jobs'
         chunks' files) does not hold."""
-        digests = self.due() - keep
-        orphans = store.unreferenced(digests) if digests else []
-        if orphans:
-            frames.remove(orphans)
-            log.info("removed %d frame file(s) stored by chunks of ended jobs", len(orphans))
+        remove_unnamed(store, frames, self.due() - keep, "chunks of ended jobs")
+
+
+def remove_unnamed(store: JobStore, frames: ContentStore, digests: set[str], whose: str) -> None:
+    """Remove the files of ``digests`` that no frame names (stored by ``whose``)."""
+    if orphans := store.unreferenced(digests) if digests else []:
+        frames.remove(orphans)
+        log.info("removed %d unnamed frame file(s) stored by %s", len(orphans), whose)
 
 
 def sweep_unrecorded(store: JobStore, frames: ContentStore) -> None:

@@ -9,8 +9,9 @@ monotonic clock: it stops submitting before anyone else may take the lease over.
 When the leader dies or is cut off, its lease runs out and another node takes it within
 ``LEASE_S + RENEW_EVERY_S``; it requeues what was running, as a restart does. A leader that
 loses the database, or finds its lease gone, abandons what it was running without writing a
-word of it (the next holder requeues it) and waits to lead again. One node alone is its own
-leader from its first renewal on.
+word of it (the next holder requeues it) and waits to lead again; so does one whose turn
+fails otherwise (the scheduler gone, say). One node alone is its own leader from its first
+renewal on.
 """
 
 from __future__ import annotations
@@ -159,6 +160,11 @@ class Leadership:
             except DatabaseUnavailableError as error:
                 if self._leading:
                     self._abandon(str(error))
+                self.runner.wait(1.0)
+            except Exception:  # the scheduler gone, say: begin again from the record
+                log.exception("the runner's turn failed")
+                if self._leading:
+                    self._abandon("its turn failed")
                 self.runner.wait(1.0)
         if self._leading and self.lease.held():
             try:

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from distributed import Client, Future, wait
+from distributed.client import CancelledError
 from prometheus_client import CollectorRegistry
 
 from ..analysis.compare import COMPARISON_SHEET, comparison_frames
@@ -37,7 +38,7 @@ from .admission import Limits
 from .artifacts import JobArtifacts
 from .assets import AssetLibrary, asset_id_of
 from .failpoints import failpoint
-from .late import LateFiles, sweep_unrecorded
+from .late import LateFiles, remove_unnamed, sweep_unrecorded
 from .models import FrameStatus, JobCreate, JobStatus
 from .retention import Retention
 from .running import Chunk, RunningJob, plan_chunks, stored_frame, task_options
@@ -264,6 +265,8 @@ class JobRunner:
             done, _ = wait(list(owners), timeout=0.2, return_when="FIRST_COMPLETED")
         except TimeoutError:
             return
+        except CancelledError:  # some were lost with the scheduler: they are done too
+            done = {f for f in owners if f.done()}
         for future in done:
             running = owners[future]
             if running.job.id in self._running:
@@ -271,6 +274,10 @@ class JobRunner:
 
     def _record(self, running: RunningJob, future: Future) -> None:
         chunk = running.submitted.pop(future)
+        if future.cancelled():  # lost with a scheduler that went away: rendered again
+            (running.drafts if chunk.draft else running.waiting).appendleft(chunk)
+            self.metrics.chunk_retries.inc()
+            return future.release()
         try:
             results = future.result()
         except Exception as exc:
@@ -309,15 +316,7 @@ class JobRunner:
         """A job is over: what its chunks stored and no frame names goes, then its status."""
         self._running.pop(running.job.id, None)
         self.client.cancel(list(running.submitted))
-        orphans = self.store.unreferenced(running.stored)
-        if orphans:
-            self.artifacts.frames.remove(orphans)
-            log.info(
-                "job %s: removed %d unreferenced frame file(s)",
-                running.job.id,
-                len(orphans),
-                extra={"job_id": running.job.id},
-            )
+        remove_unnamed(self.store, self.artifacts.frames, running.stored, f"job {running.job.id}")
         self._finish(running.job, running.request, status, error)
 
     def _finish(

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -61,6 +62,9 @@ class Host:
     processes: dict[str, tuple[list[str], dict[str, str], subprocess.Popen[bytes]]] = field(
         default_factory=dict
     )
+    #: Started again whenever they end, as a supervisor would (compose's ``restart:``, a
+    #: pod's restart policy): Dask workers end when their scheduler goes away.
+    supervised: set[str] = field(default_factory=set)
 
 
 def _ip(*args: str) -> None:
@@ -74,6 +78,8 @@ class Bed:
         self.tag = f"{os.getpid() % 100000}"
         self.root = root or Path(tempfile.mkdtemp(prefix="arcball-bed-"))
         self.bridge = f"abr{self.tag}"
+        self._stopping = threading.Event()
+        self._supervisor = threading.Thread(target=self._supervise, daemon=True)
         self.hosts = {
             name: Host(
                 name,
@@ -157,6 +163,13 @@ class Bed:
             os.killpg(process.pid, sig)
         process.wait(timeout=60)
 
+    def _supervise(self) -> None:
+        while not self._stopping.wait(0.5):
+            for host in self.hosts.values():
+                for label in list(host.supervised):
+                    if host.processes[label][2].poll() is not None and not self._stopping.is_set():
+                        self.restart(host.name, label)
+
     def restart(self, name: str, label: str) -> None:
         command, env, _ = self.hosts[name].processes[label]
         self.spawn(name, label, command, env)
@@ -194,6 +207,8 @@ class Bed:
         return [
             str(BIN / "dask"), "scheduler", "--host", self.hosts["scheduler"].address,
             "--port", "8786", "--no-dashboard",
+            # Its HTTP routes listen even with no dashboard: on this host's address only.
+            "--dashboard-address", f"{self.hosts['scheduler'].address}:8787",
         ]  # fmt: skip
 
     def worker_command(self, name: str) -> list[str]:
@@ -201,6 +216,7 @@ class Bed:
         return [
             str(BIN / "dask"), "worker", self.scheduler, "--host", host.address,
             "--nthreads", "1", "--nworkers", "1", "--no-dashboard", "--name", name,
+            "--dashboard-address", f"{host.address}:0",
             "--local-directory", str(host.folder / "dask"),
             "--preload", "service.jobs.worker_setup",
         ]  # fmt: skip
@@ -221,6 +237,7 @@ class Bed:
         # HOME and PYTHONPATH only because the bed runs from the checkout, not an image.
         env = {**self.s3_env, "HOME": str(self.hosts[name].folder), "PYTHONPATH": str(ROOT)}
         self.spawn(name, "worker", self.worker_command(name), env)
+        self.hosts[name].supervised.add("worker")
 
     def start_api(self, name: str) -> None:
         self.spawn(
@@ -257,12 +274,16 @@ class Bed:
             self.start_api(api)
         for api in ("api-1", "api-2"):
             self.wait_ready(f"{self.api_url(api)}/healthz")
+        self._supervisor.start()
         return token
 
     # Taking it all down
 
     def down(self) -> None:
         """Everything stopped and removed, whatever state it is in."""
+        self._stopping.set()
+        if self._supervisor.is_alive():
+            self._supervisor.join(timeout=10)
         self.database.stop("immediate")
         for host in self.hosts.values():
             for _, _, process in host.processes.values():

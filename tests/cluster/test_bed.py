@@ -29,6 +29,7 @@ pytestmark = pytest.mark.cluster
 JOBS = 100
 BODY = {"turntable": {"frames": 2}, "scene": "gnomon", "render": {"width": 16, "height": 16, "spp": 1, "max_depth": 2}}  # fmt: skip
 CUT_S = 20.0
+TAKEOVER_S = 15.0
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +48,12 @@ def _client(bed: Bed, name: str, token: str) -> httpx.Client:
 
 
 def _leader(bed: Bed, token: str) -> str:
+    found = _leader_or_none(bed, token)
+    assert found is not None, "no node leads"
+    return found
+
+
+def _leader_or_none(bed: Bed, token: str) -> str | None:
     for name in ("api-1", "api-2"):
         try:
             with _client(bed, name, token) as client:
@@ -55,7 +62,7 @@ def _leader(bed: Bed, token: str) -> str:
             continue
         if re.search(rf'arcball_leader{{node="{name}"}} 1\.0', text):
             return name
-    raise AssertionError("no node leads")
+    return None
 
 
 def _listening(bed: Bed, host: str) -> set[str]:
@@ -92,7 +99,12 @@ def _while(bed: Bed, token: str, progress: Callable[[], int]) -> list[str]:
     after(10)
     leader = _leader(bed, token)
     bed.kill(leader, "serve")
-    said.append(f"{time.monotonic():.1f} SIGKILL {leader}")
+    killed = time.monotonic()
+    said.append(f"{killed:.1f} SIGKILL {leader}")
+    while (other := _leader_or_none(bed, token)) in (None, leader):
+        assert time.monotonic() - killed < TAKEOVER_S, "no node took over within 15 s"
+        time.sleep(0.1)
+    said.append(f"{time.monotonic():.1f} {other} leads, {time.monotonic() - killed:.1f} s later")
     after(30)
     bed.cut("worker-1")
     said.append(f"{time.monotonic():.1f} cut worker-1")
@@ -165,11 +177,16 @@ def test_a_hundred_jobs_survive_a_dead_leader_a_cut_worker_a_restarted_scheduler
         time.sleep(1.0)
     chaos.join(timeout=120)
     print("\n".join(said))
+    assert len(said) == 6, said  # every disruption happened, while jobs were running
     failed = {
         i: (j["status"], j.get("error")) for i, j in jobs.items() if j["status"] != "succeeded"
     }
     assert not failed, failed
     for n, job_id in enumerate(ids):
+        for name in ("api-1", "api-2"):  # every download, from either node
+            with _client(made, name, token) as client:
+                exr = client.get(f"/v1/jobs/{job_id}/frames/1.exr")
+                assert exr.status_code == 200 and exr.content[:4] == b"v/1\x01", name
         with _client(made, ("api-1", "api-2")[n % 2], token) as client:
             log = client.get(f"/v1/jobs/{job_id}/log").text
             frames = [
@@ -178,7 +195,6 @@ def test_a_hundred_jobs_survive_a_dead_leader_a_cut_worker_a_restarted_scheduler
                 if " progress: " in line
             ]
             assert sorted(f["frame"] for f in frames) == [0, 1], log  # each frame recorded once
-            assert client.get(f"/v1/jobs/{job_id}/frames/1.exr").content[:4] == b"v/1\x01"
     for name, host in made.hosts.items():
         if name != "store":
             assert not list(host.folder.rglob("*.exr")), f"a frame on {name}"
