@@ -105,7 +105,30 @@ class Bed:
 
     # The network
 
+    @staticmethod
+    def sweep_strays() -> None:
+        """Remove what a bed killed before its own teardown left: its namespaces' processes,
+        the namespaces and the bridge (only names a bed makes)."""
+        listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+        for namespace in (line.split()[0] for line in listed.splitlines() if line.strip()):
+            if namespace.startswith("arcball-bed-"):
+                pids = subprocess.run(
+                    ["ip", "netns", "pids", namespace], capture_output=True, text=True
+                )
+                for pid in pids.stdout.split():
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(int(pid), signal.SIGKILL)
+                subprocess.run(["ip", "netns", "del", namespace], capture_output=True)
+        links = subprocess.run(
+            ["ip", "-o", "link", "show", "type", "bridge"], capture_output=True, text=True
+        )
+        for line in links.stdout.splitlines():
+            name = line.split(":")[1].strip()
+            if name.startswith("abr") and name[3:].isdigit():
+                subprocess.run(["ip", "link", "del", name], capture_output=True)
+
     def up(self) -> Bed:
+        self.sweep_strays()
         self.root.mkdir(parents=True, exist_ok=True)
         self.root.chmod(0o755)  # the postgres user enters its own folder below
         _ip("link", "add", self.bridge, "type", "bridge")
