@@ -112,12 +112,14 @@ def test_expansion_counts_other_layers_and_refuses_a_cycle() -> None:
         expanded_prims({"c.usda": cycle}, "c.usda", 1000, package_path)
 
 
-def test_the_whole_log_is_served_past_a_thousand_events(tmp_path: Path) -> None:
+def test_the_whole_log_is_served_past_a_thousand_events(database_spec: str) -> None:
     from service.api.jobs import _log_lines
+    from service.database import open_database
     from service.jobs.models import JobCreate
     from service.jobs.store import JobStore
 
-    store = JobStore(tmp_path / "jobs.sqlite3", size_of=_no_files)
+    database = open_database(database_spec)
+    store = JobStore(database, size_of=_no_files)
     request = JobCreate.model_validate({"turntable": {"frames": 2}, "scene": "gnomon"})
     job, _ = store.create(
         request.model_dump(mode="json"), request.kind, "gnomon", 0, None, "ann", 2
@@ -127,19 +129,4 @@ def test_the_whole_log_is_served_past_a_thousand_events(tmp_path: Path) -> None:
     state = SimpleNamespace(store=store)  # what the log reads of the app's state
     text = "".join(_log_lines(state, store.get(job.id)))  # type: ignore[arg-type]
     assert '"n": 1499' in text and text.count(" activity: ") == 1500
-    store.close()
-
-
-def test_a_batch_not_yours_and_one_unknown_are_the_same_lookup(tmp_path: Path) -> None:
-    from service.jobs.store import JobStore, NewJob
-
-    store = JobStore(tmp_path / "jobs.sqlite3", size_of=_no_files)
-    from service.jobs.models import JobKind
-
-    spec = NewJob({"turntable": {"frames": 2}, "scene": "die"}, JobKind.turntable, "die", 0, 2)
-    batch_id, _ = store.create_batch({"b": 1}, [spec], None, "alice")
-    assert store.batch(batch_id, "alice") is not None
-    assert store.batch(batch_id, None) is not None
-    assert store.batch(batch_id, "bob") is None
-    assert store.batch("no-such-batch", "bob") is None
-    store.close()
+    database.close()

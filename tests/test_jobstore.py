@@ -89,8 +89,9 @@ def test_a_batch_keeps_its_order_its_key_and_its_owner(store: JobStore) -> None:
     assert new and store.create_batch({"b": 1}, jobs, "bk", "ann") == (batch_id, False)
     made = store.batch(batch_id, "ann")
     assert made is not None and [store.request(j.id)["n"] for j in made] == [0, 1, 2, 3, 4]
+    # Another owner's batch and an unknown one are the same single lookup: neither answers sooner.
     assert store.batch(batch_id, None) is not None and store.batch(batch_id, "bea") is None
-    assert store.batch("no-such", None) is None
+    assert store.batch("no-such", None) is None and store.batch("no-such", "bea") is None
     found = store.batch_by_idempotency_key("bk", "ann")
     assert found is not None and found[0] == batch_id
 
@@ -317,3 +318,21 @@ def test_a_server_that_does_not_answer_is_named(postgres: Any) -> None:
     gone = f"postgresql://{postgres.user}@127.0.0.1:1/none"
     with pytest.raises(DatabaseUnavailableError, match=r"127\.0\.0\.1:1/none does not answer"):
         open_database(gone)
+
+
+def test_one_node_holds_the_runners_lease_and_another_takes_it_only_when_it_lapses(
+    opened: Callable[[], JobStore],
+) -> None:
+    from service.jobs.leader import Lease
+
+    first, second = (Lease(opened().database, node) for node in ("a", "b"))
+    assert first.renew() and first.held() and first.term == 1
+    assert not second.renew() and not second.held()  # held, and not run out
+    assert first.renew() and first.term == 1  # a renewal keeps the term
+    first.release()
+    assert not first.held()
+    assert second.renew() and second.held() and second.term == 2
+    with second.database.transaction() as db:  # as if b's lease ran out unrenewed
+        db.execute("UPDATE leases SET expires_at = 0")
+    assert first.renew() and first.term == 3
+    assert not second.renew() and not second.held()  # deposed: b stops at once

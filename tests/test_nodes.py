@@ -22,7 +22,7 @@ from .postgres import PostgresServer
 
 SHORT = {"turntable": {"frames": 3}, "scene": "gnomon", "render": TINY}
 #: Long enough to be running when its leader dies, short enough to finish soon after.
-LONGER = {"turntable": {"frames": 48}, "scene": "gnomon", "render": {**TINY, "spp": 4}}
+LONGER = {"turntable": {"frames": 32}, "scene": "gnomon", "render": {**TINY, "spp": 4}}
 TAKEOVER_S = 15.0
 
 
@@ -111,9 +111,9 @@ def test_the_follower_takes_over_within_15_s_of_the_leaders_kill(nodes: Nodes) -
         took = time.monotonic() - killed
         print(f"takeover after the leader's SIGKILL: {took:.1f} s")
         done = wait_for(client, job["id"], ("succeeded", "failed"), timeout=180)
-        assert done["status"] == "succeeded" and done["frames_done"] == 48
+        assert done["status"] == "succeeded" and done["frames_done"] == 32
         frames = client.get(f"/v1/jobs/{job['id']}/frames").json()
-        assert len(frames) == 48 and all(f["status"] == "done" for f in frames)
+        assert len(frames) == 32 and all(f["status"] == "done" for f in frames)
         log = client.get(f"/v1/jobs/{job['id']}/log").text
         assert "restart" in log  # requeued by the new leader, as a restart would
     nodes.nodes[next(k for k, n in nodes.nodes.items() if n is leader)] = leader.restarted()
