@@ -61,7 +61,10 @@ class PostgresServer:
         self.user = "postgres" if self._as else os.environ.get("USER", "postgres")
 
     def _run(self, *command: str, wrap: list[str] | None = None) -> None:
-        subprocess.run([*(wrap or []), *self._as, *command], check=True, capture_output=True)
+        # In its own folder: the postgres user may not enter the caller's working directory.
+        subprocess.run(
+            [*(wrap or []), *self._as, *command], check=True, capture_output=True, cwd=self.folder
+        )
 
     def start(self, wrap: list[str] | None = None) -> PostgresServer:
         """``initdb`` once, then ``pg_ctl start`` (``wrap`` prefixes it: ``ip netns exec H``)."""
@@ -90,7 +93,7 @@ class PostgresServer:
 
     def stop(self, mode: str = "fast") -> None:
         """``pg_ctl stop`` (``immediate``: as a crash would)."""
-        with contextlib.suppress(subprocess.CalledProcessError):
+        with contextlib.suppress(subprocess.CalledProcessError, OSError):  # none was started
             self._run(
                 str(self.bin / "pg_ctl"), "-D", str(self.folder / "data"), "-m", mode,
                 "-w", "stop",

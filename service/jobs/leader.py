@@ -10,8 +10,8 @@ When the leader dies or is cut off, its lease runs out and another node takes it
 ``LEASE_S + RENEW_EVERY_S``; it requeues what was running, as a restart does. A leader that
 loses the database, or finds its lease gone, abandons what it was running without writing a
 word of it (the next holder requeues it) and waits to lead again; so does one whose turn
-fails otherwise (the scheduler gone, say). One node alone is its own leader from its first
-renewal on.
+fails otherwise (the scheduler gone, say). One node alone (on SQLite) is its own leader from
+its first renewal on, even when its previous process's lease has not run out.
 """
 
 from __future__ import annotations
@@ -63,7 +63,8 @@ class Lease:
                 f"SELECT holder, expires_at, term FROM leases WHERE name = ?{database.for_update}",
                 (self.name,),
             ).fetchone()
-            if holder != self.holder and expires >= now:
+            # SQLite is one node's alone: a restarted process need not wait out its last lease.
+            if holder != self.holder and expires >= now and database.shared:
                 self._valid_until = 0.0
                 return False
             if holder != self.holder or expires < now:
