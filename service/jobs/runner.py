@@ -27,6 +27,7 @@ from typing import Any
 
 from distributed import Client, Future, wait
 from distributed.client import CancelledError
+from distributed.comm.core import CommClosedError
 from prometheus_client import CollectorRegistry
 
 from ..analysis.compare import COMPARISON_SHEET, comparison_frames
@@ -199,7 +200,7 @@ class JobRunner:
         (but a database that does not answer ends the leader's turn, not the job)."""
         try:
             step()
-        except DatabaseUnavailableError:
+        except (DatabaseUnavailableError, CommClosedError):  # the turn's loss, not the job's
             raise
         except Exception as exc:
             log.exception("job %s failed", running.job.id, extra={"job_id": running.job.id})
@@ -213,7 +214,7 @@ class JobRunner:
             request = JobCreate.model_validate(self.store.request(job.id))
             try:
                 self._running[job.id] = self._start(job, request)
-            except DatabaseUnavailableError:
+            except (DatabaseUnavailableError, CommClosedError):
                 raise
             except Exception as exc:
                 log.exception("job %s failed", job.id, extra={"job_id": job.id})
