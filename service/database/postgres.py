@@ -112,8 +112,8 @@ class _Connection:
 
     def execute(self, sql: str, parameters: Sequence[Any] = ()) -> Cursor:
         try:
-            if not parameters:
-                return self.live().execute(sql.replace("%", "%%") if "%" in sql else sql)
+            if not parameters:  # psycopg reads no placeholders then: the SQL goes as written
+                return self.live().execute(sql)
             return self.live().execute(_placeholders(sql), parameters)
         except psycopg.OperationalError as error:
             raise DatabaseUnavailableError(f"the database {self._name}: {error}") from error

@@ -163,8 +163,7 @@ class JobQueries(EventLog):
 
     def ping(self) -> None:
         """Ask the database something: raises when it cannot answer."""
-        with self._lock:
-            self._db.execute("SELECT 1").fetchone()
+        self._database.ping()
 
     def count(self, status: JobStatus) -> int:
         """Jobs of one status."""
