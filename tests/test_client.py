@@ -411,7 +411,7 @@ def test_the_request_types_match_the_services_models() -> None:
     are the ones the service accepts."""
     pairs: list[tuple[type, type[BaseModel], set[str]]] = [
         (RenderSettings, ServiceRenderSettings, set()),
-        (JobSettings, JobCreate, {"drag", "turntable", "orbit", "scene"}),
+        (JobSettings, JobCreate, {"drag", "turntable", "orbit", "views", "scene"}),
         (BatchSettings, BatchCreate, {"scenes"}),
     ]
     for typed, model, given_apart in pairs:

@@ -721,6 +721,61 @@ def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
         assert refused.status_code == 422 and "dataset.split" in refused.text
 
 
+def exr_pixels(content: bytes, folder: Path, name: str) -> np.ndarray:
+    (folder / name).write_bytes(content)
+    return np.asarray(oiio.ImageBuf(str(folder / name)).get_pixels(oiio.FLOAT))
+
+
+def test_given_cameras_render_a_datasets_views_again(server: Server, tmp_path: Path) -> None:
+    """An orbit's dataset, rendered again from its transforms.json and from its COLMAP text,
+    gives the orbit's frames (the same seeds: within rounding); bad cameras get 422."""
+    settings = {"spp": 1, "max_depth": 2}
+    with server.client() as client:
+        body = {"orbit": {"views": 3}, "scene": "gnomon", "dataset": {"format": ["nerfstudio", "colmap"], "points": 10},
+                "render": {**settings, "width": 32, "height": 24}}  # fmt: skip
+        orbit = wait_for(client, client.post("/v1/jobs", json=body).json()["id"], ("succeeded",))
+        archive = zipfile.ZipFile(
+            io.BytesIO(client.get(f"/v1/jobs/{orbit['id']}/dataset.zip").content)
+        )
+        colmap = {n: archive.read(f"colmap/{n}.txt").decode() for n in ("cameras", "images")}
+        for views in (
+            {"nerfstudio": json.loads(archive.read("transforms.json"))},
+            {"colmap": colmap},
+        ):
+            created = client.post(
+                "/v1/jobs", json={"views": views, "scene": "gnomon", "render": settings}
+            )
+            assert created.status_code == 202, created.text
+            job = wait_for(client, created.json()["id"], ("succeeded", "failed"))
+            assert (
+                job["status"] == "succeeded" and job["kind"] == "views" and job["frames_total"] == 3
+            )
+            for n in range(3):
+                pair = [exr_pixels(client.get(f"/v1/jobs/{j['id']}/frames/{n}.exr").content, tmp_path, f"{j['id']}.exr")
+                        for j in (orbit, job)]  # fmt: skip
+                first, second = (p[..., :4] for p in pair)  # the orbit has its dataset's AOVs too
+                assert second.shape == (24, 32, 4) and np.abs(first - second).max() < 0.01
+        rotated = {
+            "w": 32,
+            "h": 24,
+            "fl_x": 20.0,
+            "frames": [
+                {"transform_matrix": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}
+            ],
+        }
+        for views, field in (
+            ({"nerfstudio": rotated}, "views.nerfstudio.frames[0].transform_matrix"),
+            ({"nerfstudio": {**rotated, "fl_x": 0}}, "views.nerfstudio.fl_x"),
+            ({"colmap": {"cameras": "1 PINHOLE 8 8", "images": ""}}, "views"),
+        ):
+            refused = client.post("/v1/jobs", json={"views": views, "scene": "gnomon"})
+            assert refused.status_code == 422 and field in refused.text, refused.text
+        wide = {"views": {"nerfstudio": {**rotated, "frames": [{"transform_matrix": np.eye(4).tolist()}]}},
+                "scene": "gnomon", "render": {"width": 32, "height": 32}}  # fmt: skip
+        refused = client.post("/v1/jobs", json=wide)
+        assert refused.status_code == 422 and "not the cameras' aspect" in refused.text
+
+
 def test_a_drag_job_compares_its_mappings_one_row_each(server: Server, tmp_path: Path) -> None:
     with server.client() as client:
         body = {"drag": DRAG, "scene": "gnomon", "render": TINY, "compare_modes": True}

@@ -50,6 +50,7 @@ from ._types import (
     OrbitSpec,
     RenderSettings,
     TurntableSpec,
+    ViewsSpec,
 )
 
 __all__ = [
@@ -88,4 +89,5 @@ __all__ = [
     "TurntableSpec",
     "Usage",
     "ValidationError",
+    "ViewsSpec",
 ]

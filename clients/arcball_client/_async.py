@@ -44,6 +44,7 @@ from ._types import (
     JobSettings,
     OrbitSpec,
     TurntableSpec,
+    ViewsSpec,
 )
 
 if TYPE_CHECKING:  # annotations only: the package needs no more than httpx and pydantic
@@ -167,6 +168,18 @@ class AsyncArcballClient:
         """Queue an orbit job: the camera around the still model (``orbit``: pattern, views,
         seed, elevation_deg, roll_deg, ground)."""
         return await self._send(Call.orbit(scene, orbit, idempotency_key, settings))
+
+    async def submit_views(
+        self,
+        scene: str,
+        views: ViewsSpec,
+        *,
+        idempotency_key: str | None = None,
+        **settings: Unpack[JobSettings],
+    ) -> Job:
+        """Queue exactly the given cameras, one a frame (``views``: a ``nerfstudio``
+        transforms.json, a ``colmap`` model or ``matrices``); the frames take their size."""
+        return await self._send(Call.views(scene, views, idempotency_key, settings))
 
     async def submit_batch(
         self,

@@ -124,6 +124,13 @@ class Call(Generic[T]):
         return Call.submit("/v1/jobs", body, key, Job)
 
     @staticmethod
+    def views(
+        scene: str, views: Mapping[str, Any], key: str | None, settings: Mapping[str, Any]
+    ) -> Call[Job]:
+        body = {"views": dict(views), "scene": scene, **settings}
+        return Call.submit("/v1/jobs", body, key, Job)
+
+    @staticmethod
     def batch(scenes: list[str], key: str | None, settings: Mapping[str, Any]) -> Call[Batch]:
         return Call.submit("/v1/batches", {"scenes": scenes, **settings}, key, Batch)
 

@@ -40,7 +40,7 @@ class Job(_Answer):
 
     id: str
     owner: str
-    kind: Literal["drag", "turntable", "orbit"]
+    kind: Literal["drag", "turntable", "orbit", "views"]
     status: JobStatus
     cancel_requested: bool
     scene: str

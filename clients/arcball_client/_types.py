@@ -8,7 +8,7 @@ from their preset).
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Literal, TypedDict
+from typing import Any, Literal, TypedDict
 
 __all__ = [
     "Action",
@@ -20,6 +20,7 @@ __all__ = [
     "OrbitSpec",
     "RenderSettings",
     "TurntableSpec",
+    "ViewsSpec",
 ]
 
 
@@ -71,6 +72,18 @@ class OrbitSpec(TypedDict, total=False):
     ground: bool
 
 
+class ViewsSpec(TypedDict, total=False):
+    """Given cameras: exactly one of a nerfstudio ``transforms.json`` (as parsed JSON), a
+    COLMAP model (``{"cameras": TEXT, "images": TEXT}``, or ``cameras_bin`` and
+    ``images_bin`` in base64), or ``{"width", "height", "cameras": [{"camera_to_world",
+    "fl_x", ...}]}``."""
+
+    nerfstudio: dict[str, Any]
+    colmap: dict[str, str]
+    matrices: dict[str, Any]
+    ground: bool
+
+
 class DatasetSpec(TypedDict, total=False):
     format: list[Literal["nerfstudio", "nerf-synthetic", "colmap"]]
     split: tuple[float, float, float]
@@ -79,6 +92,7 @@ class DatasetSpec(TypedDict, total=False):
     masks: bool
     depth: bool
     normals: bool
+    alpha: Literal["straight", "premultiplied"]
 
 
 class Notify(TypedDict, total=False):

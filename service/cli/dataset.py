@@ -39,9 +39,14 @@ def dataset(
         bool | None,
         typer.Option(help="normals/ in camera space; default: if the frames have N."),
     ] = None,
+    alpha: Annotated[
+        str, typer.Option(help="straight (no rim at the silhouette) or premultiplied colour.")
+    ] = "straight",
 ) -> None:
     """Export rendered views for NeRF and Gaussian splatting: camera-to-world poses in the
     model's own coordinates, images with alpha, masks, depth and normals, surface points."""
+    if alpha not in ("straight", "premultiplied"):
+        fail(f"--alpha {alpha}: use straight or premultiplied")
     try:
         fractions = [float(f) for f in split.split(",")]
         written = export_dataset(
@@ -55,6 +60,7 @@ def dataset(
             masks=masks,
             depth=depth,
             normals=normals,
+            alpha="premultiplied" if alpha == "premultiplied" else "straight",
         )
     except (ValueError, OSError) as exc:
         fail(str(exc))

@@ -26,6 +26,7 @@ COMMANDS = {
     "animate": "usd",
     "turntable": "render",
     "orbit": "render",
+    "views": "render",
     "dataset": "dataset",
     "render": "render",
     "make": "render",

@@ -1,15 +1,20 @@
-"""Rendering commands: ``render``, ``turntable`` and ``make`` (the whole main job)."""
+"""Rendering commands: ``render``, ``turntable``, ``orbit``, ``views`` and ``make`` (the whole
+main job)."""
 
 from __future__ import annotations
 
+import base64
 import hashlib
+import json
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 import typer
 from pxr import Usd
+from pydantic import ValidationError
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ..analysis.compare import (
@@ -18,10 +23,11 @@ from ..analysis.compare import (
     render_comparison,
     write_comparison_usds,
 )
+from ..jobs.cameras import ViewsSpec
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, parse_drag_path, turntable_animation
 from ..motion.orbits import orbit_directions
 from ..render import RenderOptions, frame_count, parse_frame_range, render_animation
-from ..usd import write_orbit
+from ..usd import write_orbit, write_views
 from .common import (
     DragPathArgument,
     Fps,
@@ -30,13 +36,15 @@ from .common import (
     LimitsOption,
     ToleranceDeg,
     fail,
+    read_bytes,
     read_limits,
+    read_text,
 )
 from .keyframes import animation_from_file
 from .options import RenderFlags, with_render_flags
 from .usd import FormatOption, SceneOption, scene_or_exit, stage_or_exit, with_format, write_usd
 
-__all__ = ["make", "orbit", "render", "turntable"]
+__all__ = ["make", "orbit", "render", "turntable", "views"]
 
 
 def _render(
@@ -201,6 +209,76 @@ def orbit(
     except ValueError as exc:
         fail(str(exc))
     typer.echo(f"wrote {written.path} ({views} views of scene {target.name})")
+    if options is not None:
+        _render(Usd.Stage.Open(str(written.path)), output / "frames", options, None, flags.preview)
+
+
+def _cameras_body(path: Path) -> dict[str, object]:
+    """The ``views`` of a job from a file: a COLMAP folder (binary where it has both), a
+    nerfstudio transforms.json, or a JSON of matrices (``width``, ``height``, ``cameras``)."""
+    if path.is_dir():
+        model = next((f for f in (path, path / "sparse" / "0", path / "colmap")
+                      if (f / "images.bin").is_file() or (f / "images.txt").is_file()), None)  # fmt: skip
+        if model is None:
+            fail(f"{path}: no COLMAP model (cameras and images, .bin or .txt) in it")
+        if (model / "images.bin").is_file():
+            files = {"cameras_bin": read_bytes(model / "cameras.bin"),
+                     "images_bin": read_bytes(model / "images.bin")}  # fmt: skip
+            encoded = {k: base64.b64encode(v).decode() for k, v in files.items()}
+            return {"colmap": encoded}
+        text = {name: read_text(model / f"{name}.txt") for name in ("cameras", "images")}
+        return {"colmap": text}
+    try:
+        document = json.loads(read_text(path))
+    except json.JSONDecodeError as exc:
+        fail(f"{path}: not JSON ({exc})")
+    kind = "matrices" if isinstance(document, dict) and "cameras" in document else "nerfstudio"
+    return {kind: document}
+
+
+@with_render_flags(width=0, height=0)
+def views(
+    cameras: Annotated[
+        Path,
+        typer.Argument(help="A transforms.json, a COLMAP model's folder, or a JSON of matrices."),
+    ],
+    scene: SceneOption = "gnomon",
+    ground: Annotated[
+        bool, typer.Option("--ground", help="Keep the scene's ground (left out by default).")
+    ] = False,
+    fps: Fps = DEFAULT_FPS,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
+        "out"
+    ),
+    usd_only: Annotated[
+        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
+    ] = False,
+    *,
+    flags: RenderFlags,
+) -> None:
+    """Render exactly the given cameras, one a frame, of a still scene (OUT/animation.usda,
+    OUT/frames/); width and height 0: the cameras' own size."""
+    try:
+        spec = ViewsSpec.model_validate(_cameras_body(cameras))
+        given = spec.views
+        size = (flags.width or given.width, flags.height or given.height)
+        chosen = given.scaled(*size)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        fail(f"{cameras}: {'.'.join(map(str, first['loc']))}: {first['msg']}")
+    except ValueError as exc:
+        fail(f"{cameras}: {exc}")
+    options = None if usd_only else replace(flags, width=size[0], height=size[1]).options()
+    target = scene_or_exit(scene)
+    try:
+        written = write_views(
+            chosen.camera_to_world, chosen.focal, chosen.principal, size, target,
+            output / "animation.usda", fps=fps, ground=ground,
+            provenance={"cameras": str(cameras)},
+        )  # fmt: skip
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(f"wrote {written.path} ({len(chosen)} views of scene {target.name})")
     if options is not None:
         _render(Usd.Stage.Open(str(written.path)), output / "frames", options, None, flags.preview)
 

@@ -42,6 +42,14 @@ class FrameCamera:
     camera_to_world: Array  # (4, 4), column vectors, OpenGL camera axes
     #: The turning object's orientation ``w x y z`` (the identity in an orbit).
     orientation: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
+    #: The principal point's offset from the image centre, fractions of width and height.
+    principal_offset: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def principal(self) -> tuple[float, float]:
+        """The principal point in pixels from the top-left corner (``cx``, ``cy``)."""
+        x, y = self.principal_offset
+        return self.width * (0.5 + x), self.height * (0.5 + y)
 
 
 def read_frame_camera(path: Path) -> FrameCamera:
@@ -56,6 +64,7 @@ def read_frame_camera(path: Path) -> FrameCamera:
     if world_to_camera is None or not fov:
         raise ValueError(f"{path}: no worldToCamera or arcball:fov_x_deg (not a frame of ours)")
     matrix = np.array(world_to_camera, dtype=np.float64).reshape(4, 4).T  # row → column
+    offset = spec.get_string_attribute("arcball:principal_offset", "0 0").split()
     return FrameCamera(
         spec.get_int_attribute("arcball:frame", 0),
         spec.width,
@@ -65,6 +74,7 @@ def read_frame_camera(path: Path) -> FrameCamera:
         tuple(
             float(c) for c in spec.get_string_attribute("arcball:orientation", "1 0 0 0").split()
         ),
+        (float(offset[0]), float(offset[1])),
     )
 
 

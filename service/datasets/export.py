@@ -17,16 +17,19 @@ from typing import Literal
 import numpy as np
 import OpenImageIO as oiio
 from numpy.typing import NDArray
-from pxr import Usd, UsdGeom
+from pxr import Usd
 
 from ..rotation.quaternion import Array
-from ..usd.geometry import mesh_arrays, transform_points, usd_matrix
-from .cameras import FrameCamera, colmap_pose, focal_length_px, read_frame_camera
+from .cameras import FrameCamera, focal_length_px, read_frame_camera
+from .colmap import write_colmap
+from .images import srgb, straight_colour, write_image
+from .points import PointColours, inverse_depth_scale, surface_points
 
 __all__ = [
     "DEPTH_UNIT_M",
     "FORMATS",
     "SPLITS",
+    "Alpha",
     "DatasetExport",
     "Format",
     "export_dataset",
@@ -62,70 +65,10 @@ def split_views(count: int, fractions: Sequence[float], seed: int) -> dict[str, 
     }
 
 
-def surface_points(stage: Usd.Stage, count: int, seed: int) -> Array:
-    """``count`` points drawn uniformly (by area) on the model's meshes, world space, at the
-    stage's first time code, shape (count, 3)."""
-    code = Usd.TimeCode(stage.GetStartTimeCode())
-    cache = UsdGeom.XformCache(code)
-    triangles = []
-    root = stage.GetPrimAtPath("/World/Object")
-    for prim in Usd.PrimRange(root, Usd.TraverseInstanceProxies()):
-        if (
-            prim.IsA(UsdGeom.Mesh)
-            and UsdGeom.Imageable(prim).ComputeVisibility(code) != "invisible"
-        ):
-            arrays = mesh_arrays(UsdGeom.Mesh(prim), code)
-            world = transform_points(
-                usd_matrix(cache.GetLocalToWorldTransform(prim)), arrays.points
-            )
-            triangles.append(world[arrays.faces])
-    if not triangles:
-        return np.zeros((0, 3))
-    corners = np.concatenate(triangles)  # (T, 3, 3)
-    areas = np.linalg.norm(
-        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
-    )
-    rng = np.random.default_rng(seed)
-    chosen = rng.choice(len(corners), size=count, p=areas / areas.sum())
-    u, v = rng.random((2, count))
-    flip = u + v > 1.0
-    u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
-    a, b, c = corners[chosen, 0], corners[chosen, 1], corners[chosen, 2]
-    return a + u[:, None] * (b - a) + v[:, None] * (c - a)
-
-
-def _srgb(linear: Array) -> NDArray[np.uint8]:
-    encoded = np.where(
-        linear <= 0.0031308,
-        12.92 * linear,
-        1.055 * np.power(np.maximum(linear, 0), 1 / 2.4) - 0.055,
-    )
-    return np.clip(np.round(encoded * 255.0), 0, 255).astype(np.uint8)
-
-
-def _write_image(path: Path, pixels: NDArray[np.generic], names: Sequence[str] = ()) -> None:
-    """A PNG of 8 or 16 bits (as ``pixels``' type), or a float EXR with channel ``names``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    height, width, channels = pixels.shape
-    kind = {np.dtype(np.uint8): oiio.UINT8, np.dtype(np.uint16): oiio.UINT16}.get(
-        pixels.dtype, oiio.FLOAT
-    )
-    spec = oiio.ImageSpec(width, height, channels, kind)
-    if names:
-        spec.channelnames = tuple(names)
-    out = oiio.ImageOutput.create(str(path))
-    if out is None or not out.open(str(path), spec):
-        raise OSError(f"{path}: {oiio.geterror()}")
-    try:
-        if not out.write_image(np.ascontiguousarray(pixels)):
-            raise OSError(f"{path}: {out.geterror()}")
-    finally:
-        out.close()
-
-
 #: Depth PNGs hold millimetres (``depth_unit_scale_factor`` metres per unit), as nerfstudio
 #: reads them; 0 is no depth, as is anything past 65.535 m.
 DEPTH_UNIT_M = 0.001
+Alpha = Literal["straight", "premultiplied"]
 
 
 @dataclass(frozen=True)
@@ -136,6 +79,7 @@ class _View:
     mask: str | None
     depth: str | None  # the 16-bit PNG; the EXR beside it has the same name
     normal: str | None
+    inverse_depth: str | None
 
 
 def _channel(pixels: Array, names: list[str], wanted: Sequence[str], frame: Path) -> Array:
@@ -150,18 +94,28 @@ def _channel(pixels: Array, names: list[str], wanted: Sequence[str], frame: Path
 
 
 def _view(
-    frame: Path, camera: FrameCamera, folder: Path, *, masks: bool, depth: bool, normals: bool
+    frame: Path,
+    camera: FrameCamera,
+    folder: Path,
+    *,
+    masks: bool,
+    depth: bool,
+    normals: bool,
+    alpha_mode: Alpha,
+    inverse_depth: float | None,
+    colours: PointColours,
 ) -> _View:
-    """A view's files from its premultiplied linear EXR: ``images/frame_NNNN.png`` (sRGB,
-    straight alpha over a transparent background), and as asked ``masks/`` (the alpha, 8
-    bits), ``depth/`` (EXR in metres and 16-bit PNG in millimetres, along the view axis) and
+    """A view's files from its premultiplied linear EXR: ``images/frame_NNNN.png`` (sRGB, with
+    alpha over a transparent background), and as asked ``masks/`` (the alpha, 8 bits),
+    ``depth/`` (EXR in metres and 16-bit PNG in millimetres, along the view axis),
+    ``inverse_depth/`` (``65536 · k / depth`` in 16 bits, 3D Gaussian Splatting's) and
     ``normals/`` (camera space, OpenGL axes, ``(n + 1) / 2`` in 8 bits; black where the pixel
     sees nothing)."""
     buffer = oiio.ImageBuf(str(frame))
     names = list(buffer.spec().channelnames)
     pixels = np.asarray(buffer.get_pixels(oiio.FLOAT), dtype=np.float64)
     rgb, alpha = pixels[..., :3], np.clip(pixels[..., 3:4], 0.0, 1.0)
-    straight = np.divide(rgb, alpha, out=np.zeros_like(rgb), where=alpha > 1e-6)
+    colour = straight_colour(rgb, alpha) if alpha_mode == "straight" else rgb
     alpha8 = np.round(alpha * 255).astype(np.uint8)
     stem = f"frame_{camera.index:04d}"
     view = _View(
@@ -169,48 +123,64 @@ def _view(
         f"masks/{stem}.png" if masks else None,
         f"depth/{stem}.png" if depth else None,
         f"normals/{stem}.png" if normals else None,
+        f"inverse_depth/{stem}.png" if depth and inverse_depth else None,
     )
-    _write_image(folder / view.image, np.concatenate([_srgb(straight), alpha8], axis=-1))
+    image = np.concatenate([srgb(colour), alpha8], axis=-1)
+    write_image(folder / view.image, image)
     if view.mask:
-        _write_image(folder / view.mask, alpha8)
-    if view.depth:
+        write_image(folder / view.mask, alpha8)
+    if depth:
         metres = _channel(pixels, names, ["Z"], frame)
-        _write_image(folder / view.depth.replace(".png", ".exr"), metres.astype(np.float32), ["Z"])
+        colours.look(camera, srgb(straight_colour(rgb, alpha)), metres, alpha)
+    if view.depth:
+        write_image(folder / view.depth.replace(".png", ".exr"), metres.astype(np.float32), ["Z"])
         units = np.round(metres / DEPTH_UNIT_M)
-        _write_image(folder / view.depth, np.where(units <= 65535, units, 0).astype(np.uint16))
+        write_image(folder / view.depth, np.where(units <= 65535, units, 0).astype(np.uint16))
+    if view.inverse_depth and inverse_depth:
+        scaled = np.divide(
+            65536 * inverse_depth, metres, out=np.zeros_like(metres), where=metres > 0
+        )
+        write_image(
+            folder / view.inverse_depth, np.clip(np.round(scaled), 0, 65535).astype(np.uint16)
+        )
     if view.normal:
         world = _channel(pixels, names, ["N.X", "N.Y", "N.Z"], frame)
         seen = np.linalg.norm(world, axis=-1, keepdims=True) > 0.5
         camera_space = world @ camera.camera_to_world[:3, :3]  # the rotation's inverse
         encoded = np.round((camera_space + 1.0) * 127.5) * seen
-        _write_image(folder / view.normal, np.clip(encoded, 0, 255).astype(np.uint8))
+        write_image(folder / view.normal, np.clip(encoded, 0, 255).astype(np.uint8))
     return view
 
 
-def _nerfstudio(cameras: list[FrameCamera], views: list[_View]) -> dict[str, object]:
-    first = cameras[0]
-    focal = focal_length_px(first)
+def _lens(camera: FrameCamera) -> dict[str, float | int]:
+    focal, (cx, cy) = focal_length_px(camera), camera.principal
+    return {"fl_x": focal, "fl_y": focal, "cx": cx, "cy": cy, "w": camera.width, "h": camera.height}
+
+
+def _nerfstudio(
+    cameras: list[FrameCamera], views: list[_View], splits: dict[str, list[int]]
+) -> dict[str, object]:
+    """transforms.json: the first view's lens for all, and a frame's own where it differs."""
+    shared = _lens(cameras[0])
     frames = []
     for camera, view in zip(cameras, views, strict=True):
         frame: dict[str, object] = {
             "file_path": view.image,
             "transform_matrix": camera.camera_to_world.tolist(),
         }
+        own = _lens(camera)
         paths = {"mask_path": view.mask, "depth_file_path": view.depth,
                  "normal_file_path": view.normal}  # fmt: skip
-        frames.append(frame | {key: path for key, path in paths.items() if path})
+        frame |= {key: path for key, path in paths.items() if path}
+        frames.append(frame | (own if own != shared else {}))
     return {
         "camera_model": "OPENCV",
-        "fl_x": focal,
-        "fl_y": focal,
-        "cx": first.width / 2,
-        "cy": first.height / 2,
-        "w": first.width,
-        "h": first.height,
+        **shared,
         "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
         **({"depth_unit_scale_factor": DEPTH_UNIT_M} if views[0].depth else {}),
         "ply_file_path": "points3D.ply",
         "frames": frames,
+        **{f"{name}_filenames": [views[i].image for i in chosen] for name, chosen in splits.items()},
     }  # fmt: skip
 
 
@@ -229,41 +199,17 @@ def _nerf_synthetic(
     }
 
 
-def _colmap(
-    folder: Path, cameras: list[FrameCamera], views: list[_View], points: Array
-) -> list[str]:
-    first = cameras[0]
-    focal = focal_length_px(first)
-    (folder / "colmap").mkdir(parents=True, exist_ok=True)
-    (folder / "colmap" / "cameras.txt").write_text(
-        "# CAMERA_ID MODEL WIDTH HEIGHT PARAMS[]\n"
-        f"1 PINHOLE {first.width} {first.height} {focal!r} {focal!r} {first.width / 2!r} {first.height / 2!r}\n",
-        encoding="utf-8",
-    )
-    lines = ["# IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME, then its (empty) POINTS2D"]
-    for number, (camera, view) in enumerate(zip(cameras, views, strict=True), start=1):
-        q, t = colmap_pose(camera.camera_to_world)
-        values = " ".join(repr(float(v)) for v in (*q, *t))
-        lines += [f"{number} {values} 1 {Path(view.image).name}", ""]
-    (folder / "colmap" / "images.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    rows = [
-        f"{n} {x!r} {y!r} {z!r} 128 128 128 0"
-        for n, (x, y, z) in enumerate(points.tolist(), start=1)
-    ]
-    (folder / "colmap" / "points3D.txt").write_text(
-        "# POINT3D_ID X Y Z R G B ERROR TRACK[]\n" + "\n".join(rows) + "\n", encoding="utf-8"
-    )
-    return ["colmap/cameras.txt", "colmap/images.txt", "colmap/points3D.txt"]
-
-
-def _ply(path: Path, points: Array) -> None:
+def _ply(path: Path, points: Array, colours: NDArray[np.uint8]) -> None:
     header = (
         "ply\nformat ascii 1.0\n"
         f"element vertex {len(points)}\n"
         "property float x\nproperty float y\nproperty float z\n"
         "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
     )
-    body = "".join(f"{x:.6f} {y:.6f} {z:.6f} 128 128 128\n" for x, y, z in points.tolist())
+    body = "".join(
+        f"{x:.6f} {y:.6f} {z:.6f} {r} {g} {b}\n"
+        for (x, y, z), (r, g, b) in zip(points.tolist(), colours.tolist(), strict=True)
+    )
     path.write_text(header + body, encoding="utf-8")
 
 
@@ -288,6 +234,7 @@ def export_dataset(
     masks: bool = True,
     depth: bool | None = None,
     normals: bool | None = None,
+    alpha: Alpha = "straight",
 ) -> DatasetExport:
     """Write the rendered views in ``frames`` (``frame.NNNN.exr``) as a dataset in ``output``.
 
@@ -309,7 +256,11 @@ def export_dataset(
         ``masks/``, from the alpha.
     depth, normals : bool, optional
         ``depth/`` and ``normals/``, from the frames' ``Z`` and ``N`` channels (the ``depth``
-        and ``normal`` AOVs); None: where the first frame has them.
+        and ``normal`` AOVs); None: where the first frame has them. Depth also gives
+        ``inverse_depth/`` and 3DGS's ``depth_params.json``, and colours the points.
+    alpha : {"straight", "premultiplied"}
+        The images' colour: straight (each silhouette pixel no lighter than the surface next
+        to it, see :func:`~service.datasets.images.straight_colour`), or premultiplied.
 
     Raises
     ------
@@ -338,21 +289,34 @@ def export_dataset(
     depth = "Z" in channels if depth is None else depth
     normals = "N.X" in channels if normals is None else normals
     output.mkdir(parents=True, exist_ok=True)
+    surface = surface_points(Usd.Stage.Open(str(usd)), points, seed)
+    colours = PointColours.unseen(surface)
+    scale = inverse_depth_scale(cameras, surface) if depth and len(surface) else None
     views = [
-        _view(p, c, output, masks=masks, depth=depth, normals=normals)
+        _view(
+            p,
+            c,
+            output,
+            masks=masks,
+            depth=depth,
+            normals=normals,
+            alpha_mode=alpha,
+            inverse_depth=scale,
+            colours=colours,
+        )
         for p, c in zip(paths, cameras, strict=True)
     ]
     files = []
     for view in views:
-        files += [name for name in (view.image, view.mask, view.normal) if name]
+        files += [name for name in (view.image, view.mask, view.normal, view.inverse_depth) if name]
         if view.depth:
             files += [view.depth, view.depth.replace(".png", ".exr")]
-    surface = surface_points(Usd.Stage.Open(str(usd)), points, seed)
-    _ply(output / "points3D.ply", surface)
+    _ply(output / "points3D.ply", surface, colours.rgb)
     files.append("points3D.ply")
     splits = split_views(len(cameras), split, seed)
     if "nerfstudio" in formats:
-        (output / "transforms.json").write_text(json.dumps(_nerfstudio(cameras, views), indent=1))
+        document = _nerfstudio(cameras, views, splits)
+        (output / "transforms.json").write_text(json.dumps(document, indent=1))
         files.append("transforms.json")
     if "nerf-synthetic" in formats:
         for name, chosen in splits.items():
@@ -360,5 +324,12 @@ def export_dataset(
             (output / f"transforms_{name}.json").write_text(json.dumps(document, indent=1))
             files.append(f"transforms_{name}.json")
     if "colmap" in formats:
-        files += _colmap(output, cameras, views, surface)
+        names = [Path(view.image).name for view in views]
+        files += write_colmap(output, cameras, names, surface, colours.rgb)
+        if scale is not None:
+            # 3D Gaussian Splatting's: its inverse depth is the PNG / 2¹⁶ · scale + offset.
+            params = {Path(v.image).stem: {"scale": 1 / scale, "offset": 0.0, "med_scale": 1 / scale}
+                      for v in views}  # fmt: skip
+            (output / "sparse" / "0" / "depth_params.json").write_text(json.dumps(params, indent=1))
+            files.append("sparse/0/depth_params.json")
     return DatasetExport(output, files, splits)

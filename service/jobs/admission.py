@@ -226,11 +226,12 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
         frames = admit_job_drag(request, limits)[1].frames
     else:
         _check_fps(request.animation.fps, limits, "animation.fps")
-        field, frames = (
-            ("turntable.frames", request.turntable.frames)
-            if request.turntable is not None
-            else ("orbit.views", request.orbit.views if request.orbit is not None else 0)
-        )
+        if request.turntable is not None:
+            field, frames = "turntable.frames", request.turntable.frames
+        elif request.orbit is not None:
+            field, frames = "orbit.views", request.orbit.views
+        else:
+            field, frames = "views", len(request.given_views())
         if frames > limits.max_frames:
             message = f"{frames} frames, more than the limit of {limits.max_frames}"
             raise AdmissionError([(field, message)])
@@ -239,7 +240,7 @@ def admit_job(request: JobCreate, limits: Limits) -> JobCost:
     extra = 0
     if request.compare_modes:
         if request.drag is None:
-            message = "only a drag has mappings to compare: leave it out of turntables and orbits"
+            message = "only a drag has mappings to compare: leave it out of other jobs"
             raise AdmissionError([("compare_modes", message)])
         small = comparison_options(request.render_options())
         extra = len(MODES) * len(comparison_frames(frames)) * small.width * small.height * spp

@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from ..datasets import FORMATS as DATASET_FORMATS
 from ..datasets import Format as DatasetFormat
+from ..datasets.views import Views, ViewsError
 from ..jsontypes import JsonBool, JsonFloat, JsonInt
 from ..motion import (
     DEFAULT_FPS,
@@ -25,6 +26,7 @@ from ..render import MAX_SIZE, MAX_SPP, RenderOptions
 from ..render.presets import DEFAULT_PRESET, PRESETS, PresetName
 from ..rotation import unit_vector
 from ..rotation.quaternion import Array
+from .cameras import ViewsSpec
 from .statuses import JobKind
 
 __all__ = [
@@ -227,6 +229,11 @@ class DatasetSpec(_Strict):
         description="normals/: that surface's normal in camera space (OpenGL axes), "
         "(n + 1) / 2 as 8-bit RGB; black: none. Renders the normal AOV.",
     )
+    alpha: Literal["straight", "premultiplied"] = Field(
+        "straight",
+        description="The images' colour with their alpha: straight (no silhouette pixel "
+        "lighter than the surface beside it), or premultiplied.",
+    )
 
     @property
     def aovs(self) -> tuple[str, ...]:
@@ -258,12 +265,18 @@ class Notify(_Strict):
 
 
 class JobCreate(_Strict):
-    """A render job: a drag path, a turntable or an orbit, on a shipped scene or an uploaded
-    model."""
+    """A render job: a drag path, a turntable, an orbit or given views, on a shipped scene or
+    an uploaded model."""
 
     drag: DragPath | None = Field(None, description="A drag path (docs/conventions.md).")
     turntable: TurntableSpec | None = None
     orbit: OrbitSpec | None = None
+    views: ViewsSpec | None = Field(
+        None,
+        description="Given cameras, one frame each: a nerfstudio transforms.json, a COLMAP "
+        "model or matrices. The frames take their size unless render.width and height give "
+        "another of the same shape (the intrinsics are scaled to it).",
+    )
     scene: SceneName
     pivot: Pivot = Field("center", description=_PIVOT)
     animation: AnimationSettings = Field(default_factory=AnimationSettings)
@@ -291,9 +304,25 @@ class JobCreate(_Strict):
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:
-        if [self.drag, self.turntable, self.orbit].count(None) != 2:
-            raise ValueError("give exactly one of drag, turntable and orbit")
+        if [self.drag, self.turntable, self.orbit, self.views].count(None) != 3:
+            raise ValueError("give exactly one of drag, turntable, orbit and views")
+        if self.views is not None:
+            views, render = self.views.views, self.render
+            if not {"width", "height"} & render.model_fields_set:
+                if max(views.width, views.height) > MAX_SIZE:
+                    size = f"{views.width}×{views.height}"
+                    raise ValueError(f"views: {size} images, larger than {MAX_SIZE} pixels")
+                render.width, render.height = views.width, views.height
+            try:
+                views.scaled(render.width, render.height)
+            except ViewsError as exc:
+                raise ValueError(f"render: {exc}") from None
         return self
+
+    def given_views(self) -> Views:
+        """The views of a ``views`` job, at the size its frames render."""
+        assert self.views is not None
+        return self.views.views.scaled(self.render.width, self.render.height)
 
     def render_options(self) -> RenderOptions:
         """How the frames render: the render settings, with the AOVs the dataset needs."""
@@ -306,6 +335,8 @@ class JobCreate(_Strict):
     def kind(self) -> JobKind:
         if self.drag is not None:
             return JobKind.drag
+        if self.views is not None:
+            return JobKind.views
         return JobKind.turntable if self.turntable is not None else JobKind.orbit
 
 

@@ -30,3 +30,4 @@ class JobKind(StrEnum):
     drag = "drag"
     turntable = "turntable"
     orbit = "orbit"
+    views = "views"

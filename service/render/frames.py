@@ -174,7 +174,6 @@ def render_animation(
         "arcball:variant": renderer.variant,
         "arcball:integrator": options.integrator,
         "arcball:sampler": options.sampler,
-        "arcball:fov_x_deg": camera.fov_x_deg,
         # The animation's time, not the render's: the same frame gives the same bytes, so a
         # frame rendered twice (a worker lost mid-chunk) is stored once by its hash.
         "DateTime": _authored_at(stage),
@@ -194,7 +193,7 @@ def render_animation(
         for n, index in enumerate(indices):
             transforms = {path: m[n] for path, m in animation.transforms.items()}
             began = time.perf_counter()
-            renderer.move(transforms)
+            renderer.move(transforms, start + index)
             rendered = renderer.render_frame(index)
             pixels = rendered.pixels
             if options.denoise:
@@ -205,6 +204,9 @@ def render_animation(
                 **static_metadata,
                 # OpenEXR's standard attribute, in Imath's row-vector convention.
                 "worldToCamera": np.linalg.inv(renderer.camera_to_world).T,
+                "arcball:fov_x_deg": renderer.lens.fov_x_deg,
+                # The principal point's offset from the centre (fractions of width, height).
+                "arcball:principal_offset": " ".join(f"{c:.9g}" for c in renderer.lens.offset),
                 "arcball:frame": index,
                 "arcball:time": float(index / renderer.fps),
                 "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),

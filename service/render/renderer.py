@@ -6,15 +6,18 @@ Per frame only the vertex buffers of moving meshes change (``mi.traverse`` +
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from pxr import Usd
+from pxr import Usd, UsdGeom
 
 from ..rotation.quaternion import Array
 from ..usd import animated_prims
-from ..usd.geometry import transform_normals, transform_points
+from ..usd.geometry import Lens, read_lens, transform_normals, transform_points
 from .layers import Image, Surfaces
 from .options import RenderOptions
 from .passes import Rendered, adaptive_frame
+from .sensor import principal_point
 from .translate import Translation, translate_stage
 from .variant import DEFAULT_VARIANT, select_variant
 
@@ -53,9 +56,13 @@ class FrameRenderer:
         self._surface_params = None if surface is None else mi.traverse(surface)
         #: The camera-to-world matrix of the frame placed last (an orbit moves the camera).
         self.camera_to_world = camera.to_world
+        #: The lens of the frame placed last (given views change it per frame).
+        self.lens: Lens = camera.lens
         self._camera_moves = camera.prim_path in {str(p.GetPath()) for p in animated_prims(stage)}
         if self._camera_moves:  # set as a parameter before frame 0, so no later frame compiles
             self._place_camera(camera.to_world)
+        if camera.lens_moves:
+            self._set_lens(camera.lens)
 
     def _place_camera(self, to_world: Array) -> None:
         # Mitsuba's camera looks down +Z with +X to the left of the image: USD's −X and −Z.
@@ -71,11 +78,30 @@ class FrameRenderer:
     def fps(self) -> float:
         return float(self.stage.GetTimeCodesPerSecond())
 
-    def move(self, transforms: dict[str, Array]) -> None:
-        """Place the moving meshes, and a moving camera, by their local-to-world matrices."""
-        camera = self.translation.camera.prim_path
-        if self._camera_moves and camera is not None:
-            self._place_camera(transforms[camera])
+    def _set_lens(self, lens: Lens) -> None:
+        import drjit as dr
+
+        self.lens = lens
+        values: dict[str, Any] = {"x_fov": lens.fov_x_deg, **principal_point(lens)}
+        if self.variant.startswith(("llvm", "cuda")):  # opaque: a new lens compiles nothing
+            values = {name: dr.opaque(self.mi.Float, value) for name, value in values.items()}
+        for name, value in values.items():
+            self.params[f"sensor.{name}"] = value
+            if self._surface_params is not None:
+                self._surface_params[name] = value
+        if self._surface_params is not None:
+            self._surface_params.update()
+        self.params.update()
+
+    def move(self, transforms: dict[str, Array], time_code: float | None = None) -> None:
+        """Place the moving meshes, and a moving camera, by their local-to-world matrices;
+        and, where the camera's lens changes, set it as at ``time_code``."""
+        camera = self.translation.camera
+        if camera.lens_moves and time_code is not None:
+            self._set_lens(read_lens(UsdGeom.Camera(self.stage.GetPrimAtPath(camera.prim_path)),
+                                     Usd.TimeCode(time_code)))  # fmt: skip
+        if self._camera_moves and camera.prim_path is not None:
+            self._place_camera(transforms[camera.prim_path])
         if not self.translation.moving:
             return
         assert self._float is not None

@@ -30,8 +30,14 @@ from ..usd.geometry import (
 )
 from .integrators import CLAMPED_PATH, register_integrators
 from .options import RENDERED_AOVS, RenderOptions
+from .sensor import sensor, surface_pass
 
-__all__ = ["MovingMesh", "Translation", "translate_stage", "translation_report"]
+__all__ = [
+    "MovingMesh",
+    "Translation",
+    "translate_stage",
+    "translation_report",
+]
 
 _SUPPORTED_LIGHTS = (
     UsdLux.DistantLight,
@@ -62,7 +68,7 @@ class Translation:
     camera: CameraSetup
     report: list[str] = field(default_factory=list)
     triangles: int = 0
-    #: The camera and integrator of the surface pass (:func:`_surface_pass`); None without
+    #: The camera and integrator of the surface pass (:func:`~service.render.sensor.surface_pass`); None without
     #: surface AOVs.
     surface_sensor: Any = None
     surface_integrator: Any = None
@@ -235,48 +241,6 @@ def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
     return mi.load_dict({"type": "aov", "aovs": aovs})
 
 
-#: What the surface pass reads: Mitsuba's ``depth`` (along the ray, 0 where nothing is hit)
-#: tells a hit, and the view-axis depth comes from the position.
-SURFACE_CHANNELS = "hit:depth,position:position,normal:sh_normal"
-
-
-def _surface_pass(mi: Any, camera: CameraSetup, options: RenderOptions) -> tuple[Any, Any]:
-    """The scene's camera again, sampling each pixel once at its centre (a stratified sampler
-    without jitter) into a box-filtered film: every pixel holds the surface its centre sees."""
-    if not options.surface_aovs:
-        return None, None
-    sensor = _sensor(mi, camera, options)
-    sensor["film"]["rfilter"] = {"type": "box"}
-    sensor["sampler"] = {"type": "stratified", "jitter": False, "sample_count": 1}
-    return mi.load_dict(sensor), mi.load_dict({"type": "aov", "aovs": SURFACE_CHANNELS})
-
-
-def _sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, Any]:
-    m = camera.to_world
-    origin = m[:3, 3]
-    forward = m[:3, :3] @ np.array([0.0, 0.0, -1.0])
-    up = m[:3, :3] @ np.array([0.0, 1.0, 0.0])
-    film: dict[str, Any] = {
-        "type": "hdrfilm",
-        "width": options.width,
-        "height": options.height,
-        "pixel_format": "rgba",
-    }
-    film["rfilter"] = {"type": options.reconstruction_filter}
-    return {
-        "type": "perspective",
-        "fov": camera.fov_x_deg,
-        "fov_axis": "x",
-        "near_clip": camera.near,
-        "far_clip": camera.far,
-        "to_world": mi.ScalarTransform4f().look_at(
-            origin=origin.tolist(), target=(origin + forward).tolist(), up=up.tolist()
-        ),
-        "film": film,
-        "sampler": {"type": options.sampler},
-    }
-
-
 def _make_mesh(mi: Any, key: str, arrays: MeshArrays, bsdf: Any) -> Any:
     props = mi.Properties()
     props["bsdf"] = bsdf
@@ -367,12 +331,12 @@ def translate_stage(
         {
             "type": "scene",
             "integrator": _integrator(mi, options, report),
-            "sensor": _sensor(mi, camera, options),
+            "sensor": sensor(mi, camera, options),
             **shapes,
             **lights,
         }
     )
-    surface_sensor, surface_integrator = _surface_pass(mi, camera, options)
+    surface_sensor, surface_integrator = surface_pass(mi, camera, options)
     return Translation(
         scene=scene,
         aov_integrator=_aov_integrator(mi, options),

@@ -22,6 +22,7 @@ from .writer import (
     WrittenAnimation,
     write_animation,
     write_orbit,
+    write_views,
 )
 
 __all__ = [
@@ -45,4 +46,5 @@ __all__ = [
     "validation_errors",
     "write_animation",
     "write_orbit",
+    "write_views",
 ]

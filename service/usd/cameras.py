@@ -17,6 +17,7 @@ __all__ = [
     "ORBIT_CAMERA",
     "author_camera_motion",
     "author_orbit",
+    "author_views",
     "define_camera",
     "framing_camera",
     "turning_radius",
@@ -101,6 +102,66 @@ def author_orbit(stage: Usd.Stage, directions: Array, roll_deg: float) -> tuple[
     centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
     camera, distance = define_camera(stage, ORBIT_CAMERA, radius, fov)
     return author_poses(camera, orbit_poses(directions, centre, distance, roll_deg)), []
+
+
+def _unseen(
+    poses: Array, focal: Array, principal: Array, size: Array, centre: Array, radius: float
+) -> list[int]:
+    """The views whose frustum misses the sphere (``centre``, ``radius``) altogether."""
+    local = (np.linalg.inv(poses) @ np.append(centre, 1.0))[:, :3]
+    x, y, depth = local[:, 0], local[:, 1], -local[:, 2]
+    # Each side plane through the eye: the signed distance past it, where > radius is outside.
+    left, right = principal[:, 0] / focal, (size[0] - principal[:, 0]) / focal
+    top, bottom = principal[:, 1] / focal, (size[1] - principal[:, 1]) / focal
+    outside = (
+        (depth < -radius)
+        | ((x - right * depth) / np.hypot(1.0, right) > radius)
+        | ((-x - left * depth) / np.hypot(1.0, left) > radius)
+        | ((y - top * depth) / np.hypot(1.0, top) > radius)
+        | ((-y - bottom * depth) / np.hypot(1.0, bottom) > radius)
+    )
+    return [int(i) for i in np.flatnonzero(outside)]
+
+
+def author_views(
+    stage: Usd.Stage, poses: Array, focal: Array, principal: Array, size: tuple[int, int]
+) -> tuple[int, list[str]]:
+    """``/World/OrbitCamera`` at each given view: its pose, focal length and principal point
+    (pixels of an image of ``size``) sampled per frame, the aperture of the image's shape.
+
+    Raises
+    ------
+    ValueError
+        Naming the first view that sees nothing of the model.
+    """
+    retire_cameras(stage)
+    lower, upper = object_bounds(stage)
+    centre, radius = (lower + upper) / 2, float(np.linalg.norm(upper - lower)) / 2 or 1.0
+    width, height = size
+    unseen = _unseen(poses, focal, principal, np.array(size, dtype=float), centre, radius)
+    if unseen:
+        raise ValueError(
+            f"view {unseen[0]} sees nothing of the model ({len(unseen)} of {len(poses)} "
+            "views look away from it, or stand too far to one side)"
+        )
+    distances = np.linalg.norm(poses[:, :3, 3] - centre, axis=1)
+    camera, _ = define_camera(stage, ORBIT_CAMERA, radius, DEFAULT_FOV_DEG, 1.0)
+    near = max(float(distances.min()) - 1.5 * radius, 1e-3 * radius)
+    camera.GetClippingRangeAttr().Set(Gf.Vec2f(near, float(distances.max()) + 1.5 * radius))
+    millimetres = _APERTURE_MM / width  # per pixel
+    camera.GetVerticalApertureAttr().Set(height * millimetres)
+    lens = (
+        camera.GetFocalLengthAttr(),
+        camera.CreateHorizontalApertureOffsetAttr(),
+        camera.CreateVerticalApertureOffsetAttr(),
+    )
+    for frame, (f, (cx, cy)) in enumerate(zip(focal, principal, strict=True)):
+        code = Usd.TimeCode(frame)
+        # USD's offsets are in millimetres from the centre, its vertical one upward.
+        values = (f * millimetres, (cx - width / 2) * millimetres, (height / 2 - cy) * millimetres)
+        for attribute, value in zip(lens, values, strict=True):
+            attribute.Set(float(value), code)
+    return author_poses(camera, poses), []
 
 
 def author_camera_motion(stage: Usd.Stage, orientations: Array) -> tuple[int, list[str]]:

@@ -19,12 +19,14 @@ from ..rotation.quaternion import Array
 __all__ = [
     "DEFAULT_FOV_DEG",
     "CameraSetup",
+    "Lens",
     "MeshArrays",
     "connected_texture",
     "gprim_arrays",
     "mesh_arrays",
     "preview_surface",
     "primvar",
+    "read_lens",
     "scene_camera",
     "transform_normals",
     "transform_points",
@@ -46,14 +48,40 @@ class MeshArrays:
 
 
 @dataclass(frozen=True)
+class Lens:
+    """A pinhole's horizontal field of view, and its principal point's offset from the image
+    centre as fractions of the width and height (+x right, +y down)."""
+
+    fov_x_deg: float
+    offset: tuple[float, float] = (0.0, 0.0)
+
+
+def read_lens(camera: UsdGeom.Camera, code: Usd.TimeCode) -> Lens:
+    """The lens of a USD camera at ``code``."""
+    gf = camera.GetCamera(code)
+    fov = math.degrees(2.0 * math.atan(gf.horizontalAperture / (2.0 * gf.focalLength)))
+    offset = (
+        gf.horizontalApertureOffset / gf.horizontalAperture,
+        -gf.verticalApertureOffset / gf.verticalAperture,  # USD's offset is upward
+    )
+    return Lens(fov, offset)
+
+
+@dataclass(frozen=True)
 class CameraSetup:
-    """The sensor: camera-to-world (column vectors, USD's −Z view), horizontal field of view."""
+    """The sensor: camera-to-world (column vectors, USD's −Z view), its lens at the first
+    time code, and whether the lens changes from frame to frame."""
 
     prim_path: str | None
     to_world: Array
-    fov_x_deg: float
+    lens: Lens
     near: float
     far: float
+    lens_moves: bool = False
+
+    @property
+    def fov_x_deg(self) -> float:
+        return self.lens.fov_x_deg
 
 
 def usd_matrix(m: Any) -> Array:
@@ -196,15 +224,27 @@ def scene_camera(
     )
     if cameras:
         prim = cameras[0]
-        gf = UsdGeom.Camera(prim).GetCamera(Usd.TimeCode.EarliestTime())
+        camera = UsdGeom.Camera(prim)
+        gf = camera.GetCamera(Usd.TimeCode.EarliestTime())
         if gf.projection != gf.Perspective:
             report.append(f"{prim.GetPath()}: orthographic projection rendered as perspective")
-        fov = math.degrees(2.0 * math.atan(gf.horizontalAperture / (2.0 * gf.focalLength)))
         near, far = gf.clippingRange.min, gf.clippingRange.max
         if len(cameras) > 1:
             report.append(f"{len(cameras)} cameras: rendering through {prim.GetPath()}")
+        lens_attributes = (
+            camera.GetFocalLengthAttr(),
+            camera.GetHorizontalApertureAttr(),
+            camera.GetVerticalApertureAttr(),
+            camera.GetHorizontalApertureOffsetAttr(),
+            camera.GetVerticalApertureOffsetAttr(),
+        )
         return CameraSetup(
-            str(prim.GetPath()), usd_matrix(cache.GetLocalToWorldTransform(prim)), fov, near, far
+            str(prim.GetPath()),
+            usd_matrix(cache.GetLocalToWorldTransform(prim)),
+            read_lens(camera, Usd.TimeCode.EarliestTime()),
+            near,
+            far,
+            any(a.GetNumTimeSamples() > 1 for a in lens_attributes),
         )
     if not geometry:
         raise ValueError("the stage has no camera and no geometry to frame with one")
@@ -216,7 +256,7 @@ def scene_camera(
     return CameraSetup(
         None,
         to_world,
-        DEFAULT_FOV_DEG,
+        Lens(DEFAULT_FOV_DEG),
         max(distance - 1.5 * radius, 1e-3),
         distance + 1.5 * radius,
     )

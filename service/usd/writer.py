@@ -29,7 +29,7 @@ from ..motion import Animation, split_wide_steps
 from ..rotation import euler_curve_from_quaternions
 from ..rotation.euler import SEQUENCES
 from ..rotation.quaternion import Array
-from .cameras import author_camera_motion, author_orbit
+from .cameras import author_camera_motion, author_orbit, author_views
 from .environment import ENVIRONMENT, hide_ground, pivot_at_origin, user_environment
 from .scenes import Scene, copy_scene
 
@@ -41,6 +41,7 @@ __all__ = [
     "WrittenAnimation",
     "write_animation",
     "write_orbit",
+    "write_views",
 ]
 
 FORMATS = ("usda", "usdc")
@@ -240,21 +241,77 @@ def write_orbit(
     """
 
     def author(stage: Usd.Stage) -> tuple[int, list[str]]:
-        if not ground:
-            hide_ground(stage)
         return author_orbit(stage, np.asarray(directions, dtype=np.float64), roll_deg)
 
-    about = {
-        "orbit": {
-            "views": len(directions),
-            "roll_deg": roll_deg,
-            "ground": ground,
-            **(provenance or {}),
-        },
-        "interpolation": "none: one camera time sample per view, at whole time codes",
-        "fps": fps,
-    }
-    return _write_stage(scene, Path(output), fps, len(directions), pivot, author, about)
+    about = {"orbit": {"views": len(directions), "roll_deg": roll_deg, **(provenance or {})}}
+    return _write_still(scene, Path(output), fps, len(directions), ground, pivot, author, about)
+
+
+def write_views(
+    poses: Array,
+    focal: Array,
+    principal: Array,
+    size: tuple[int, int],
+    scene: Scene,
+    output: str | os.PathLike[str],
+    *,
+    fps: float = 24.0,
+    ground: bool = False,
+    pivot: str = "center",
+    provenance: Mapping[str, Any] | None = None,
+) -> WrittenAnimation:
+    """Write given views of ``scene``: the model and its lights still, ``/World/OrbitCamera``
+    at one given camera per frame, its lens too (as :func:`write_orbit`, whose ``ground``,
+    ``fps``, ``pivot`` and ``provenance`` these are).
+
+    Parameters
+    ----------
+    poses : ndarray, shape (N, 4, 4)
+        Camera-to-world, column vectors, OpenGL camera axes, in the model's coordinates.
+    focal : ndarray, shape (N,)
+        Focal lengths in pixels.
+    principal : ndarray, shape (N, 2)
+        Principal points in pixels from the image's top-left corner.
+    size : (int, int)
+        The images' width and height in pixels.
+
+    Raises
+    ------
+    ValueError
+        If a view sees nothing of the model.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+
+    def author(stage: Usd.Stage) -> tuple[int, list[str]]:
+        return author_views(stage, poses, np.asarray(focal), np.asarray(principal), size)
+
+    about = {"views": {"views": len(poses), "size": f"{size[0]}x{size[1]}", **(provenance or {})}}
+    return _write_still(scene, Path(output), fps, len(poses), ground, pivot, author, about)
+
+
+def _write_still(
+    scene: Scene,
+    output: Path,
+    fps: float,
+    frames: int,
+    ground: bool,
+    pivot: str,
+    author: Callable[[Usd.Stage], tuple[int, list[str]]],
+    about: dict[str, Any],
+) -> WrittenAnimation:
+    """A stage whose model stands still and whose camera ``author`` moves, without the
+    shipped scene's ground unless ``ground``."""
+
+    def author_without_ground(stage: Usd.Stage) -> tuple[int, list[str]]:
+        if not ground:
+            hide_ground(stage)
+        return author(stage)
+
+    kind = next(iter(about))
+    about[kind]["ground"] = ground
+    about |= {"interpolation": "none: one camera time sample per view, at whole time codes",
+              "fps": fps}  # fmt: skip
+    return _write_stage(scene, output, fps, frames, pivot, author_without_ground, about)
 
 
 def _write_stage(

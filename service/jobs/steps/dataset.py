@@ -44,6 +44,7 @@ def store_dataset(
             masks=spec.masks,
             depth=spec.depth,
             normals=spec.normals,
+            alpha=spec.alpha,
         )
         archive = folder / "dataset.zip"
         with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zipped:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ...analysis.compare import write_comparison_usds
 from ...motion import Animation, animation_document, animation_from_plan, turntable_animation
-from ...usd import Scene, write_animation, write_orbit
+from ...usd import Scene, write_animation, write_orbit, write_views
 from ..admission import Limits, admit_job_drag
 from ..failpoints import failpoint
 from ..models import JobCreate
@@ -36,6 +36,26 @@ def write_motion(
     the job's motion in ``folder``; returns its frames."""
     fps, provenance, usd = request.animation.fps, {"job": job_id}, folder / "animation.usda"
     keyframes = folder / "keyframes.json"
+    if request.views is not None:
+        views = request.given_views()
+        cameras = zip(views.names, views.camera_to_world, views.focal, views.principal, strict=True)
+        document = {
+            "views": [
+                {"name": name, "camera_to_world": pose.tolist(), "focal_px": float(focal),
+                 "principal_px": principal.tolist()}
+                for name, pose, focal, principal in cameras
+            ],
+            "width": views.width,
+            "height": views.height,
+        }  # fmt: skip
+        keyframes.write_text(json.dumps(document), encoding="utf-8")
+        failpoint("keyframes-written")
+        written = write_views(
+            views.camera_to_world, views.focal, views.principal, (views.width, views.height),
+            scene, usd, fps=fps, ground=request.views.ground, pivot=request.pivot,
+            provenance=provenance,
+        )  # fmt: skip
+        return written.time_samples
     if request.orbit is not None:
         directions = request.orbit.directions()
         document = {"orbit": request.orbit.model_dump(), "directions": directions.tolist()}
