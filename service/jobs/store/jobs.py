@@ -10,7 +10,7 @@ from typing import Any
 from ...database import Connection
 from ..models import JobKind, JobStatus
 from .events import EventLog
-from .rows import JobRow, NewJob, Usage, request_digest, scoped, utc_now
+from .rows import JOB_COLUMNS, JobRow, NewJob, Usage, request_digest, scoped, utc_now
 
 __all__ = ["JobQueries"]
 
@@ -40,10 +40,16 @@ class JobQueries(EventLog):
             if key is not None:
                 row = db.execute("SELECT id FROM jobs WHERE idempotency_key = ?", (key,)).fetchone()
                 if row is not None:
-                    return self._get(row["id"]), False
+                    return self._row_in(db, row["id"]), False
             job = NewJob(request, kind, scene, priority, frames)
             job_id = self._insert_job(db, job, key, None, owner)
-        return self._get(job_id), True
+            # Read in the same transaction: after it, a leader may already have started it.
+            return self._row_in(db, job_id), True
+
+    @staticmethod
+    def _row_in(db: Connection, job_id: str) -> JobRow:
+        row = db.execute(f"SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        return JobRow.model_validate(dict(row))
 
     def _insert_job(
         self,
