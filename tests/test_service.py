@@ -704,6 +704,9 @@ def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
         assert missing.status_code == 404 and "no file 'depth/frame_0099.exr'" in missing.text
         assert transforms["depth_unit_scale_factor"] == 0.001  # depth and normals by default
         assert {"depth/frame_0004.png", "depth/frame_0004.exr", "normals/frame_0004.png"} <= names
+        assert {"instances/frame_0004.png", "nocs/frame_0004.png", "instances.json"} <= names
+        assert {"instance_file_path", "nocs_file_path"} <= set(transforms["frames"][0])
+        assert "semantics.json" not in names  # the gnomon has no labels, and none were given
         # A turntable with a dataset moves the camera, not the model: its views export too.
         turn = {**body, "turntable": {"frames": 3, "degrees": 90}, "orbit": None}
         turn["dataset"] = {"format": ["nerfstudio"], "points": 10, "normals": False}

@@ -39,7 +39,7 @@ class RenderSettings(TypedDict, total=False):
     height: int
     spp: int
     max_depth: int
-    aovs: list[Literal["depth", "normal", "albedo", "position"]]
+    aovs: list[Literal["depth", "normal", "albedo", "position", "instance", "object"]]
     denoise: bool
     integrator: Literal["clamped_path", "path"]
     sampler: Literal["multijitter", "independent", "orthogonal"]
@@ -92,6 +92,9 @@ class DatasetSpec(TypedDict, total=False):
     masks: bool
     depth: bool
     normals: bool
+    instances: bool
+    object_coordinates: bool
+    semantics: dict[str, str]
     alpha: Literal["straight", "premultiplied"]
 
 

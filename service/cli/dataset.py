@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from ..datasets import FORMATS, export_dataset
-from .common import fail
+from .common import fail, read_text
 
 __all__ = ["dataset"]
 
@@ -39,6 +40,18 @@ def dataset(
         bool | None,
         typer.Option(help="normals/ in camera space; default: if the frames have N."),
     ] = None,
+    instances: Annotated[
+        bool | None,
+        typer.Option(help="instances/ (16-bit mesh ids); default: if the frames have id."),
+    ] = None,
+    nocs: Annotated[
+        bool | None,
+        typer.Option(help="nocs/ (object coordinates); default: if the frames have them."),
+    ] = None,
+    semantics: Annotated[
+        Path | None,
+        typer.Option(help="A JSON of class labels by prim path (over the USD's own)."),
+    ] = None,
     alpha: Annotated[
         str, typer.Option(help="straight (no rim at the silhouette) or premultiplied colour.")
     ] = "straight",
@@ -47,6 +60,12 @@ def dataset(
     model's own coordinates, images with alpha, masks, depth and normals, surface points."""
     if alpha not in ("straight", "premultiplied"):
         fail(f"--alpha {alpha}: use straight or premultiplied")
+    labels: dict[str, str] = {}
+    if semantics is not None:
+        try:
+            labels = {str(k): str(v) for k, v in json.loads(read_text(semantics)).items()}
+        except (json.JSONDecodeError, AttributeError) as exc:
+            fail(f"{semantics}: give a JSON object of prim paths to labels ({exc})")
     try:
         fractions = [float(f) for f in split.split(",")]
         written = export_dataset(
@@ -60,6 +79,9 @@ def dataset(
             masks=masks,
             depth=depth,
             normals=normals,
+            instances=instances,
+            object_coordinates=nocs,
+            semantics=labels,
             alpha="premultiplied" if alpha == "premultiplied" else "straight",
         )
     except (ValueError, OSError) as exc:

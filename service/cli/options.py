@@ -40,7 +40,8 @@ class RenderFlags:
         int | None, typer.Option(help="Longest light path, in bounces; default: the preset's.")
     ] = None
     aov: Annotated[
-        str | None, typer.Option(help="Extra EXR layers: any of depth,normal,albedo,position.")
+        str | None,
+        typer.Option(help="Extra EXR layers: any of depth,normal,albedo,position,instance,object."),
     ] = None
     denoise: Denoise = None
     float32: Annotated[bool, typer.Option("--float", help="32-bit float EXR instead of half.")] = (

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -23,6 +23,7 @@ from ..rotation.quaternion import Array
 from .cameras import FrameCamera, focal_length_px, read_frame_camera
 from .colmap import write_colmap
 from .images import srgb, straight_colour, write_image
+from .labels import Labels, frame_instances
 from .points import PointColours, inverse_depth_scale, surface_points
 
 __all__ = [
@@ -73,82 +74,97 @@ Alpha = Literal["straight", "premultiplied"]
 
 @dataclass(frozen=True)
 class _View:
-    """One view's files, relative to the dataset's folder."""
+    """One view's image and its other files by transforms.json's key, relative to the
+    dataset's folder (a depth PNG has its EXR beside it, of the same name)."""
 
     image: str
-    mask: str | None
-    depth: str | None  # the 16-bit PNG; the EXR beside it has the same name
-    normal: str | None
-    inverse_depth: str | None
+    files: dict[str, str]
+
+    @property
+    def written(self) -> list[str]:
+        depth = self.files.get("depth_file_path")
+        extra = [depth.replace(".png", ".exr")] if depth else []
+        return [self.image, *self.files.values(), *extra]
+
+
+@dataclass(frozen=True)
+class _Asked:
+    """What each view gets besides its image."""
+
+    masks: bool
+    depth: bool
+    normals: bool
+    instances: bool
+    object_coordinates: bool
+    alpha: Alpha
+    labels: Labels | None  # semantics/, where the model has labels
+    inverse_depth: float | None  # k of inverse_depth/; None: none
 
 
 def _channel(pixels: Array, names: list[str], wanted: Sequence[str], frame: Path) -> Array:
     missing = [c for c in wanted if c not in names]
     if missing:
-        aov = "depth" if missing[0] == "Z" else "normal"
+        aov = {"Z": "depth", "N.X": "normal", "id": "instance"}.get(missing[0], "object")
         raise ValueError(
             f"{frame}: no {missing[0]} channel: render the frames with the {aov} AOV "
-            f"(--aov {aov}) to export {aov}s"
+            f"(--aov {aov}) to export it"
         )
     return pixels[..., [names.index(c) for c in wanted]]
 
 
 def _view(
-    frame: Path,
-    camera: FrameCamera,
-    folder: Path,
-    *,
-    masks: bool,
-    depth: bool,
-    normals: bool,
-    alpha_mode: Alpha,
-    inverse_depth: float | None,
-    colours: PointColours,
+    frame: Path, camera: FrameCamera, folder: Path, asked: _Asked, colours: PointColours
 ) -> _View:
     """A view's files from its premultiplied linear EXR: ``images/frame_NNNN.png`` (sRGB, with
     alpha over a transparent background), and as asked ``masks/`` (the alpha, 8 bits),
     ``depth/`` (EXR in metres and 16-bit PNG in millimetres, along the view axis),
-    ``inverse_depth/`` (``65536 · k / depth`` in 16 bits, 3D Gaussian Splatting's) and
+    ``inverse_depth/`` (``65536 · k / depth`` in 16 bits, 3D Gaussian Splatting's),
     ``normals/`` (camera space, OpenGL axes, ``(n + 1) / 2`` in 8 bits; black where the pixel
-    sees nothing)."""
+    sees nothing), ``instances/`` and ``semantics/`` (16-bit ids, 0: none) and ``nocs/``
+    (object coordinates × 65535 in 16-bit RGB)."""
     buffer = oiio.ImageBuf(str(frame))
     names = list(buffer.spec().channelnames)
     pixels = np.asarray(buffer.get_pixels(oiio.FLOAT), dtype=np.float64)
     rgb, alpha = pixels[..., :3], np.clip(pixels[..., 3:4], 0.0, 1.0)
-    colour = straight_colour(rgb, alpha) if alpha_mode == "straight" else rgb
+    straight = straight_colour(rgb, alpha)
     alpha8 = np.round(alpha * 255).astype(np.uint8)
     stem = f"frame_{camera.index:04d}"
-    view = _View(
-        f"images/{stem}.png",
-        f"masks/{stem}.png" if masks else None,
-        f"depth/{stem}.png" if depth else None,
-        f"normals/{stem}.png" if normals else None,
-        f"inverse_depth/{stem}.png" if depth and inverse_depth else None,
-    )
-    image = np.concatenate([srgb(colour), alpha8], axis=-1)
-    write_image(folder / view.image, image)
-    if view.mask:
-        write_image(folder / view.mask, alpha8)
-    if depth:
+    view = _View(f"images/{stem}.png", {})
+    colour = straight if asked.alpha == "straight" else rgb
+    write_image(folder / view.image, np.concatenate([srgb(colour), alpha8], axis=-1))
+
+    def write(key: str, place: str, pixels: NDArray[np.generic]) -> None:
+        view.files[key] = f"{place}/{stem}.png"
+        write_image(folder / view.files[key], pixels)
+
+    if asked.masks:
+        write("mask_path", "masks", alpha8)
+    if asked.depth:
         metres = _channel(pixels, names, ["Z"], frame)
-        colours.look(camera, srgb(straight_colour(rgb, alpha)), metres, alpha)
-    if view.depth:
-        write_image(folder / view.depth.replace(".png", ".exr"), metres.astype(np.float32), ["Z"])
+        colours.look(camera, srgb(straight), metres, alpha)
+        write_image(folder / "depth" / f"{stem}.exr", metres.astype(np.float32), ["Z"])
         units = np.round(metres / DEPTH_UNIT_M)
-        write_image(folder / view.depth, np.where(units <= 65535, units, 0).astype(np.uint16))
-    if view.inverse_depth and inverse_depth:
-        scaled = np.divide(
-            65536 * inverse_depth, metres, out=np.zeros_like(metres), where=metres > 0
-        )
-        write_image(
-            folder / view.inverse_depth, np.clip(np.round(scaled), 0, 65535).astype(np.uint16)
-        )
-    if view.normal:
+        write("depth_file_path", "depth", np.where(units <= 65535, units, 0).astype(np.uint16))
+    if asked.depth and asked.inverse_depth:
+        scaled = np.divide(65536 * asked.inverse_depth, metres, out=np.zeros_like(metres),
+                           where=metres > 0)  # fmt: skip
+        write("inverse_depth_file_path", "inverse_depth",
+              np.clip(np.round(scaled), 0, 65535).astype(np.uint16))  # fmt: skip
+    if asked.normals:
         world = _channel(pixels, names, ["N.X", "N.Y", "N.Z"], frame)
         seen = np.linalg.norm(world, axis=-1, keepdims=True) > 0.5
         camera_space = world @ camera.camera_to_world[:3, :3]  # the rotation's inverse
         encoded = np.round((camera_space + 1.0) * 127.5) * seen
-        write_image(folder / view.normal, np.clip(encoded, 0, 255).astype(np.uint8))
+        write("normal_file_path", "normals", np.clip(encoded, 0, 255).astype(np.uint8))
+    if asked.instances or asked.labels:
+        ids = np.rint(_channel(pixels, names, ["id"], frame)).astype(np.int64)
+        if asked.instances:
+            write("instance_file_path", "instances", ids.astype(np.uint16))
+        if asked.labels:
+            write("semantic_file_path", "semantics", asked.labels.of(ids))
+    if asked.object_coordinates:
+        nocs = _channel(pixels, names, ["object.X", "object.Y", "object.Z"], frame)
+        write("nocs_file_path", "nocs", np.round(np.clip(nocs, 0, 1) * 65535).astype(np.uint16))
     return view
 
 
@@ -169,15 +185,12 @@ def _nerfstudio(
             "transform_matrix": camera.camera_to_world.tolist(),
         }
         own = _lens(camera)
-        paths = {"mask_path": view.mask, "depth_file_path": view.depth,
-                 "normal_file_path": view.normal}  # fmt: skip
-        frame |= {key: path for key, path in paths.items() if path}
-        frames.append(frame | (own if own != shared else {}))
+        frames.append(frame | view.files | (own if own != shared else {}))
     return {
         "camera_model": "OPENCV",
         **shared,
         "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
-        **({"depth_unit_scale_factor": DEPTH_UNIT_M} if views[0].depth else {}),
+        **({"depth_unit_scale_factor": DEPTH_UNIT_M} if "depth_file_path" in views[0].files else {}),
         "ply_file_path": "points3D.ply",
         "frames": frames,
         **{f"{name}_filenames": [views[i].image for i in chosen] for name, chosen in splits.items()},
@@ -234,6 +247,9 @@ def export_dataset(
     masks: bool = True,
     depth: bool | None = None,
     normals: bool | None = None,
+    instances: bool | None = None,
+    object_coordinates: bool | None = None,
+    semantics: Mapping[str, str] | None = None,
     alpha: Alpha = "straight",
 ) -> DatasetExport:
     """Write the rendered views in ``frames`` (``frame.NNNN.exr``) as a dataset in ``output``.
@@ -258,6 +274,14 @@ def export_dataset(
         ``depth/`` and ``normals/``, from the frames' ``Z`` and ``N`` channels (the ``depth``
         and ``normal`` AOVs); None: where the first frame has them. Depth also gives
         ``inverse_depth/`` and 3DGS's ``depth_params.json``, and colours the points.
+    instances, object_coordinates : bool, optional
+        ``instances/`` (16-bit ids, 0: none; ``instances.json`` names each id's prim) and
+        ``nocs/``, from the ``id`` and ``object`` channels (the ``instance`` and ``object``
+        AOVs); None: where the first frame has them.
+    semantics : dict, optional
+        Class labels by prim path, over those of USD's semantics schema: where the frames
+        have ids and any mesh has a label, ``semantics/`` (16-bit label ids, 0: none) and
+        ``semantics.json`` naming them.
     alpha : {"straight", "premultiplied"}
         The images' colour: straight (each silhouette pixel no lighter than the surface next
         to it, see :func:`~service.datasets.images.straight_colour`), or premultiplied.
@@ -288,29 +312,28 @@ def export_dataset(
     channels = _channel_names(paths[0])
     depth = "Z" in channels if depth is None else depth
     normals = "N.X" in channels if normals is None else normals
+    instances = "id" in channels if instances is None else instances
+    object_coordinates = (
+        "object.X" in channels if object_coordinates is None else object_coordinates
+    )
     output.mkdir(parents=True, exist_ok=True)
-    surface = surface_points(Usd.Stage.Open(str(usd)), points, seed)
+    stage = Usd.Stage.Open(str(usd))
+    surface = surface_points(stage, points, seed)
     colours = PointColours.unseen(surface)
-    scale = inverse_depth_scale(cameras, surface) if depth and len(surface) else None
-    views = [
-        _view(
-            p,
-            c,
-            output,
-            masks=masks,
-            depth=depth,
-            normals=normals,
-            alpha_mode=alpha,
-            inverse_depth=scale,
-            colours=colours,
-        )
-        for p, c in zip(paths, cameras, strict=True)
-    ]
-    files = []
-    for view in views:
-        files += [name for name in (view.image, view.mask, view.normal, view.inverse_depth) if name]
-        if view.depth:
-            files += [view.depth, view.depth.replace(".png", ".exr")]
+    named = frame_instances(paths[0]) if "id" in channels else {}
+    labels = Labels(named, stage, semantics or {})
+    asked = _Asked(
+        masks, depth, normals, instances, object_coordinates, alpha, labels or None,
+        inverse_depth_scale(cameras, surface) if depth and len(surface) else None,
+    )  # fmt: skip
+    views = [_view(p, c, output, asked, colours) for p, c in zip(paths, cameras, strict=True)]
+    files = [name for view in views for name in view.written]
+    if instances:
+        (output / "instances.json").write_text(json.dumps(named, indent=1))
+        files.append("instances.json")
+    if asked.labels is not None:
+        (output / "semantics.json").write_text(json.dumps(asked.labels.names, indent=1))
+        files.append("semantics.json")
     _ply(output / "points3D.ply", surface, colours.rgb)
     files.append("points3D.ply")
     splits = split_views(len(cameras), split, seed)
@@ -326,9 +349,10 @@ def export_dataset(
     if "colmap" in formats:
         names = [Path(view.image).name for view in views]
         files += write_colmap(output, cameras, names, surface, colours.rgb)
-        if scale is not None:
+        if asked.inverse_depth is not None:
             # 3D Gaussian Splatting's: its inverse depth is the PNG / 2¹⁶ · scale + offset.
-            params = {Path(v.image).stem: {"scale": 1 / scale, "offset": 0.0, "med_scale": 1 / scale}
+            scale = 1 / asked.inverse_depth
+            params = {Path(v.image).stem: {"scale": scale, "offset": 0.0, "med_scale": scale}
                       for v in views}  # fmt: skip
             (output / "sparse" / "0" / "depth_params.json").write_text(json.dumps(params, indent=1))
             files.append("sparse/0/depth_params.json")

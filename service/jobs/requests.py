@@ -92,12 +92,14 @@ class RenderSettings(_Strict):
     max_depth: JsonInt = Field(
         6, ge=1, le=64, description="Longest light path, in bounces." + _FROM_PRESET
     )
-    aovs: list[Literal["depth", "normal", "albedo", "position"]] = Field(
+    aovs: list[Literal["depth", "normal", "albedo", "position", "instance", "object"]] = Field(
         default_factory=list,
-        max_length=4,
+        max_length=6,
         description="Layers in each EXR: depth (Z, along the view axis), normal (N, world "
-        "space) and position (P) of the surface each pixel's centre sees, 0 where none, "
-        "unfiltered; albedo, filtered like RGBA.",
+        "space), position (P), instance (id: the mesh's, named by the EXR's "
+        "arcball:instances) and object (the point in the model's box normalised as NOCS "
+        "does) of the surface each pixel's centre sees, 0 where none, unfiltered; albedo, "
+        "filtered like RGBA.",
     )
     denoise: JsonBool = Field(
         False, description="Denoise with Intel Open Image Denoise." + _FROM_PRESET
@@ -229,6 +231,28 @@ class DatasetSpec(_Strict):
         description="normals/: that surface's normal in camera space (OpenGL axes), "
         "(n + 1) / 2 as 8-bit RGB; black: none. Renders the normal AOV.",
     )
+    instances: JsonBool = Field(
+        True,
+        description="instances/: each pixel's mesh id as a 16-bit PNG (0: none), and "
+        "instances.json naming each id's prim. Renders the instance AOV.",
+    )
+    object_coordinates: JsonBool = Field(
+        True,
+        description="nocs/: the point each pixel sees in the model's box normalised as NOCS "
+        "does (centred on 0.5, the diagonal 1), 16-bit RGB; 0: not the model. Renders the "
+        "object AOV.",
+    )
+    semantics: dict[
+        Annotated[str, Field(min_length=1, max_length=1000)],
+        Annotated[str, Field(min_length=1, max_length=200)],
+    ] = Field(
+        default_factory=dict,
+        max_length=1000,
+        description="Class labels by prim path (a prim's label is its nearest labelled "
+        "ancestor's), for models without USD's semantics schema: semantics/ as 16-bit PNG "
+        "and semantics.json naming each label id. Paths name prims as the job's USD does: "
+        "/World/Object/Model/…",
+    )
     alpha: Literal["straight", "premultiplied"] = Field(
         "straight",
         description="The images' colour with their alpha: straight (no silhouette pixel "
@@ -238,7 +262,10 @@ class DatasetSpec(_Strict):
     @property
     def aovs(self) -> tuple[str, ...]:
         """The AOVs the frames need for this export."""
-        return tuple(a for a, wanted in (("depth", self.depth), ("normal", self.normals)) if wanted)
+        wanted = (("depth", self.depth), ("normal", self.normals),
+                  ("instance", self.instances or bool(self.semantics)),
+                  ("object", self.object_coordinates))  # fmt: skip
+        return tuple(aov for aov, asked in wanted if asked)
 
     @field_validator("split")
     @classmethod

@@ -4,6 +4,7 @@ frame's files written on a background thread while the next one renders."""
 from __future__ import annotations
 
 import contextlib
+import json
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -178,6 +179,12 @@ def render_animation(
         # frame rendered twice (a worker lost mid-chunk) is stored once by its hash.
         "DateTime": _authored_at(stage),
         **({"arcball:noise_target": options.noise} if options.noise is not None else {}),
+        # The id channel's meshes, by id.
+        **(
+            {"arcball:instances": json.dumps(renderer.ids.instances)}
+            if "instance" in options.aovs
+            else {}
+        ),
     }
     results: list[FrameResult] = []
     with contextlib.ExitStack() as stack:

@@ -25,6 +25,8 @@ class Surfaces:
     hit: NDArray[np.bool_]  # (H, W)
     position: Image  # (H, W, 3)
     normal: Image  # (H, W, 3), unit shading normals
+    instance: Image  # (H, W, 1), the mesh's id, 0: none
+    object: Image  # (H, W, 3), the point in the model's normalised box, 0: not the model
 
     def depth(self, camera_to_world: Array) -> Image:
         """Distance along the view axis, (H, W); 0 where nothing is seen."""
@@ -57,7 +59,8 @@ def exr_pixels(
     """RGBA and the asked-for AOVs, in ``options.channel_names()`` order.
 
     RGBA and the albedo are filtered and premultiplied by alpha, as Mitsuba renders them;
-    depth, normals and positions are the surface's at each pixel's centre (:class:`Surfaces`).
+    depth, normals, positions, ids and object coordinates are the surface's at each pixel's
+    centre (:class:`Surfaces`).
     """
     layers = [pixels[..., :4]]
     for aov in options.aovs:

@@ -36,12 +36,16 @@ AOVS: dict[str, tuple[str, ...]] = {
     "normal": ("N.X", "N.Y", "N.Z"),
     "albedo": ("albedo.R", "albedo.G", "albedo.B"),
     "position": ("P.X", "P.Y", "P.Z"),
+    "instance": ("id",),
+    "object": ("object.X", "object.Y", "object.Z"),
 }
 #: Data rather than pictures: each pixel's value is that of the one surface its centre sees
 #: (0 where it sees none), never a blend across a silhouette, so that depth lifts a pixel onto
 #: the model. Depth is the distance along the view axis (from the position), not Mitsuba's
-#: ``depth`` (along the ray).
-SURFACE_AOVS = ("depth", "normal", "position")
+#: ``depth`` (along the ray). ``instance`` is the mesh's id (1 up, in the order of the
+#: stage's mesh paths; 0: none, the EXR's ``arcball:instances`` names them); ``object``, the
+#: point in the model's box normalised as NOCS does (centred on 0.5, the box's diagonal 1).
+SURFACE_AOVS = ("depth", "normal", "position", "instance", "object")
 #: What Mitsuba's ``aov`` integrator renders, filtered and premultiplied like the beauty pass:
 #: the albedo, and the denoiser's guides (which must be filtered as the noisy image is).
 RENDERED_AOVS: dict[str, tuple[str, int]] = {
@@ -147,9 +151,10 @@ class RenderOptions:
         return ["R", "G", "B", "A", *(c for a in self.aovs for c in AOVS[a])]
 
     def float32_channels(self) -> list[str]:
-        """The channels kept in 32 bits whatever ``float32`` says: depth and position, which
-        are measurements (half float has 2 mm steps at 3 m)."""
-        return [c for a in self.aovs if a in ("depth", "position") for c in AOVS[a]]
+        """The channels kept in 32 bits whatever ``float32`` says: the measurements (half
+        float has 2 mm steps at 3 m) and the ids (exact in half only up to 2 048)."""
+        exact = ("depth", "position", "instance", "object")
+        return [c for a in self.aovs if a in exact for c in AOVS[a]]
 
 
 def samples_taken(spp: int, sampler: str) -> int:

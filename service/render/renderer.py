@@ -15,6 +15,7 @@ from ..rotation.quaternion import Array
 from ..usd import animated_prims
 from ..usd.geometry import Lens, read_lens, transform_normals, transform_points
 from .layers import Image, Surfaces
+from .objects import SurfaceIds
 from .options import RenderOptions
 from .passes import Rendered, adaptive_frame
 from .sensor import principal_point
@@ -51,6 +52,8 @@ class FrameRenderer:
             if self.translation.moving
             else None
         )
+        #: Instance ids and the model's box, for the surface pass.
+        self.ids = SurfaceIds(stage, self.translation.scene, self.translation.shape_prims)
         camera = self.translation.camera
         surface = self.translation.surface_sensor
         self._surface_params = None if surface is None else mi.traverse(surface)
@@ -97,6 +100,7 @@ class FrameRenderer:
         """Place the moving meshes, and a moving camera, by their local-to-world matrices;
         and, where the camera's lens changes, set it as at ``time_code``."""
         camera = self.translation.camera
+        self.ids.move(transforms)
         if camera.lens_moves and time_code is not None:
             self._set_lens(read_lens(UsdGeom.Camera(self.stage.GetPrimAtPath(camera.prim_path)),
                                      Usd.TimeCode(time_code)))  # fmt: skip
@@ -149,7 +153,15 @@ class FrameRenderer:
             dtype=np.float32,
         )
         hit = pixels[..., 0] > 0
-        return Surfaces(hit, pixels[..., 1:4] * hit[..., None], pixels[..., 4:7] * hit[..., None])
+        position = pixels[..., 1:4] * hit[..., None]
+        ids = self.ids.ids(pixels[..., 7], hit)
+        return Surfaces(
+            hit,
+            position,
+            pixels[..., 4:7] * hit[..., None],
+            ids[..., None].astype(np.float32),
+            self.ids.object_coordinates(position, ids),
+        )
 
     def render_frame(self, index: int) -> Rendered:
         """Frame ``index`` as the options ask: ``spp`` samples, or adaptive passes

@@ -15,7 +15,7 @@ __all__ = ["SURFACE_CHANNELS", "principal_point", "sensor", "surface_pass"]
 
 #: What the surface pass reads: Mitsuba's ``depth`` (along the ray, 0 where nothing is hit)
 #: tells a hit, and the view-axis depth comes from the position.
-SURFACE_CHANNELS = "hit:depth,position:position,normal:sh_normal"
+SURFACE_CHANNELS = "hit:depth,position:position,normal:sh_normal,shape:shape_index"
 
 
 def surface_pass(mi: Any, camera: CameraSetup, options: RenderOptions) -> tuple[Any, Any]:

@@ -68,10 +68,12 @@ class Translation:
     camera: CameraSetup
     report: list[str] = field(default_factory=list)
     triangles: int = 0
-    #: The camera and integrator of the surface pass (:func:`~service.render.sensor.surface_pass`); None without
-    #: surface AOVs.
+    #: The camera and integrator of the surface pass
+    #: (:func:`~service.render.sensor.surface_pass`); None without surface AOVs.
     surface_sensor: Any = None
     surface_integrator: Any = None
+    #: Each mesh's key in the scene → the prim it came from.
+    shape_prims: dict[str, str] = field(default_factory=dict)
 
 
 class _Materials:
@@ -284,6 +286,7 @@ def translate_stage(
     moving_paths = {str(p.GetPath()) for p in animated_prims(stage)}
     materials = _Materials(mi, report)
     shapes: dict[str, Any] = {}
+    shape_prims: dict[str, str] = {}
     moving: list[MovingMesh] = []
     lights: dict[str, Any] = {}
     world_geometry: list[Array] = []
@@ -319,6 +322,7 @@ def translate_stage(
             arrays.st,
         )
         shapes[key] = _make_mesh(mi, key, placed, materials.bsdf(prim))
+        shape_prims[key] = str(prim.GetPath())
         world_geometry.append(placed.points)
         triangles += len(arrays.faces)
         if str(prim.GetPath()) in moving_paths:
@@ -346,6 +350,7 @@ def translate_stage(
         triangles=triangles,
         surface_sensor=surface_sensor,
         surface_integrator=surface_integrator,
+        shape_prims=shape_prims,
     )
 
 

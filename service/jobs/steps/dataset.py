@@ -44,6 +44,9 @@ def store_dataset(
             masks=spec.masks,
             depth=spec.depth,
             normals=spec.normals,
+            instances=spec.instances,
+            object_coordinates=spec.object_coordinates,
+            semantics=spec.semantics,
             alpha=spec.alpha,
         )
         archive = folder / "dataset.zip"
