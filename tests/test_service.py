@@ -680,7 +680,7 @@ def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
             "orbit": {"pattern": "fibonacci", "views": 5},
             "scene": "gnomon",
             "render": {**TINY, "width": 32, "height": 32},
-            "dataset": {"format": ["nerfstudio", "colmap"], "points": 100, "seed": 2},
+            "dataset": {"format": ["nerfstudio", "colmap"], "points": 100, "seed": 2, "flow": True},
         }
         job = client.post("/v1/jobs", json=body).json()
         wait_for(client, job["id"], ("succeeded",))
@@ -707,6 +707,8 @@ def test_a_job_exports_its_views_as_a_dataset(server: Server) -> None:
         assert {"instances/frame_0004.png", "nocs/frame_0004.png", "instances.json"} <= names
         assert {"instance_file_path", "nocs_file_path"} <= set(transforms["frames"][0])
         assert "semantics.json" not in names  # the gnomon has no labels, and none were given
+        assert {"flow/forward_0000.flo", "flow/backward_0004.flo", "flow/forward_0003.png"} <= names
+        assert archive.read("flow/forward_0000.flo")[:4] == b"PIEH"
         # A turntable with a dataset moves the camera, not the model: its views export too.
         turn = {**body, "turntable": {"frames": 3, "degrees": 90}, "orbit": None}
         turn["dataset"] = {"format": ["nerfstudio"], "points": 10, "normals": False}

@@ -95,6 +95,7 @@ class DatasetSpec(TypedDict, total=False):
     instances: bool
     object_coordinates: bool
     semantics: dict[str, str]
+    flow: bool
     alpha: Literal["straight", "premultiplied"]
 
 

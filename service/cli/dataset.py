@@ -1,4 +1,5 @@
-"""``arcball-render dataset``: rendered views as nerfstudio, NeRF-synthetic and COLMAP data."""
+"""``arcball-render dataset``: rendered views as nerfstudio, NeRF-synthetic and COLMAP data;
+``arcball-render flow``: their optical flow."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ from typing import Annotated
 import typer
 
 from ..datasets import FORMATS, export_dataset
+from ..datasets.flow import write_flows
 from .common import fail, read_text
 
-__all__ = ["dataset"]
+__all__ = ["dataset", "flow"]
 
 
 def dataset(
@@ -52,6 +54,9 @@ def dataset(
         Path | None,
         typer.Option(help="A JSON of class labels by prim path (over the USD's own)."),
     ] = None,
+    with_flow: Annotated[
+        bool, typer.Option("--flow", help="flow/: optical flow between consecutive views.")
+    ] = False,
     alpha: Annotated[
         str, typer.Option(help="straight (no rim at the silhouette) or premultiplied colour.")
     ] = "straight",
@@ -82,9 +87,33 @@ def dataset(
             instances=instances,
             object_coordinates=nocs,
             semantics=labels,
+            flow=with_flow,
             alpha="premultiplied" if alpha == "premultiplied" else "straight",
         )
     except (ValueError, OSError) as exc:
         fail(str(exc))
     sizes = ", ".join(f"{name} {len(views)}" for name, views in written.splits.items())
     typer.echo(f"wrote {len(written.files)} files to {output} ({sizes})")
+
+
+def flow(
+    frames: Annotated[
+        Path,
+        typer.Argument(
+            help="A folder of rendered frames with depth and ids (--aov depth,instance)."
+        ),
+    ],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
+        "out"
+    ),
+) -> None:
+    """Exact optical flow between consecutive frames, forward and backward, with the pixels
+    each hides (OUT/flow/forward_NNNN.flo and .png, backward_NNNN …)."""
+    paths = sorted(frames.glob("frame.[0-9][0-9][0-9][0-9].exr"))
+    if len(paths) < 2:
+        fail(f"{frames}: fewer than two frame.NNNN.exr")
+    try:
+        written = write_flows(paths, output)
+    except (ValueError, OSError) as exc:
+        fail(str(exc))
+    typer.echo(f"wrote {len(written)} files to {output / 'flow'}")

@@ -28,6 +28,7 @@ COMMANDS = {
     "orbit": "render",
     "views": "render",
     "dataset": "dataset",
+    "flow": "dataset",
     "render": "render",
     "make": "render",
     "validate": "usd",

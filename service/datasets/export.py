@@ -22,6 +22,7 @@ from pxr import Usd
 from ..rotation.quaternion import Array
 from .cameras import FrameCamera, focal_length_px, read_frame_camera
 from .colmap import write_colmap
+from .flow import write_flows
 from .images import srgb, straight_colour, write_image
 from .labels import Labels, frame_instances
 from .points import PointColours, inverse_depth_scale, surface_points
@@ -250,6 +251,7 @@ def export_dataset(
     instances: bool | None = None,
     object_coordinates: bool | None = None,
     semantics: Mapping[str, str] | None = None,
+    flow: bool = False,
     alpha: Alpha = "straight",
 ) -> DatasetExport:
     """Write the rendered views in ``frames`` (``frame.NNNN.exr``) as a dataset in ``output``.
@@ -282,6 +284,9 @@ def export_dataset(
         Class labels by prim path, over those of USD's semantics schema: where the frames
         have ids and any mesh has a label, ``semantics/`` (16-bit label ids, 0: none) and
         ``semantics.json`` naming them.
+    flow : bool
+        ``flow/``: exact optical flow between consecutive views, forward and backward, with
+        the pixels each hides (:func:`~service.datasets.flow.write_flows`; needs depth and ids).
     alpha : {"straight", "premultiplied"}
         The images' colour: straight (each silhouette pixel no lighter than the surface next
         to it, see :func:`~service.datasets.images.straight_colour`), or premultiplied.
@@ -331,6 +336,8 @@ def export_dataset(
     if instances:
         (output / "instances.json").write_text(json.dumps(named, indent=1))
         files.append("instances.json")
+    if flow:
+        files += write_flows(paths, output)
     if asked.labels is not None:
         (output / "semantics.json").write_text(json.dumps(asked.labels.names, indent=1))
         files.append("semantics.json")

@@ -8,8 +8,6 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ..datasets import FORMATS as DATASET_FORMATS
-from ..datasets import Format as DatasetFormat
 from ..datasets.views import Views, ViewsError
 from ..jsontypes import JsonBool, JsonFloat, JsonInt
 from ..motion import (
@@ -27,6 +25,7 @@ from ..render.presets import DEFAULT_PRESET, PRESETS, PresetName
 from ..rotation import unit_vector
 from ..rotation.quaternion import Array
 from .cameras import ViewsSpec
+from .exports import DatasetSpec
 from .statuses import JobKind
 
 __all__ = [
@@ -207,72 +206,6 @@ class OrbitSpec(_Strict):
         return orbit_directions(
             self.pattern, self.views, seed=self.seed, elevation_deg=self.elevation_deg
         )
-
-
-class DatasetSpec(_Strict):
-    """The job's views exported for 3D reconstruction, as ``dataset.zip``."""
-
-    format: list[DatasetFormat] = Field(
-        default_factory=lambda: list(DATASET_FORMATS), min_length=1, max_length=3
-    )
-    split: tuple[JsonFloat, JsonFloat, JsonFloat] = Field(
-        (0.8, 0.1, 0.1), description="Train, val and test fractions (NeRF-synthetic's files)."
-    )
-    seed: JsonInt = Field(0, ge=0, le=2**32 - 1, description="For the split and the points.")
-    points: JsonInt = Field(10_000, ge=1, le=100_000, description="Surface points sampled.")
-    masks: JsonBool = Field(True, description="masks/: the alpha, 8 bits.")
-    depth: JsonBool = Field(
-        True,
-        description="depth/: distance along the view axis of the surface each pixel's centre "
-        "sees, as EXR (metres) and 16-bit PNG (millimetres; 0: none). Renders the depth AOV.",
-    )
-    normals: JsonBool = Field(
-        True,
-        description="normals/: that surface's normal in camera space (OpenGL axes), "
-        "(n + 1) / 2 as 8-bit RGB; black: none. Renders the normal AOV.",
-    )
-    instances: JsonBool = Field(
-        True,
-        description="instances/: each pixel's mesh id as a 16-bit PNG (0: none), and "
-        "instances.json naming each id's prim. Renders the instance AOV.",
-    )
-    object_coordinates: JsonBool = Field(
-        True,
-        description="nocs/: the point each pixel sees in the model's box normalised as NOCS "
-        "does (centred on 0.5, the diagonal 1), 16-bit RGB; 0: not the model. Renders the "
-        "object AOV.",
-    )
-    semantics: dict[
-        Annotated[str, Field(min_length=1, max_length=1000)],
-        Annotated[str, Field(min_length=1, max_length=200)],
-    ] = Field(
-        default_factory=dict,
-        max_length=1000,
-        description="Class labels by prim path (a prim's label is its nearest labelled "
-        "ancestor's), for models without USD's semantics schema: semantics/ as 16-bit PNG "
-        "and semantics.json naming each label id. Paths name prims as the job's USD does: "
-        "/World/Object/Model/…",
-    )
-    alpha: Literal["straight", "premultiplied"] = Field(
-        "straight",
-        description="The images' colour with their alpha: straight (no silhouette pixel "
-        "lighter than the surface beside it), or premultiplied.",
-    )
-
-    @property
-    def aovs(self) -> tuple[str, ...]:
-        """The AOVs the frames need for this export."""
-        wanted = (("depth", self.depth), ("normal", self.normals),
-                  ("instance", self.instances or bool(self.semantics)),
-                  ("object", self.object_coordinates))  # fmt: skip
-        return tuple(aov for aov, asked in wanted if asked)
-
-    @field_validator("split")
-    @classmethod
-    def _whole(cls, split: tuple[float, float, float]) -> tuple[float, float, float]:
-        if min(split) < 0 or abs(sum(split) - 1.0) > 1e-9:
-            raise ValueError("give train, val and test fractions summing to 1")
-        return split
 
 
 Ending = Literal["succeeded", "failed", "canceled"]

@@ -217,6 +217,11 @@ def render_animation(
                 "arcball:frame": index,
                 "arcball:time": float(index / renderer.fps),
                 "arcball:orientation": " ".join(f"{c:.9g}" for c in orientation),
+                # The model's whole placement (rows of its column-vector matrix): the
+                # rigid motion between two frames, for their optical flow.
+                "arcball:object_to_world": " ".join(
+                    f"{c:.9g}" for c in renderer.ids.object_to_world.ravel()
+                ),
                 "arcball:spp": rendered.spp,
                 **({"arcball:noise": rendered.noise} if rendered.noise is not None else {}),
             }

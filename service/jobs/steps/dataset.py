@@ -47,6 +47,7 @@ def store_dataset(
             instances=spec.instances,
             object_coordinates=spec.object_coordinates,
             semantics=spec.semantics,
+            flow=spec.flow,
             alpha=spec.alpha,
         )
         archive = folder / "dataset.zip"
