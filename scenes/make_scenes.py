@@ -387,11 +387,65 @@ def globe() -> Usd.Stage:
     return stage
 
 
+def granite_texture(width: int = 512, height: int = 256, seed: int = 7) -> Array:
+    """Mottled stone with pebbles: value noise over four octaves, and some fifteen hundred
+    pebbles of their own colours, a few pixels to a dozen across once rendered, so that every
+    patch is unlike its neighbours (what feature matching needs)."""
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0:height, 0:width] / np.array([height, width])[:, None, None]
+    tone = np.zeros((height, width))
+    for octave in range(4):
+        cells = 3 * 2**octave
+        grid = rng.random((cells + 1, 2 * cells + 1))
+        grid[:, -1] = grid[:, 0]  # wraps in longitude
+        y, x = rows * cells, cols * 2 * cells
+        y0, x0 = y.astype(int), x.astype(int)
+        fy, fx = (y - y0) ** 2 * (3 - 2 * (y - y0)), (x - x0) ** 2 * (3 - 2 * (x - x0))
+        top = grid[y0, x0] * (1 - fx) + grid[y0, x0 + 1] * fx
+        bottom = grid[y0 + 1, x0] * (1 - fx) + grid[y0 + 1, x0 + 1] * fx
+        tone += (top * (1 - fy) + bottom * fy) / 1.6**octave
+    tone = (tone - tone.min()) / np.ptp(tone)
+    warm, cool = np.array([190, 130, 90]), np.array([70, 95, 130])
+    img = warm * tone[..., None] + cool * (1 - tone[..., None])
+    pixels_y, pixels_x = np.mgrid[0:height, 0:width]
+    for _ in range(1500):
+        # Uniform over the sphere, round on it: wider in longitude toward the poles.
+        cy = np.degrees(np.arccos(rng.uniform(-0.97, 0.97))) / 180.0 * height
+        cx, r = rng.uniform(0, width), rng.uniform(1.5, 4.0)
+        stretch = 1.0 / max(np.sin(np.pi * cy / height), 0.2)
+        dx = np.minimum(np.abs(pixels_x - cx), width - np.abs(pixels_x - cx)) / stretch
+        inside = (pixels_y - cy) ** 2 + dx**2 < r * r
+        img[inside] = rng.integers(20, 245, 3)
+    return np.clip(img, 0, 255)
+
+
+def boulder() -> Usd.Stage:
+    stage = new_scene(
+        "boulder",
+        "A speckled granite boulder, lumpy and richly textured: views of it register in "
+        "structure from motion",
+    )
+    texture = HERE / "boulder" / "granite.png"
+    write_png(texture, granite_texture())
+    look = material(stage, "/Scene/Model/Looks/Granite", (1, 1, 1), roughness=0.85,
+                    texture="./granite.png")  # fmt: skip
+    points, faces, _, st = uv_sphere(1.0, 32, 64)
+    rng = np.random.default_rng(3)
+    lumps = rng.normal(size=(6, 3))
+    lumps /= np.linalg.norm(lumps, axis=1, keepdims=True)
+    bumps = np.exp(4.0 * (points @ lumps.T - 1.0)) @ rng.uniform(0.08, 0.18, 6)
+    lumpy = points * (0.5 * (1.0 + bumps))[:, None] * np.array([1.0, 0.8, 0.9])
+    mesh(stage, "/Scene/Model/Boulder", lumpy, faces, look, st=st)
+    environment(stage, ground_y=-0.55, eye=(0.9, 1.0, 3.3))
+    return stage
+
+
 SCENES: dict[str, Callable[[], Usd.Stage]] = {
     "gnomon": gnomon,
     "die": die,
     "knot": knot,
     "globe": globe,
+    "boulder": boulder,
 }
 
 

@@ -60,7 +60,7 @@ def attribute_orientations(stage: Usd.Stage) -> np.ndarray:
 
 def test_every_shipped_scene_is_valid_and_complete() -> None:
     scenes = shipped_scenes()
-    assert set(scenes) == {"gnomon", "die", "knot", "globe"}
+    assert set(scenes) == {"gnomon", "die", "knot", "globe", "boulder"}
     for scene in scenes.values():
         stage = scene.stage
         assert validation_errors(stage) == []
@@ -92,7 +92,7 @@ def signed_volume(mesh: UsdGeom.Mesh) -> float:
     return volume
 
 
-@pytest.mark.parametrize("name", ["gnomon", "die", "knot", "globe"])
+@pytest.mark.parametrize("name", ["gnomon", "die", "knot", "globe", "boulder"])
 def test_closed_model_meshes_wind_outward(name: str) -> None:
     stage = shipped_scenes()[name].stage
     closed = [
@@ -372,7 +372,7 @@ def test_read_animation_of_any_stage() -> None:
 
 def test_bad_scenes_and_outputs(tmp_path: Path) -> None:
     with pytest.raises(
-        SceneError, match="unknown scene 'teapot': use one of die, globe, gnomon, knot"
+        SceneError, match="unknown scene 'teapot': use one of boulder, die, globe, gnomon, knot"
     ):
         resolve_scene("teapot")
     not_usd = tmp_path / "notes.usda"
@@ -409,7 +409,7 @@ def test_bad_scenes_and_outputs(tmp_path: Path) -> None:
     [
         (
             ["animate", "EXAMPLE", "--scene", "teapot"],
-            "unknown scene 'teapot': use one of die, globe, gnomon, knot",
+            "unknown scene 'teapot': use one of boulder, die, globe, gnomon, knot",
         ),
         (["animate", "EXAMPLE", "-o", "/proc/nowhere/a.usda"], "cannot write there"),
         (["turntable", "--usd-only", "--axis", "0,0,0"], "not zero"),

@@ -131,7 +131,7 @@ def test_page_and_its_files_are_served(server: Server, page: Page) -> None:
     for tooling in ("node_modules/eslint/package.json", "package.json", "eslint.config.js"):
         assert httpx.get(f"{server.url}/web/{tooling}").status_code == 404, tooling
     scenes = page.locator("#shipped option").all_text_contents()
-    assert sorted(scenes) == ["die", "globe", "gnomon", "knot"]
+    assert sorted(scenes) == ["boulder", "die", "globe", "gnomon", "knot"]
     assert np.allclose(orientation(page), [1, 0, 0, 0])
     assert page.locator("#render").is_disabled()  # nothing recorded yet
 

@@ -275,7 +275,8 @@ class JobRunner:
 
     def _record(self, running: RunningJob, future: Future) -> None:
         chunk = running.submitted.pop(future)
-        if future.cancelled():  # lost with a scheduler that went away: rendered again
+        # Lost with a scheduler that went away, or a worker cut off from it: rendered again.
+        if future.cancelled() or isinstance(future.exception(), CommClosedError):
             (running.drafts if chunk.draft else running.waiting).appendleft(chunk)
             self.metrics.chunk_retries.inc()
             return future.release()
@@ -287,10 +288,8 @@ class JobRunner:
                 running.failures.append(f"compare_modes: {error}")
                 return
             if chunk.draft:  # the finals are still to come, and say what failed if they do
-                self.store.log_event(
-                    running.job.id, "warning", {"drafts": chunk.frames, "error": error}
-                )
-                return
+                warning = {"drafts": chunk.frames, "error": error}
+                return self.store.log_event(running.job.id, "warning", warning)
             running.failures.append(f"frames {chunk.frames}: {error}")
             self.store.frame_failed(running.job.id, chunk.frames, error)
             return
