@@ -440,6 +440,49 @@ def boulder() -> Usd.Stage:
     return stage
 
 
+def sky(kind: str, width: int = 128, height: int = 64) -> Array:
+    """A latitude–longitude sky, linear RGB: ``studio`` (a soft top light and two softboxes
+    over a grey floor) or ``sunset`` (a warm horizon, a blue zenith and a low sun)."""
+    lon = (np.arange(width) + 0.5) / width * 2 * np.pi
+    lat = np.pi / 2 - (np.arange(height) + 0.5) / height * np.pi
+    lon_g, lat_g = np.meshgrid(lon, lat)
+    up = np.sin(lat_g)[..., None]
+    if kind == "studio":
+        img = 0.25 + 0.5 * np.clip(up, 0, 1) ** 2 * np.ones(3)
+        img = np.where(up < 0, 0.12, img)
+        for centre in (0.8, 3.9):
+            box = (np.abs(np.angle(np.exp(1j * (lon_g - centre)))) < 0.35) & (
+                np.abs(lat_g - 0.5) < 0.3
+            )
+            img = np.where(box[..., None], 4.0, img)
+        return img * np.ones((1, 1, 3))
+    zenith, horizon = np.array([0.3, 0.35, 0.55]), np.array([1.6, 0.75, 0.3])
+    blend = np.clip(up, 0, 1) ** 0.5
+    img = horizon * (1 - blend) + zenith * blend
+    img = np.where(up < 0, np.array([0.08, 0.06, 0.05]), img)
+    sun = np.arccos(
+        np.clip(
+            np.cos(lat_g) * np.cos(0.08) * np.cos(lon_g - 1.2) + np.sin(lat_g) * np.sin(0.08), -1, 1
+        )
+    )
+    return np.where((sun < 0.05)[..., None], np.array([80.0, 50.0, 25.0]), img)
+
+
+def write_skies() -> None:
+    import OpenImageIO as oiio
+
+    folder = HERE / "skies"
+    folder.mkdir(exist_ok=True)
+    for kind in ("studio", "sunset"):
+        pixels = sky(kind).astype(np.float32)
+        spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.HALF)
+        spec.attribute("compression", "zip")
+        out = oiio.ImageOutput.create(str(folder / f"{kind}.exr"))
+        out.open(str(folder / f"{kind}.exr"), spec)
+        out.write_image(pixels)
+        out.close()
+
+
 SCENES: dict[str, Callable[[], Usd.Stage]] = {
     "gnomon": gnomon,
     "die": die,
@@ -450,6 +493,7 @@ SCENES: dict[str, Callable[[], Usd.Stage]] = {
 
 
 def main() -> None:
+    write_skies()
     for build in SCENES.values():
         stage = build()  # the stage must outlive the save: it owns the layer
         stage.GetRootLayer().Save()

@@ -120,6 +120,8 @@ class JobSettings(_Submission, total=False):
     """What a job takes besides its motion and scene."""
 
     render: RenderSettings
+    #: ``sky``, ``environment_strength``, ``background``, and ``randomize`` or ``per_view``.
+    lighting: dict[str, Any]
     compare_modes: bool
     progressive: bool
 

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from pxr import Usd
 
 from ..rotation.quaternion import Array
+from ..usd.lighting import lighting_at
 from .cameras import FrameCamera, focal_length_px, read_frame_camera
 from .colmap import write_colmap
 from .flow import write_flows
@@ -175,18 +176,25 @@ def _lens(camera: FrameCamera) -> dict[str, float | int]:
 
 
 def _nerfstudio(
-    cameras: list[FrameCamera], views: list[_View], splits: dict[str, list[int]]
+    cameras: list[FrameCamera],
+    views: list[_View],
+    splits: dict[str, list[int]],
+    lighting: list[dict[str, object]],
 ) -> dict[str, object]:
     """transforms.json: the first view's lens for all, and a frame's own where it differs."""
     shared = _lens(cameras[0])
-    frames = []
+    frames: list[dict[str, object]] = []
     for camera, view in zip(cameras, views, strict=True):
         frame: dict[str, object] = {
             "file_path": view.image,
             "transform_matrix": camera.camera_to_world.tolist(),
         }
         own = _lens(camera)
-        frames.append(frame | view.files | (own if own != shared else {}))
+        varied = lighting[len(frames)]
+        frame |= (
+            view.files | (own if own != shared else {}) | ({"lighting": varied} if varied else {})
+        )
+        frames.append(frame)
     return {
         "camera_model": "OPENCV",
         **shared,
@@ -345,7 +353,9 @@ def export_dataset(
     files.append("points3D.ply")
     splits = split_views(len(cameras), split, seed)
     if "nerfstudio" in formats:
-        document = _nerfstudio(cameras, views, splits)
+        document = _nerfstudio(
+            cameras, views, splits, [lighting_at(stage, c.index) for c in cameras]
+        )
         (output / "transforms.json").write_text(json.dumps(document, indent=1))
         files.append("transforms.json")
     if "nerf-synthetic" in formats:

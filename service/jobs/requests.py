@@ -26,6 +26,7 @@ from ..rotation import unit_vector
 from ..rotation.quaternion import Array
 from .cameras import ViewsSpec
 from .exports import DatasetSpec
+from .lighting import LightingSpec
 from .statuses import JobKind
 
 __all__ = [
@@ -243,6 +244,11 @@ class JobCreate(_Strict):
     render: RenderSettings = Field(default_factory=RenderSettings)
     priority: JsonInt = Field(50, ge=0, le=100, description="Higher runs first.")
     notify: Notify | None = Field(None, description="A webhook for when the job ends.")
+    lighting: LightingSpec | None = Field(
+        None,
+        description="A shipped sky, its strength, the background, and per-view lighting and "
+        "camera variation (randomize, or per_view: orbits and views only).",
+    )
     dataset: DatasetSpec | None = Field(
         None,
         description="Export the frames for NeRF and Gaussian splatting (dataset.zip): "
@@ -277,7 +283,23 @@ class JobCreate(_Strict):
                 views.scaled(render.width, render.height)
             except ViewsError as exc:
                 raise ValueError(f"render: {exc}") from None
+        self._check_lighting()
         return self
+
+    def _check_lighting(self) -> None:
+        lighting = self.lighting
+        if lighting is None:
+            return
+        per_view = lighting.randomize is not None and (
+            lighting.randomize.camera_distance or lighting.randomize.focal_length
+        )
+        views = self.orbit.views if self.orbit else len(self.views.views) if self.views else None
+        if (per_view or lighting.per_view is not None) and views is None:
+            raise ValueError("lighting: camera variation and per_view need an orbit or views")
+        if lighting.per_view is not None and len(lighting.per_view) != views:
+            raise ValueError(
+                f"lighting.per_view: {len(lighting.per_view)} views for {views} frames"
+            )
 
     def given_views(self) -> Views:
         """The views of a ``views`` job, at the size its frames render."""
@@ -287,6 +309,8 @@ class JobCreate(_Strict):
     def render_options(self) -> RenderOptions:
         """How the frames render: the render settings, with the AOVs the dataset needs."""
         options = self.render.options()
+        if self.lighting is not None and self.lighting.background == "environment":
+            options = replace(options, background=True)
         if self.dataset is None:
             return options
         return replace(options, aovs=tuple(dict.fromkeys(options.aovs + self.dataset.aovs)))

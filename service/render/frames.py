@@ -89,11 +89,11 @@ def _authored_at(stage: Usd.Stage) -> str:
 
 
 def _orientation(
-    transforms: dict[str, Array], camera: str | None
+    transforms: dict[str, Array], still: set[str | None]
 ) -> tuple[float, float, float, float]:
     """The turning object's orientation: ``/World/Object``'s, or the first moving prim's
-    that is not the camera (identity when only the camera moves, as in an orbit)."""
-    others = (m for path, m in transforms.items() if path != camera)
+    that is not ``still`` (the camera, the lights: identity when only they move)."""
+    others = (m for path, m in transforms.items() if path not in still)
     matrix = transforms.get("/World/Object", next(others, np.eye(4)))
     w, x, y, z = quaternion_from_matrix(matrix[:3, :3]).tolist()
     return w, x, y, z
@@ -170,6 +170,7 @@ def render_animation(
     renderer = renderer or FrameRenderer(stage, options, variant)
     animation = read_animation(stage, [start + i for i in indices])
     camera = renderer.translation.camera
+    still = {camera.prim_path, *renderer.translation.moving_lights.values()}
     static_metadata: dict[str, Any] = {
         "arcball:renderer": f"Mitsuba {renderer.mi.__version__}",
         "arcball:variant": renderer.variant,
@@ -206,7 +207,7 @@ def render_animation(
             if options.denoise:
                 pixels[..., :3] = denoised_rgb(pixels, options)
             seconds = time.perf_counter() - began
-            orientation = _orientation(transforms, camera.prim_path)
+            orientation = _orientation(transforms, still)
             metadata = {
                 **static_metadata,
                 # OpenEXR's standard attribute, in Imath's row-vector convention.

@@ -72,6 +72,8 @@ class RenderOptions:
     denoise: bool = False
     float32: bool = False
     png: bool = False
+    #: Show the lights seen directly (the dome) behind the model; alpha stays its coverage.
+    background: bool = False
     pixel_filter: str = "gaussian"
     max_size: int = MAX_SIZE
     integrator: str = "clamped_path"

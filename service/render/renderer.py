@@ -13,8 +13,9 @@ from pxr import Usd, UsdGeom
 
 from ..rotation.quaternion import Array
 from ..usd import animated_prims
-from ..usd.geometry import Lens, read_lens, transform_normals, transform_points
+from ..usd.geometry import Lens, read_lens, transform_normals, transform_points, usd_matrix
 from .layers import Image, Surfaces
+from .lights import light_update
 from .objects import SurfaceIds
 from .options import RenderOptions
 from .passes import Rendered, adaptive_frame
@@ -96,14 +97,27 @@ class FrameRenderer:
             self._surface_params.update()
         self.params.update()
 
+    def _set_lights(self, transforms: dict[str, Array], code: Usd.TimeCode) -> None:
+        cache = UsdGeom.XformCache(code)
+        for key, path in self.translation.moving_lights.items():
+            prim = self.stage.GetPrimAtPath(path)
+            world = transforms.get(path)
+            if world is None:
+                world = usd_matrix(cache.GetLocalToWorldTransform(prim))
+            for name, value in light_update(self.mi, prim, world, code).items():
+                self.params[f"{key}.{name}"] = value
+        self.params.update()
+
     def move(self, transforms: dict[str, Array], time_code: float | None = None) -> None:
         """Place the moving meshes, and a moving camera, by their local-to-world matrices;
-        and, where the camera's lens changes, set it as at ``time_code``."""
+        and, where the camera's lens or a light changes, set them as at ``time_code``."""
         camera = self.translation.camera
         self.ids.move(transforms)
         if camera.lens_moves and time_code is not None:
             self._set_lens(read_lens(UsdGeom.Camera(self.stage.GetPrimAtPath(camera.prim_path)),
                                      Usd.TimeCode(time_code)))  # fmt: skip
+        if time_code is not None and self.translation.moving_lights:
+            self._set_lights(transforms, Usd.TimeCode(time_code))
         if self._camera_moves and camera.prim_path is not None:
             self._place_camera(transforms[camera.prim_path])
         if not self.translation.moving:

@@ -29,6 +29,7 @@ from ..usd.geometry import (
     usd_matrix,
 )
 from .integrators import CLAMPED_PATH, register_integrators
+from .lights import SUPPORTED_LIGHTS, light_changes, light_dict, light_update, rgb
 from .options import RENDERED_AOVS, RenderOptions
 from .sensor import sensor, surface_pass
 
@@ -38,14 +39,6 @@ __all__ = [
     "translate_stage",
     "translation_report",
 ]
-
-_SUPPORTED_LIGHTS = (
-    UsdLux.DistantLight,
-    UsdLux.SphereLight,
-    UsdLux.RectLight,
-    UsdLux.DiskLight,
-    UsdLux.DomeLight,
-)
 
 
 @dataclass(frozen=True)
@@ -74,6 +67,8 @@ class Translation:
     surface_integrator: Any = None
     #: Each mesh's key in the scene → the prim it came from.
     shape_prims: dict[str, str] = field(default_factory=dict)
+    #: The distant and dome lights that change per frame: key → prim path.
+    moving_lights: dict[str, str] = field(default_factory=dict)
 
 
 class _Materials:
@@ -158,67 +153,8 @@ class _Materials:
         return bool(np.any(np.asarray(value, dtype=float) != 0.0))
 
 
-def _light_scale(light: UsdLux.LightAPI) -> Array:
-    intensity = float(light.GetIntensityAttr().Get() or 0.0)
-    exposure = float(light.GetExposureAttr().Get() or 0.0)
-    color = np.asarray(light.GetColorAttr().Get() or (1.0, 1.0, 1.0), dtype=float)
-    return intensity * 2.0**exposure * color
-
-
-def _rgb(value: Array) -> dict[str, Any]:
-    return {"type": "rgb", "value": [float(c) for c in value]}
-
-
-def _light(mi: Any, prim: Usd.Prim, world: Array, report: list[str]) -> dict[str, Any] | None:
-    T = mi.ScalarTransform4f
-    to_world = T(world.tolist())
-    flip = T().rotate([1, 0, 0], 180)  # Mitsuba's area shapes face +Z, USD's lights shine along −Z
-    scale = _light_scale(UsdLux.LightAPI(prim))
-    if prim.IsA(UsdLux.DistantLight):
-        direction = world[:3, :3] @ np.array([0.0, 0.0, -1.0])
-        return {"type": "directional", "direction": direction.tolist(), "irradiance": _rgb(scale)}
-    if prim.IsA(UsdLux.SphereLight):
-        radius = float(UsdLux.SphereLight(prim).GetRadiusAttr().Get() or 0.0)
-        centre = world[:3, 3].tolist()
-        if radius <= 0.0 or UsdLux.SphereLight(prim).GetTreatAsPointAttr().Get():
-            return {"type": "point", "position": centre, "intensity": _rgb(scale)}
-        return {
-            "type": "sphere",
-            "center": centre,
-            "radius": radius * float(np.cbrt(abs(np.linalg.det(world[:3, :3])))),
-            "emitter": {"type": "area", "radiance": _rgb(scale)},
-        }
-    if prim.IsA(UsdLux.RectLight):
-        rect = UsdLux.RectLight(prim)
-        size = [float(rect.GetWidthAttr().Get()) / 2, float(rect.GetHeightAttr().Get()) / 2, 1.0]
-        return {
-            "type": "rectangle",
-            "to_world": to_world @ T().scale(size) @ flip,
-            "emitter": {"type": "area", "radiance": _rgb(scale)},
-        }
-    if prim.IsA(UsdLux.DiskLight):
-        radius = float(UsdLux.DiskLight(prim).GetRadiusAttr().Get())
-        return {
-            "type": "disk",
-            "to_world": to_world @ T().scale([radius, radius, 1.0]) @ flip,
-            "emitter": {"type": "area", "radiance": _rgb(scale)},
-        }
-    if prim.IsA(UsdLux.DomeLight):
-        texture = UsdLux.DomeLight(prim).GetTextureFileAttr().Get()
-        if texture is not None and texture.resolvedPath:
-            return {
-                "type": "envmap",
-                "filename": texture.resolvedPath,
-                "scale": float(np.mean(scale)),
-                "to_world": to_world,
-            }
-        return {"type": "constant", "radiance": _rgb(scale)}
-    report.append(f"{prim.GetPath()}: {prim.GetTypeName()} is not translated")
-    return None
-
-
 def _integrator(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
-    common = {"max_depth": options.max_depth, "hide_emitters": True}
+    common = {"max_depth": options.max_depth, "hide_emitters": not options.background}
     if options.integrator == "path":
         return {"type": "path", **common}
     if str(mi.variant()).startswith("scalar"):
@@ -289,6 +225,7 @@ def translate_stage(
     shape_prims: dict[str, str] = {}
     moving: list[MovingMesh] = []
     lights: dict[str, Any] = {}
+    moving_lights: dict[str, str] = {}
     world_geometry: list[Array] = []
     triangles = 0
     for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
@@ -296,14 +233,20 @@ def translate_stage(
         if imageable and imageable.ComputeVisibility(start) == UsdGeom.Tokens.invisible:
             continue
         if prim.HasAPI(UsdLux.LightAPI):
-            if not any(prim.IsA(kind) for kind in _SUPPORTED_LIGHTS):
+            if not any(prim.IsA(kind) for kind in SUPPORTED_LIGHTS):
                 report.append(f"{prim.GetPath()}: {prim.GetTypeName()} is not translated")
                 continue
-            if str(prim.GetPath()) in moving_paths:
-                report.append(f"{prim.GetPath()}: moving lights are rendered where they start")
-            light = _light(mi, prim, usd_matrix(cache.GetLocalToWorldTransform(prim)), report)
-            if light is not None:
-                lights[f"light_{len(lights):03d}"] = light
+            world = usd_matrix(cache.GetLocalToWorldTransform(prim))
+            light = light_dict(mi, prim, world, report, start)
+            if light is None:
+                continue
+            key = f"light_{len(lights):03d}"
+            lights[key] = light
+            if light_changes(prim, moving_paths):
+                if light_update(mi, prim, world, start):
+                    moving_lights[key] = str(prim.GetPath())
+                else:
+                    report.append(f"{prim.GetPath()}: this light is rendered as it starts")
             continue
         if not prim.IsA(UsdGeom.Gprim):
             continue
@@ -329,7 +272,7 @@ def translate_stage(
             moving.append(MovingMesh(key, str(prim.GetPath()), arrays.points, arrays.normals))
     camera = scene_camera(stage, cache, world_geometry, report)
     if not lights:
-        lights["light_default"] = {"type": "constant", "radiance": _rgb(np.full(3, 0.5))}
+        lights["light_default"] = {"type": "constant", "radiance": rgb(np.full(3, 0.5))}
         report.append("no lights: added a uniform grey sky")
     scene = mi.load_dict(
         {
@@ -351,6 +294,7 @@ def translate_stage(
         surface_sensor=surface_sensor,
         surface_integrator=surface_integrator,
         shape_prims=shape_prims,
+        moving_lights=moving_lights,
     )
 
 

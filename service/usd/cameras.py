@@ -20,6 +20,7 @@ __all__ = [
     "author_views",
     "define_camera",
     "framing_camera",
+    "jitter_camera",
     "turning_radius",
 ]
 
@@ -173,3 +174,26 @@ def author_camera_motion(stage: Usd.Stage, orientations: Array) -> tuple[int, li
     turns = np.tile(np.eye(4), (len(orientations), 1, 1))
     turns[:, :3, :3] = matrix_from_quaternion(orientations)
     return author_poses(camera, np.swapaxes(turns, 1, 2) @ to_world), []
+
+
+def jitter_camera(stage: Usd.Stage, distance: Array, focal: Array) -> None:
+    """Move ``/World/OrbitCamera`` at each frame along its view to ``distance`` times its
+    distance from the model's centre, and scale its focal length by ``focal`` (both shape
+    (N,)); its clipping range grows to hold the farthest."""
+    camera = UsdGeom.Camera(stage.GetPrimAtPath(ORBIT_CAMERA))
+    op = UsdGeom.Xformable(camera).GetOrderedXformOps()[0]
+    lens = camera.GetFocalLengthAttr()
+    centre = sum(object_bounds(stage)) / 2
+    far = 0.0
+    for frame, (d, f) in enumerate(zip(distance, focal, strict=True)):
+        code = Usd.TimeCode(frame)
+        pose = np.array(op.Get(code), dtype=np.float64).T  # USD: row vectors
+        pose[:3, 3] = centre + float(d) * (pose[:3, 3] - centre)
+        op.Set(Gf.Matrix4d(pose.T.tolist()), code)
+        lens.Set(float(lens.Get(code)) * float(f), code)
+        far = max(far, float(np.linalg.norm(pose[:3, 3] - centre)))
+    near, old_far = camera.GetClippingRangeAttr().Get()
+    radius = float(np.linalg.norm(object_bounds(stage)[1] - centre))
+    camera.GetClippingRangeAttr().Set(
+        Gf.Vec2f(min(near, 1e-3 * radius), max(old_far, far + 1.5 * radius))
+    )

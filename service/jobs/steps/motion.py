@@ -6,9 +6,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from pxr import Usd
+
 from ...analysis.compare import write_comparison_usds
 from ...motion import Animation, animation_document, animation_from_plan, turntable_animation
 from ...usd import Scene, write_animation, write_orbit, write_views
+from ...usd.cameras import jitter_camera
+from ...usd.lighting import author_lighting
 from ..admission import Limits, admit_job_drag
 from ..failpoints import failpoint
 from ..models import JobCreate
@@ -27,6 +31,18 @@ def job_animation(request: JobCreate, limits: Limits) -> Animation:
     return turntable_animation(
         frames=spec.frames, axis=spec.axis, degrees=spec.degrees, fps=settings.fps
     )
+
+
+def _vary(request: JobCreate, folder: Path, usd: Path, frames: int) -> None:
+    """The job's lighting and camera variation, set on its written stage."""
+    if request.lighting is None:
+        return
+    lighting, jitter = request.lighting.frames(frames, folder)
+    stage = Usd.Stage.Open(str(usd))
+    author_lighting(stage, lighting)
+    if jitter is not None:
+        jitter_camera(stage, jitter[0], jitter[1])
+    stage.GetRootLayer().Save()
 
 
 def write_motion(
@@ -55,6 +71,7 @@ def write_motion(
             scene, usd, fps=fps, ground=request.views.ground, pivot=request.pivot,
             provenance=provenance,
         )  # fmt: skip
+        _vary(request, folder, usd, written.time_samples)
         return written.time_samples
     if request.orbit is not None:
         directions = request.orbit.directions()
@@ -72,6 +89,7 @@ def write_motion(
             directions, scene, usd, fps=fps, roll_deg=spec.roll_deg, ground=spec.ground,
             pivot=request.pivot, provenance={**provenance, **about},
         )  # fmt: skip
+        _vary(request, folder, usd, written.time_samples)
         return written.time_samples
     animation = job_animation(request, limits)
     if request.compare_modes:
@@ -90,4 +108,5 @@ def write_motion(
         animation, scene, usd, pivot=request.pivot, provenance=provenance,
         camera_motion=request.dataset is not None,
     )  # fmt: skip
+    _vary(request, folder, usd, len(animation.frame_times))
     return len(animation.frame_times)
