@@ -55,7 +55,11 @@ class FormatChoice(StrEnum):
 
 
 SceneOption = Annotated[
-    str, typer.Option("--scene", help="A shipped scene's name or the path of a USD file.")
+    str,
+    typer.Option(
+        "--scene",
+        help="A shipped scene's name or the path of a USD file; FILE#/PRIM turns that prim alone.",
+    ),
 ]
 FormatOption = Annotated[
     FormatChoice | None,

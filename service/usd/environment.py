@@ -18,6 +18,8 @@ __all__ = [
 ]
 
 ENVIRONMENT = "/World/Environment"
+#: The rest of a user's file around the model prim it names (``FILE#/PRIM``).
+REST = f"{ENVIRONMENT}/Rest"
 
 
 def default_lights(stage: Usd.Stage, parent: str) -> None:
@@ -50,6 +52,8 @@ def user_environment(
     UsdGeom.Xform.Define(stage, environment)
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     notes: list[str] = []
+    if scene.model_prim is not None:
+        notes += _still_rest(stage, scene, asset, model_root, shift)
     inner = [p for p in scene.cameras() + scene.lights() if p.GetPath().HasPrefix(model_root)]
     for prim in inner:  # they would turn with the object: switch them off there…
         stage.OverridePrim(
@@ -72,7 +76,35 @@ def user_environment(
     return notes
 
 
+def _still_rest(
+    stage: Usd.Stage, scene: Scene, asset: str, model_root: str, shift: Array
+) -> list[str]:
+    """The rest of a user's file around its named model prim, as a still environment:
+    ``/World/Environment/Rest`` references the file's top prim with the model switched off
+    there (it turns as ``/World/Object``), moved as the model was."""
+    top = Sdf.Path(model_root).GetPrefixes()[0]
+    rest = stage.DefinePrim(f"{REST}")
+    rest.GetReferences().AddReference(asset, top)
+    stage.OverridePrim(f"{REST}{model_root[len(str(top)) :]}").SetActive(False)
+    if np.any(shift):
+        UsdGeom.Xformable(rest).AddTranslateOp(opSuffix="pivot").Set(Gf.Vec3d(*shift.tolist()))
+    parent = scene.stage.GetPrimAtPath(model_root).GetParent()
+    placed = UsdGeom.XformCache(Usd.TimeCode.Default()).GetLocalToWorldTransform(parent)
+    if parent and not Gf.IsClose(placed, Gf.Matrix4d(1.0), 1e-9):
+        return [
+            f"{model_root}'s parents move it in its file: it turns where its own transform puts it"
+        ]
+    return []
+
+
 def hide_ground(stage: Usd.Stage) -> None:
+    """Leave out what stands under the model: a shipped scene's ground, or the geometry of
+    the rest of a user's file (its lights and cameras stay)."""
     floor = stage.GetPrimAtPath(f"{ENVIRONMENT}/Ground")
     if floor:
         floor.SetActive(False)
+    rest = stage.GetPrimAtPath(REST)
+    if rest:
+        for prim in Usd.PrimRange(rest):
+            if prim.IsA(UsdGeom.Gprim):
+                prim.SetActive(False)

@@ -120,7 +120,8 @@ def shipped_scenes() -> dict[str, Scene]:
 
 
 def resolve_scene(spec: str | os.PathLike[str]) -> Scene:
-    """A shipped scene by name, or a user's USD file by path.
+    """A shipped scene by name, or a user's USD file by path; ``FILE#/PRIM`` names the prim
+    that turns (and that orbits and datasets frame), the rest of the file staying still.
 
     Raises
     ------
@@ -130,7 +131,8 @@ def resolve_scene(spec: str | os.PathLike[str]) -> Scene:
     scenes = shipped_scenes()
     if str(spec) in scenes:
         return scenes[str(spec)]
-    path = Path(spec)
+    file, _, prim = str(spec).partition("#")
+    path = Path(file)
     if not path.is_file():
         known = ", ".join(scenes) or "none installed"
         raise SceneError(
@@ -142,7 +144,9 @@ def resolve_scene(spec: str | os.PathLike[str]) -> Scene:
         layer = None
     if layer is None:
         raise SceneError(f"{path}: not a USD file (.usd, .usda, .usdc or .usdz)")
-    scene = Scene(path.stem, path.resolve())
+    scene = Scene(path.stem, path.resolve(), model_prim=prim or None)
+    if prim and not (Sdf.Path.IsValidPathString(prim) and scene.stage.GetPrimAtPath(prim)):
+        raise SceneError(f"{path}: no prim {prim!r} in it to turn (FILE#/PRIM names one)")
     if scene.triangle_count() == 0 and not any(
         p.IsA(UsdGeom.Gprim) for p in Usd.PrimRange(scene.model())
     ):
