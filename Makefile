@@ -121,6 +121,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_startup
 	$(BIN)/python -m benchmarks.bench_load
 	$(BIN)/python -m benchmarks.bench_scale
+	$(BIN)/python -m benchmarks.bench_catalogue
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web
 
 # Blender Cycles as the measured peer. Its bpy wheel (about 370 MB) lives in an environment

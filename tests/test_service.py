@@ -524,7 +524,7 @@ def test_catalog_routes_and_priority(server: Server) -> None:
         limits = client.get("/v1/limits").json()
         assert limits["max_samples"] == 200_000 and limits["max_body_bytes"] == 16 * 1024 * 1024
         scenes = client.get("/v1/scenes").json()
-        assert {s["name"] for s in scenes} == {"gnomon", "die", "knot", "globe"}
+        assert {s["name"] for s in scenes} == {"gnomon", "die", "knot", "globe", "boulder"}
         die = client.get("/v1/scenes/die").json()
         assert die["triangles"] == 390 and die["bounds"]["max"][0] > 0.4
         document = client.post(

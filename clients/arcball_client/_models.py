@@ -140,6 +140,7 @@ class Asset(_Answer):
     center: tuple[float, float, float]
     up_axis: Literal["Y", "Z"]
     meters_per_unit: float
+    tags: list[str] = []
     warnings: list[str]
     validation: list[str]
     created_at: datetime

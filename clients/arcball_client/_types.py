@@ -132,3 +132,5 @@ class BatchSettings(_Submission, total=False):
     turntable: TurntableSpec
     orbit: OrbitSpec
     renders: list[RenderSettings]
+    #: Instead of scenes: ``{"ids": [...], "tags": [...]}`` of the caller's assets.
+    assets: dict[str, list[str]]

@@ -22,7 +22,7 @@ from typing import Annotated, Any, Literal
 
 import anyio
 from fastapi import APIRouter, Query, Request, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 from starlette.datastructures import UploadFile
 from starlette.formparsers import MultiPartException, MultiPartParser
 
@@ -30,6 +30,7 @@ from ..assets import CONTENT_TYPES, AssetError, format_of, ingest
 from ..assets.isolated import ChildLimits, run_isolated
 from ..assets.previews import asset_preview
 from ..jobs.assets import ASSET_PREFIX
+from ..jobs.requests import TAG_PATTERN, Tag
 from ..jobs.store import AssetRow
 from ..usd.preview import DEFAULT_PREVIEW_TRIANGLES
 from .catalog import PreviewMeshPublic, preview_public
@@ -40,6 +41,8 @@ __all__ = ["UPLOAD_PATH", "AssetPage", "AssetPublic", "router"]
 
 UPLOAD_PATH = "/v1/assets"
 router = APIRouter(prefix=UPLOAD_PATH, tags=["assets"])
+_TAG = TAG_PATTERN.strip("^$")
+_TAG_LIST = f"^{_TAG}(,{_TAG}){{0,19}}$"
 # Checking an upload takes a core for up to seconds: at most two at once, the rest are told
 # to come back rather than queued behind them.
 _CHECKING = threading.BoundedSemaphore(2)
@@ -70,6 +73,9 @@ class AssetPublic(BaseModel):
     )
     up_axis: Literal["Y", "Z"] = Field(description="The up axis the file was read with.")
     meters_per_unit: float = Field(description="The units the file was read in.")
+    tags: list[str] = Field(
+        default_factory=list, description="The owner's labels: a catalogue batch picks by them."
+    )
     warnings: list[str] = Field(description="What was dropped or changed, and why.")
     validation: list[str] = Field(
         description="OpenUSD's validators' findings on the normalised stage (informative)."
@@ -224,6 +230,14 @@ async def upload_asset(
         float | None,
         Query(gt=0, le=1e6, description="Override the file's units (OBJ, STL, PLY have none)."),
     ] = None,
+    tags: Annotated[
+        str | None,
+        Query(
+            max_length=1300,
+            pattern=_TAG_LIST,
+            description="Comma-separated labels (at most 20, each 1–64 of A-Z a-z 0-9 _ . : -).",
+        ),
+    ] = None,
 ) -> AssetPublic:
     """Upload a model: USD (.usdz, .usda, .usdc, .usd), a .zip of a USD with what it
     references, glTF (.glb, or .gltf in a zip), OBJ (+ MTL and textures in a zip), STL or PLY.
@@ -241,8 +255,9 @@ async def upload_asset(
         asset = await _check(upload, folder / "work", state, **options)
         known = state.assets.get(asset.id, caller.name) is not None
         try:
+            labels = None if tags is None else list(dict.fromkeys(tags.split(",")))
             row = await anyio.to_thread.run_sync(
-                state.assets.add, asset, caller.name, upload.name, upload.size
+                state.assets.add, asset, caller.name, upload.name, upload.size, labels
             )
         except AssetError as exc:
             headers = {"Retry-After": "2"} if exc.status in (409, 429) else None
@@ -268,10 +283,33 @@ def list_assets(
     caller: Caller,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=2**31)] = 0,
+    tag: Annotated[str | None, Query(pattern=TAG_PATTERN, description="Only these.")] = None,
 ) -> AssetPage:
-    """The caller's uploaded models (an admin's: everyone's), newest first."""
-    rows, total = state.assets.list(None if caller.admin else caller.name, limit, offset)
+    """The caller's uploaded models (an admin's: everyone's), newest first; ``tag``: the
+    caller's own with that tag, oldest first."""
+    if tag is not None:
+        tagged = state.assets.select(caller.name, [], [tag])
+        rows, total = tagged[offset : offset + limit], len(tagged)
+    else:
+        rows, total = state.assets.list(None if caller.admin else caller.name, limit, offset)
     return AssetPage(items=[asset_public(r) for r in rows], total=total, limit=limit, offset=offset)
+
+
+class AssetUpdate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    tags: list[Tag] = Field(max_length=20, description="Replace the asset's tags.")
+
+
+@router.patch("/{asset_id}", response_model=AssetPublic, responses=problems(404, 422))
+def update_asset(
+    state: State, caller: RateLimited, asset_id: str, update: AssetUpdate
+) -> AssetPublic:
+    """Replace the tags of one of the caller's models."""
+    row = state.assets.retag(asset_id, caller.name, list(dict.fromkeys(update.tags)))
+    if row is None:
+        raise Problem(404, f"no asset {asset_id!r}")
+    return asset_public(row)
 
 
 @router.get("/{asset_id}", response_model=AssetPublic, responses=problems(404))

@@ -4,11 +4,15 @@ together."""
 from __future__ import annotations
 
 import functools
+import json
 from typing import Annotated
 
 from fastapi import APIRouter, Response
+from fastapi.responses import PlainTextResponse
 
+from ..accounts import Principal
 from ..jobs.admission import AdmissionError
+from ..jobs.assets import ASSET_PREFIX
 from ..jobs.models import BatchCreate, BatchPublic, JobStatus
 from ..jobs.store import JobRow, NewJob
 from ..jobs.submission import submit_once
@@ -21,9 +25,12 @@ from .jobs import (
 )
 from .problems import Problem, problems
 from .schema import json_body, request_body
-from .state import Caller, RateLimited, State
+from .state import AppState, Caller, RateLimited, State
 
-__all__ = ["router"]
+__all__ = ["MAX_CATALOGUE", "router"]
+
+#: Assets one catalogue batch may select.
+MAX_CATALOGUE = 1000
 
 router = APIRouter(prefix="/v1/batches", tags=["batches"], responses=problems(404, 422))
 
@@ -67,7 +74,7 @@ def submit_batch(
 
     def make() -> tuple[str, bool]:
         check_notify(state, request.notify)
-        jobs, costs = request.jobs(), []
+        jobs, costs = request.jobs(_selected(state, owner, request)), []
         for index, job in enumerate(jobs):
             try:
                 costs.append(admit(state, owner, job))
@@ -88,10 +95,24 @@ def submit_batch(
     return _public(batch_id, listed)
 
 
+def _selected(state: AppState, owner: str, request: BatchCreate) -> list[str] | None:
+    """The ``asset:ID`` of each asset a catalogue batch selects (None: it names scenes)."""
+    if request.assets is None:
+        return None
+    rows = state.assets.select(owner, request.assets.ids, request.assets.tags)
+    if not rows:
+        raise AdmissionError([("assets", "none of your assets has these ids or tags")])
+    if len(rows) > MAX_CATALOGUE:
+        message = f"{len(rows)} assets, more than {MAX_CATALOGUE} in one batch"
+        raise AdmissionError([("assets", message)])
+    return [f"{ASSET_PREFIX}{row.id}" for row in rows]
+
+
 def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> AdmissionError:
     """A job's problem in the batch's words: ``scene`` → ``scenes[1]``, ``render`` → ``renders[0]``."""
     scene, render = divmod(index, len(request.renders))
-    renamed = {"scene": f"scenes[{scene}]", "render": f"renders[{render}]"}
+    where = "assets" if request.assets is not None else "scenes"
+    renamed = {"scene": f"{where}[{scene}]", "render": f"renders[{render}]"}
     problems_ = []
     for path, message in exc.problems:
         head, dot, rest = path.partition(".")
@@ -102,7 +123,45 @@ def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> Admissio
 @router.get("/{batch_id}", response_model=BatchPublic)
 def get_batch(batch_id: str, state: State, caller: Caller) -> BatchPublic:
     """A batch's jobs and their combined progress."""
+    return _public(batch_id, _batch(state, caller, batch_id))
+
+
+def _batch(state: AppState, caller: Principal, batch_id: str) -> list[JobRow]:
     found = state.store.batch(batch_id, None if caller.admin else caller.name)
     if found is None:
         raise Problem(404, f"no batch {batch_id!r}")
-    return _public(batch_id, found)
+    return found
+
+
+@router.get(
+    "/{batch_id}/manifest.jsonl",
+    response_class=PlainTextResponse,
+    responses={200: {"content": {"application/jsonl": {}}}},
+)
+def get_manifest(batch_id: str, state: State, caller: Caller) -> PlainTextResponse:
+    """The batch's outputs as JSON Lines, one job (a catalogue's: one asset) a line: its
+    scene, status, frames and links (the dataset's once it succeeded)."""
+    lines = []
+    for job in _batch(state, caller, batch_id):
+        base = f"/v1/jobs/{job.id}"
+        links = {"job": base, "frames": f"{base}/frames"}
+        if job.status == JobStatus.succeeded and state.store.request(job.id).get("dataset"):
+            links["dataset"] = f"{base}/dataset.zip"
+        entry = {"scene": job.scene, "job": job.id, "status": job.status.value,
+                 "frames_done": job.frames_done, "frames_total": job.frames_total,
+                 "error": job.error, "links": links}  # fmt: skip
+        lines.append(json.dumps(entry))
+    return PlainTextResponse("\n".join(lines) + "\n", media_type="application/jsonl")
+
+
+@router.post("/{batch_id}/retry", response_model=BatchPublic, responses=problems(429, 503, 507))
+def retry_batch(batch_id: str, state: State, caller: RateLimited) -> BatchPublic:
+    """Resume a batch: queue its failed and canceled jobs again (frames already rendered are
+    kept); the others are left as they are."""
+    jobs = _batch(state, caller, batch_id)
+    ended = [j for j in jobs if j.status in (JobStatus.failed, JobStatus.canceled)]
+    if ended:
+        check_capacity_for(state, ended[0].owner, [0])
+    for job in ended:
+        state.store.requeue(job.id)
+    return _public(batch_id, _batch(state, caller, batch_id))

@@ -7,7 +7,9 @@ into its own folder when it is prepared, so a finished job never needs the asset
 
 from __future__ import annotations
 
+import builtins
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,7 +110,14 @@ class AssetLibrary:
     def key(asset_id: str, relative: str = "") -> str:
         return f"assets/{asset_id}/{relative}".rstrip("/")
 
-    def add(self, asset: IngestedAsset, owner: str, name: str, source_bytes: int) -> AssetRow:
+    def add(
+        self,
+        asset: IngestedAsset,
+        owner: str,
+        name: str,
+        source_bytes: int,
+        tags: list[str] | None = None,
+    ) -> AssetRow:
         """Record the package as ``owner``'s, then store its files (by content, so another
         owner's copy is overwritten with the same bytes).
 
@@ -122,7 +131,7 @@ class AssetLibrary:
             429, 422 or 507 past a quota (:class:`AssetQuota`).
         """
         existed = self.records.get(asset.id, owner) is not None
-        document = _document(asset, source_bytes)
+        document = _document(asset, source_bytes) | {"tags": tags or []}
         row = self.records.add(
             asset.id,
             owner,
@@ -142,6 +151,8 @@ class AssetLibrary:
             if not existed:
                 self.delete(asset.id, owner)
             raise
+        if existed and tags is not None:  # the same package again: its first record, retagged
+            return self.records.set_tags(asset.id, owner, tags) or row
         return row
 
     def get(self, asset_id: str, owner: str | None) -> AssetRow | None:
@@ -151,6 +162,16 @@ class AssetLibrary:
     def list(self, owner: str | None, limit: int, offset: int) -> tuple[list[AssetRow], int]:
         """A page of ``owner``'s assets (None: everyone's), newest first, and how many."""
         return self.records.list(owner, limit, offset)
+
+    def select(
+        self, owner: str, ids: Sequence[str], tags: Sequence[str]
+    ) -> builtins.list[AssetRow]:
+        """``owner``'s assets of these ids and those with any of these tags, oldest first."""
+        return self.records.tagged(owner, ids, tags)
+
+    def retag(self, asset_id: str, owner: str, tags: Sequence[str]) -> AssetRow | None:
+        """Replace the tags of ``owner``'s asset; None when they hold none of that id."""
+        return self.records.set_tags(asset_id, owner, tags)
 
     def package(self, row: AssetRow) -> Path:
         """The unpacked package, fetched from the store unless the cache holds it."""

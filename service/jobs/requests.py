@@ -31,13 +31,16 @@ from .statuses import JobKind
 
 __all__ = [
     "MAX_TURNTABLE_DEGREES",
+    "TAG_PATTERN",
     "AnimationSettings",
+    "AssetSelection",
     "BatchCreate",
     "DatasetSpec",
     "JobCreate",
     "Notify",
     "OrbitSpec",
     "RenderSettings",
+    "Tag",
     "TurntableSpec",
 ]
 
@@ -56,6 +59,9 @@ SceneName = Annotated[
         description="A shipped scene's name, or asset:ID for a model uploaded to /v1/assets.",
     ),
 ]
+#: A label an owner gives their assets, to pick a catalogue by.
+TAG_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
+Tag = Annotated[str, Field(pattern=TAG_PATTERN)]
 Pivot = Literal["center", "origin"]
 _PIVOT = "What an uploaded model turns about: its bounding-box centre, or its own origin."
 
@@ -324,10 +330,31 @@ class JobCreate(_Strict):
         return JobKind.turntable if self.turntable is not None else JobKind.orbit
 
 
-class BatchCreate(_Strict):
-    """Many turntables, or orbits, at once: every scene with every render setting."""
+class AssetSelection(_Strict):
+    """The caller's assets a batch renders: these ids, and those with any of these tags."""
 
-    scenes: list[SceneName] = Field(min_length=1, max_length=50)
+    ids: list[Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]] = Field(
+        default_factory=list, max_length=1000
+    )
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+
+    @model_validator(mode="after")
+    def _some(self) -> AssetSelection:
+        if not self.ids and not self.tags:
+            raise ValueError("give ids or tags")
+        return self
+
+
+class BatchCreate(_Strict):
+    """Many turntables, or orbits, at once: every scene (or selected asset) with every render
+    setting."""
+
+    scenes: list[SceneName] = Field(default_factory=list, max_length=50)
+    assets: AssetSelection | None = Field(
+        None,
+        description="Instead of scenes: the caller's assets of these ids or tags, one job each "
+        "(a catalogue; with dataset, a dataset each). At most 1 000.",
+    )
     pivot: Pivot = Field("center", description=_PIVOT)
     turntable: TurntableSpec = Field(default_factory=TurntableSpec)
     orbit: OrbitSpec | None = Field(None, description="Orbits instead of turntables.")
@@ -339,7 +366,14 @@ class BatchCreate(_Strict):
     priority: JsonInt = Field(50, ge=0, le=100)
     notify: Notify | None = Field(None, description="A webhook for each of its jobs.")
 
-    def jobs(self) -> list[JobCreate]:
+    @model_validator(mode="after")
+    def _scenes_or_assets(self) -> BatchCreate:
+        if bool(self.scenes) == (self.assets is not None):
+            raise ValueError("give scenes or assets, one of them")
+        return self
+
+    def jobs(self, scenes: list[str] | None = None) -> list[JobCreate]:
+        """One job per scene (``scenes``: the selected assets' ``asset:ID``) and setting."""
         return [
             JobCreate(
                 turntable=self.turntable if self.orbit is None else None,
@@ -352,6 +386,6 @@ class BatchCreate(_Strict):
                 priority=self.priority,
                 notify=self.notify,
             )
-            for scene in self.scenes
+            for scene in (self.scenes if scenes is None else scenes)
             for render in self.renders
         ]

@@ -83,11 +83,13 @@ def _still_rest(
     ``/World/Environment/Rest`` references the file's top prim with the model switched off
     there (it turns as ``/World/Object``), moved as the model was."""
     top = Sdf.Path(model_root).GetPrefixes()[0]
+    if top == Sdf.Path(model_root):  # the model is the whole file (an upload's): no rest
+        return []
     rest = stage.DefinePrim(f"{REST}")
     rest.GetReferences().AddReference(asset, top)
     stage.OverridePrim(f"{REST}{model_root[len(str(top)) :]}").SetActive(False)
     if np.any(shift):
-        UsdGeom.Xformable(rest).AddTranslateOp(opSuffix="pivot").Set(Gf.Vec3d(*shift.tolist()))
+        UsdGeom.Xformable(rest).AddTranslateOp(opSuffix="rest").Set(Gf.Vec3d(*shift.tolist()))
     parent = scene.stage.GetPrimAtPath(model_root).GetParent()
     placed = UsdGeom.XformCache(Usd.TimeCode.Default()).GetLocalToWorldTransform(parent)
     if parent and not Gf.IsClose(placed, Gf.Matrix4d(1.0), 1e-9):

@@ -3,8 +3,9 @@ many owners hold it, counted once in the store's running total."""
 
 from __future__ import annotations
 
+import builtins
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -162,6 +163,33 @@ class AssetRecords(Tables):
                 )
                 db.execute("DELETE FROM asset_packages WHERE id = ?", (asset_id,))
         return 0, left[0] == 0
+
+    def set_tags(self, asset_id: str, owner: str, tags: Sequence[str]) -> AssetRow | None:
+        """Replace the tags of an owner's asset; None when they hold no such asset."""
+        with self._transaction(ASSETS) as db:
+            row = db.execute(
+                "SELECT document FROM assets WHERE id = ? AND owner = ?", (asset_id, owner)
+            ).fetchone()
+            if row is None:
+                return None
+            document = json.loads(row["document"]) | {"tags": tags}
+            db.execute(
+                "UPDATE assets SET document = ? WHERE id = ? AND owner = ?",
+                (json.dumps(document), asset_id, owner),
+            )
+        return self.get(asset_id, owner)
+
+    def tagged(
+        self, owner: str, ids: Sequence[str], tags: Sequence[str]
+    ) -> builtins.list[AssetRow]:
+        """An owner's assets of these ids and those with any of these tags, oldest first."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT * FROM assets WHERE owner = ? ORDER BY created_at, id", (owner,)
+            ).fetchall()
+        found = [_asset_row(r) for r in rows]
+        wanted = set(tags)
+        return [a for a in found if a.id in ids or wanted & set(a.document.get("tags", []))]
 
     def removed(self, asset_id: str) -> None:
         """The package's files are gone: it may be uploaded again."""
