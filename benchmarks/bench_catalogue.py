@@ -13,6 +13,7 @@ Run: ``make bench`` or ``python -m benchmarks.bench_catalogue [--models 200 --vi
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import tempfile
 import time
@@ -86,7 +87,10 @@ def main() -> None:
     parser.add_argument("--views", type=int, default=24)
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="bench-catalogue-"))
-    server = Server(root / "data", "--workers", str(WORKERS)).start()
+    # A catalogue is one batch of a job per model: the queue must hold them all.
+    limits = root / "limits.json"
+    limits.write_text(json.dumps({"max_queued": max(100, args.models)}))
+    server = Server(root / "data", "--workers", str(WORKERS), "--limits", str(limits)).start()
     try:
         with httpx.Client(base_url=server.url, timeout=120) as client:
             began = time.perf_counter()
