@@ -130,7 +130,10 @@ def test_the_input_cache_fetches_once_and_stays_in_its_bound(store: Store, tmp_p
     assert fetch("a") == first  # the second chunk needs no store
     fetch("b")
     assert cache.bytes() <= 7000
-    os.utime(first)  # a was used last: b goes first
+    # a was used last: b goes first. Set ahead, as the kernel's coarse clock can give b's
+    # folder and a plain touch the same time (a tie that evicted a once in CI).
+    later = time.time() + 10
+    os.utime(first, (later, later))
     fetch("c")
     assert cache.bytes() <= 7000
     assert {p.name for p in (tmp_path / "cache").iterdir()} == {first.name, fetch("c").name}
