@@ -21,10 +21,12 @@ __all__ = [
     "InterpolationChoice",
     "InterpolationOption",
     "LimitsOption",
+    "OutputFolder",
     "PresetOption",
     "Spp",
     "ToleranceDeg",
     "fail",
+    "first_problem",
     "read_limits",
     "read_text",
     "write_json",
@@ -64,6 +66,7 @@ ToleranceDeg = Annotated[
 InterpolationOption = Annotated[
     InterpolationChoice, typer.Option(help="slerp (as USD plays quatf samples) or a C² spline.")
 ]
+OutputFolder = Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")]
 DragPathArgument = Annotated[
     Path, typer.Argument(help="Drag-path JSON file, or - for standard input.")
 ]
@@ -120,5 +123,10 @@ def read_limits(path: Path | None) -> Limits:
     try:
         return Limits.model_validate_json(read_text(path))
     except ValidationError as exc:
-        first = exc.errors()[0]
-        fail(f"{path}: {'.'.join(map(str, first['loc'])) or 'body'}: {first['msg']}")
+        fail(f"{path}: {first_problem(exc)}")
+
+
+def first_problem(exc: ValidationError) -> str:
+    """A model's first validation error as ``field.path: message``."""
+    first = exc.errors()[0]
+    return f"{'.'.join(map(str, first['loc'])) or 'body'}: {first['msg']}"

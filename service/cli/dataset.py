@@ -11,7 +11,7 @@ import typer
 
 from ..datasets import FORMATS, export_dataset
 from ..datasets.flow import write_flows
-from .common import fail, read_text
+from .common import OutputFolder, fail, read_text
 
 __all__ = ["dataset", "flow"]
 
@@ -103,9 +103,7 @@ def flow(
             help="A folder of rendered frames with depth and ids (--aov depth,instance)."
         ),
     ],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
-        "out"
-    ),
+    output: OutputFolder = Path("out"),
 ) -> None:
     """Exact optical flow between consecutive frames, forward and backward, with the pixels
     each hides (OUT/flow/forward_NNNN.flo and .png, backward_NNNN …)."""

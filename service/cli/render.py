@@ -34,8 +34,10 @@ from .common import (
     InterpolationChoice,
     InterpolationOption,
     LimitsOption,
+    OutputFolder,
     ToleranceDeg,
     fail,
+    first_problem,
     read_bytes,
     read_limits,
     read_text,
@@ -45,6 +47,13 @@ from .options import RenderFlags, with_render_flags
 from .usd import FormatOption, SceneOption, scene_or_exit, stage_or_exit, with_format, write_usd
 
 __all__ = ["make", "orbit", "render", "turntable", "views"]
+
+UsdOnly = Annotated[
+    bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
+]
+Ground = Annotated[
+    bool, typer.Option("--ground", help="Keep the scene's ground (left out by default).")
+]
 
 
 def _render(
@@ -131,13 +140,9 @@ def turntable(
     axis: Annotated[str, typer.Option(help="World axis: x, y, z, -y … or ax,ay,az.")] = "y",
     degrees: Annotated[float, typer.Option(help="Turn over all the frames.")] = 360.0,
     fps: Fps = DEFAULT_FPS,
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
-        "out"
-    ),
+    output: OutputFolder = Path("out"),
     file_format: FormatOption = None,
-    usd_only: Annotated[
-        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
-    ] = False,
+    usd_only: UsdOnly = False,
     camera_motion: CameraMotion = False,
     *,
     flags: RenderFlags,
@@ -174,16 +179,10 @@ def orbit(
         str, typer.Option(help="The band of elevations in degrees: LOWEST,HIGHEST.")
     ] = "-90,90",
     roll: Annotated[float, typer.Option(help="Each camera's roll, degrees.")] = 0.0,
-    ground: Annotated[
-        bool, typer.Option("--ground", help="Keep the scene's ground (left out by default).")
-    ] = False,
+    ground: Ground = False,
     fps: Fps = DEFAULT_FPS,
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
-        "out"
-    ),
-    usd_only: Annotated[
-        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
-    ] = False,
+    output: OutputFolder = Path("out"),
+    usd_only: UsdOnly = False,
     *,
     flags: RenderFlags,
 ) -> None:
@@ -243,16 +242,10 @@ def views(
         typer.Argument(help="A transforms.json, a COLMAP model's folder, or a JSON of matrices."),
     ],
     scene: SceneOption = "gnomon",
-    ground: Annotated[
-        bool, typer.Option("--ground", help="Keep the scene's ground (left out by default).")
-    ] = False,
+    ground: Ground = False,
     fps: Fps = DEFAULT_FPS,
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
-        "out"
-    ),
-    usd_only: Annotated[
-        bool, typer.Option("--usd-only", help="Write the USD animation, render nothing.")
-    ] = False,
+    output: OutputFolder = Path("out"),
+    usd_only: UsdOnly = False,
     *,
     flags: RenderFlags,
 ) -> None:
@@ -264,8 +257,7 @@ def views(
         size = (flags.width or given.width, flags.height or given.height)
         chosen = given.scaled(*size)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        fail(f"{cameras}: {'.'.join(map(str, first['loc']))}: {first['msg']}")
+        fail(f"{cameras}: {first_problem(exc)}")
     except ValueError as exc:
         fail(f"{cameras}: {exc}")
     options = None if usd_only else replace(flags, width=size[0], height=size[1]).options()
@@ -287,9 +279,7 @@ def views(
 def make(
     drag_path: DragPathArgument,
     scene: SceneOption = "gnomon",
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder to write into.")] = Path(
-        "out"
-    ),
+    output: OutputFolder = Path("out"),
     fps: Fps = DEFAULT_FPS,
     tolerance_deg: ToleranceDeg = DEFAULT_TOLERANCE_DEG,
     interpolation: InterpolationOption = InterpolationChoice.slerp,

@@ -128,12 +128,12 @@ def _view(
     names = list(buffer.spec().channelnames)
     pixels = np.asarray(buffer.get_pixels(oiio.FLOAT), dtype=np.float64)
     rgb, alpha = pixels[..., :3], np.clip(pixels[..., 3:4], 0.0, 1.0)
-    straight = straight_colour(rgb, alpha)
+    straight = srgb(straight_colour(rgb, alpha))
     alpha8 = np.round(alpha * 255).astype(np.uint8)
     stem = f"frame_{camera.index:04d}"
     view = _View(f"images/{stem}.png", {})
-    colour = straight if asked.alpha == "straight" else rgb
-    write_image(folder / view.image, np.concatenate([srgb(colour), alpha8], axis=-1))
+    colour = straight if asked.alpha == "straight" else srgb(rgb)
+    write_image(folder / view.image, np.concatenate([colour, alpha8], axis=-1))
 
     def write(key: str, place: str, pixels: NDArray[np.generic]) -> None:
         view.files[key] = f"{place}/{stem}.png"
@@ -143,7 +143,7 @@ def _view(
         write("mask_path", "masks", alpha8)
     if asked.depth:
         metres = _channel(pixels, names, ["Z"], frame)
-        colours.look(camera, srgb(straight), metres, alpha)
+        colours.look(camera, straight, metres, alpha)
         write_image(folder / "depth" / f"{stem}.exr", metres.astype(np.float32), ["Z"])
         units = np.round(metres / DEPTH_UNIT_M)
         write("depth_file_path", "depth", np.where(units <= 65535, units, 0).astype(np.uint16))
@@ -184,13 +184,12 @@ def _nerfstudio(
     """transforms.json: the first view's lens for all, and a frame's own where it differs."""
     shared = _lens(cameras[0])
     frames: list[dict[str, object]] = []
-    for camera, view in zip(cameras, views, strict=True):
+    for camera, view, varied in zip(cameras, views, lighting, strict=True):
         frame: dict[str, object] = {
             "file_path": view.image,
             "transform_matrix": camera.camera_to_world.tolist(),
         }
         own = _lens(camera)
-        varied = lighting[len(frames)]
         frame |= (
             view.files | (own if own != shared else {}) | ({"lighting": varied} if varied else {})
         )

@@ -53,7 +53,8 @@ class FlowFrame:
             raise ValueError(f"{path}: no {missing[0]} channel: render with --aov depth,instance")
         pixels = np.asarray(buffer.get_pixels(oiio.FLOAT), dtype=np.float64)
         ids = np.rint(pixels[..., names.index("id")]).astype(np.int64)
-        turning = [n for n, p in frame_instances(path).items() if p.startswith("/World/Object/")]
+        named = frame_instances(path, spec)
+        turning = [n for n, p in named.items() if p.startswith("/World/Object/")]
         placement = spec.get_string_attribute("arcball:object_to_world", "")
         matrix = (
             np.array([float(c) for c in placement.split()]).reshape(4, 4)
@@ -143,9 +144,9 @@ def write_flows(paths: list[Path], output: Path) -> list[str]:
     ``flow/forward_NNNN.flo`` (frame N to N + 1), ``flow/backward_NNNN.flo`` (N to N − 1) and
     their masks ``flow/forward_NNNN.png``, ``flow/backward_NNNN.png``; returns the files,
     relative to ``output``."""
-    frames = [FlowFrame.read(p) for p in paths]
     written = []
-    for source, target in itertools.pairwise(frames):
+    # Two frames held at a time, each read once, however many views there are.
+    for source, target in itertools.pairwise(FlowFrame.read(p) for p in paths):
         for name, (a, b, index) in {"forward": (source, target, source.camera.index),
                                     "backward": (target, source, target.camera.index)}.items():  # fmt: skip
             vectors, mask = flow(a, b)

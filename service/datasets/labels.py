@@ -18,13 +18,16 @@ __all__ = ["Labels", "frame_instances", "label_of"]
 _LABELS = "semantics:labels:"
 
 
-def frame_instances(frame: Path) -> dict[int, str]:
-    """The prims a frame's ``id`` channel names (its EXR's ``arcball:instances``), by id."""
-    image = oiio.ImageInput.open(str(frame))
-    if image is None:
-        raise ValueError(f"{frame}: {oiio.geterror()}")
-    text = image.spec().get_string_attribute("arcball:instances", "")
-    image.close()
+def frame_instances(frame: Path, spec: oiio.ImageSpec | None = None) -> dict[int, str]:
+    """The prims a frame's ``id`` channel names (its EXR's ``arcball:instances``), by id;
+    read from ``spec`` where the caller has the frame open."""
+    if spec is None:
+        image = oiio.ImageInput.open(str(frame))
+        if image is None:
+            raise ValueError(f"{frame}: {oiio.geterror()}")
+        spec = image.spec()
+        image.close()
+    text = spec.get_string_attribute("arcball:instances", "")
     if not text:
         raise ValueError(f"{frame}: no arcball:instances: render the instance AOV (--aov instance)")
     return {int(number): path for number, path in json.loads(text).items()}

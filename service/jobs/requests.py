@@ -296,11 +296,11 @@ class JobCreate(_Strict):
         lighting = self.lighting
         if lighting is None:
             return
-        per_view = lighting.randomize is not None and (
+        jitter = lighting.randomize is not None and (
             lighting.randomize.camera_distance or lighting.randomize.focal_length
         )
         views = self.orbit.views if self.orbit else len(self.views.views) if self.views else None
-        if (per_view or lighting.per_view is not None) and views is None:
+        if (jitter or lighting.per_view is not None) and views is None:
             raise ValueError("lighting: camera variation and per_view need an orbit or views")
         if lighting.per_view is not None and len(lighting.per_view) != views:
             raise ValueError(

@@ -183,7 +183,8 @@ def jitter_camera(stage: Usd.Stage, distance: Array, focal: Array) -> None:
     camera = UsdGeom.Camera(stage.GetPrimAtPath(ORBIT_CAMERA))
     op = UsdGeom.Xformable(camera).GetOrderedXformOps()[0]
     lens = camera.GetFocalLengthAttr()
-    centre = sum(object_bounds(stage)) / 2
+    lower, upper = object_bounds(stage)
+    centre = (lower + upper) / 2
     far = 0.0
     for frame, (d, f) in enumerate(zip(distance, focal, strict=True)):
         code = Usd.TimeCode(frame)
@@ -193,7 +194,7 @@ def jitter_camera(stage: Usd.Stage, distance: Array, focal: Array) -> None:
         lens.Set(float(lens.Get(code)) * float(f), code)
         far = max(far, float(np.linalg.norm(pose[:3, 3] - centre)))
     near, old_far = camera.GetClippingRangeAttr().Get()
-    radius = float(np.linalg.norm(object_bounds(stage)[1] - centre))
+    radius = float(np.linalg.norm(upper - centre))
     camera.GetClippingRangeAttr().Set(
         Gf.Vec2f(min(near, 1e-3 * radius), max(old_far, far + 1.5 * radius))
     )
