@@ -144,7 +144,18 @@ class Server:
         self.url = f"http://127.0.0.1:{self.port}"
         self.process: subprocess.Popen[bytes] | None = None
 
-    def start(self) -> Server:
+    def start(self, tries: int = 3) -> Server:
+        """Start it; on another port when its own was taken meanwhile (the free port is only
+        free when chosen: the server's own Dask cluster may bind it before uvicorn does)."""
+        for _ in range(tries):
+            if self._started():
+                return self
+            self.port = free_port()
+            self.url = f"http://127.0.0.1:{self.port}"
+        raise AssertionError(f"no free port in {tries} tries")
+
+    def _started(self) -> bool:
+        """Whether it came up; False only when its port was in use."""
         command = [
             sys.executable,
             "-m",
@@ -156,18 +167,22 @@ class Server:
             str(self.data_dir),
             *self.args,
         ]
-        log = (self.data_dir.parent / f"server-{self.port}.log").open("ab")
-        self.process = subprocess.Popen(
-            command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True, env=self.env
-        )
+        path = self.data_dir.parent / f"server-{self.port}.log"
+        with path.open("ab") as log:
+            self.process = subprocess.Popen(
+                command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True, env=self.env
+            )
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
             try:
                 if httpx.get(f"{self.url}/healthz", timeout=2).status_code == 200:
-                    return self
+                    return True
             except httpx.TransportError:
                 pass
-            assert self.process.poll() is None, "the server exited while starting"
+            if self.process.poll() is not None:
+                if b"address already in use" in path.read_bytes():
+                    return False
+                raise AssertionError("the server exited while starting")
             time.sleep(0.3)
         raise TimeoutError("the server did not start")
 
