@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import json
 import os
@@ -18,7 +19,7 @@ from typing import Any
 import httpx
 import numpy as np
 from hypothesis import strategies as st
-from playwright.sync_api import Browser, Playwright
+from playwright.sync_api import Browser, Page, Playwright
 
 from service.rotation import quaternion_normalize
 
@@ -277,6 +278,21 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
+
+
+def drop_file(page: Page, path: Path, mime: str, target: str = "#frame") -> None:
+    """Drop ``path`` on ``target`` as a person drags a file from their desktop."""
+    transfer = page.evaluate_handle(
+        """([name, mime, data]) => {
+            const bytes = Uint8Array.from(atob(data), (c) => c.charCodeAt(0));
+            const transfer = new DataTransfer();
+            transfer.items.add(new File([bytes], name, { type: mime }));
+            return transfer;
+        }""",
+        [path.name, mime, base64.b64encode(path.read_bytes()).decode()],
+    )
+    page.dispatch_event(target, "dragover", {"dataTransfer": transfer})
+    page.dispatch_event(target, "drop", {"dataTransfer": transfer})
 
 
 def launch_chromium(playwright: Playwright) -> Browser:

@@ -30,7 +30,13 @@ from .helpers import Server, make_token
 EXAMPLES = int(os.environ.get("ARCBALL_FUZZ_EXAMPLES", "100"))
 #: An analysis report draws three plots for each valid drag (a tenth of a second each): a
 #: quarter of the cases, unless a long run asks for more.
-COSTLY = {"POST /v1/analysis/report": max(1, EXAMPLES // 4)}
+# A stream of changes stays open a second at the least, and its only parameter is that.
+COSTLY = {
+    "POST /v1/analysis/report": max(1, EXAMPLES // 4),
+    "GET /v1/events": max(1, EXAMPLES // 20),
+}
+#: Streams that stay open for as long as they are asked to (at least a second).
+ENDLESS = {"GET /v1/events"}
 #: No generated request may take longer than this, in seconds.
 TIME_BOUND_S = 5.0
 SMALL_LIMITS = {
@@ -85,6 +91,8 @@ def test_every_generated_request_is_answered_as_documented(
         database=None,
     )
     def answered(case: Any) -> None:
+        if operation.label in ENDLESS:  # a stream of changes: fuzzed at its shortest life
+            case.query = {**(case.query or {}), "seconds": 1}
         began = time.monotonic()
         response = case.call(base_url=server.url, headers=auth, timeout=30)
         elapsed = time.monotonic() - began

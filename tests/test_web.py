@@ -7,7 +7,6 @@ test`` installs it). Every check reads what a person would see or download, plus
 
 from __future__ import annotations
 
-import base64
 import json
 import time
 from collections.abc import Iterator
@@ -28,7 +27,7 @@ from service.rotation import (
     quaternion_multiply,
 )
 
-from .helpers import Server, launch_chromium, make_token, wait_for
+from .helpers import Server, drop_file, launch_chromium, make_token, wait_for
 from .modelfiles import write_glb
 
 
@@ -307,21 +306,6 @@ def test_analyse_shows_the_services_report_on_the_recording(page: Page) -> None:
     assert "Drag analysis" in report.locator("h1").text_content()
     assert report.locator("svg").count() == 3  # the plots, inline
     assert "closed-loop drift" in report.locator("body").text_content()
-
-
-def drop_file(page: Page, path: Path, mime: str) -> None:
-    """Drop ``path`` on the canvas as a person drags a file from their desktop."""
-    transfer = page.evaluate_handle(
-        """([name, mime, data]) => {
-            const bytes = Uint8Array.from(atob(data), (c) => c.charCodeAt(0));
-            const transfer = new DataTransfer();
-            transfer.items.add(new File([bytes], name, { type: mime }));
-            return transfer;
-        }""",
-        [path.name, mime, base64.b64encode(path.read_bytes()).decode()],
-    )
-    page.dispatch_event("#frame", "dragover", {"dataTransfer": transfer})
-    page.dispatch_event("#frame", "drop", {"dataTransfer": transfer})
 
 
 def test_a_dropped_glb_is_uploaded_previewed_recorded_and_rendered(

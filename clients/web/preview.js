@@ -82,6 +82,30 @@ export class ScenePreview {
     return this.mesh ? quaternionConjugate(this.mesh.worldToCamera) : [1, 0, 0, 0];
   }
 
+  /** The model's parts' centre and radius, world space, at rest (for drawing around it). */
+  get modelSphere() {
+    const moving = this.mesh?.parts.filter((p) => p.moving) ?? [];
+    const points = moving.flatMap((p) => Array.from({ length: p.points.length / 3 }, (_, i) => [p.points[3 * i], p.points[3 * i + 1], p.points[3 * i + 2]]));
+    if (!points.length) return { center: [0, 0, 0], radius: 1 };
+    const center = [0, 1, 2].map((k) => (Math.min(...points.map((q) => q[k])) + Math.max(...points.map((q) => q[k]))) / 2);
+    const radius = Math.max(...points.map((q) => norm3([q[0] - center[0], q[1] - center[1], q[2] - center[2]])));
+    return { center, radius };
+  }
+
+  /**
+   * Where a world-space point lands on a `width` × `height` drawing, and its distance in
+   * front of the camera; null behind it.
+   * @param {number[]} point
+   */
+  project(point, width, height) {
+    if (!this.mesh) return null;
+    const { eye, worldToCamera, tanHalfFov } = this.mesh;
+    const c = rotateVector(worldToCamera, [point[0] - eye[0], point[1] - eye[1], point[2] - eye[2]]);
+    if (c[2] >= 0) return null;
+    const focal = width / 2 / tanHalfFov;
+    return { x: width / 2 - (focal * c[0]) / c[2], y: height / 2 + (focal * c[1]) / c[2], depth: -c[2] };
+  }
+
   /** Draw the scene with the model at `orientation` (world space, [w, x, y, z]). */
   draw(orientation, width, height) {
     const ctx = this.context;

@@ -44,9 +44,13 @@ function setUploadStatus(text = "", fraction = /** @type {number | null} */ (nul
   if (fraction !== null) bar.value = fraction;
 }
 
+/** @type {() => void} */
+let uploaded = () => {};
+
 /** @param {File} file */
 async function uploadModel(file) {
-  if (!recorder.isEmpty) {
+  const onDragView = document.body.dataset.view === "drag";
+  if (onDragView && !recorder.isEmpty) {
     showError(new Error("Clear the recording before you load another model."));
     return;
   }
@@ -58,7 +62,12 @@ async function uploadModel(file) {
     );
     const notes = asset.warnings.length ? ` Notes: ${asset.warnings.join("; ")}.` : "";
     setUploadStatus(`${file.name}: ${asset.triangles} triangles.${notes}`);
-    await chooseAsset(asset);
+    if (onDragView) await chooseAsset(asset);
+    else {
+      element("uploaded").append(assetOption(asset));
+      element("uploaded").hidden = false;
+      uploaded();
+    }
   } catch (error) {
     setUploadStatus();
     showError(error);
@@ -89,11 +98,18 @@ async function loadScenes() {
 function dropped(event) {
   event.preventDefault();
   element("frame").classList.remove("dropping");
+  document.body.classList.remove("dropping");
   const file = event.dataTransfer?.files[0];
   if (file) uploadModel(file);
 }
 
-export function installScenes() {
+/**
+ * A model file may be dropped anywhere on the page: on the drag view it becomes the scene,
+ * elsewhere it joins the models (`onUploaded` is then called).
+ * @param {() => void} onUploaded
+ */
+export function installScenes(onUploaded) {
+  uploaded = onUploaded;
   select("scene").addEventListener("change", () => loadScene(select("scene").value));
   const picker = input("model-file");
   picker.addEventListener("change", () => {
@@ -102,11 +118,16 @@ export function installScenes() {
     if (file) uploadModel(file);
   });
   const frame = element("frame");
-  frame.addEventListener("dragover", (event) => {
+  document.addEventListener("dragover", (event) => {
     event.preventDefault(); // so that the browser lets it drop here
     frame.classList.add("dropping");
+    document.body.classList.add("dropping");
   });
-  frame.addEventListener("dragleave", () => frame.classList.remove("dropping"));
-  frame.addEventListener("drop", dropped);
+  document.addEventListener("dragleave", (event) => {
+    if (event.relatedTarget) return; // still over the page
+    frame.classList.remove("dropping");
+    document.body.classList.remove("dropping");
+  });
+  document.addEventListener("drop", dropped);
   return loadScenes();
 }

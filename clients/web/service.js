@@ -6,15 +6,31 @@
 export class ServiceError extends Error {
   /**
    * @param {string} message
-   * @param {{status?: number | null, errors?: object[]}} [details]
+   * @param {{status?: number | null, errors?: {path: string, message: string}[], retryAfter?: number | null}} [details]
    */
-  constructor(message, { status = null, errors = [] } = {}) {
+  constructor(message, { status = null, errors = [], retryAfter = null } = {}) {
     super(message);
     this.name = "ServiceError";
     this.status = status;
     this.errors = errors;
+    this.retryAfter = retryAfter;
   }
 }
+
+/** @type {((error: ServiceError) => void)[]} */
+const refusalListeners = [];
+
+/**
+ * Be told of every refusal that says the service cannot take work now: 429 (a limit or a
+ * quota, with Retry-After), 503 (stopping, or full) and 507 (no room left in the store).
+ * @param {(error: ServiceError) => void} listener
+ */
+export function onRefusal(listener) {
+  refusalListeners.push(listener);
+}
+
+/** Statuses that describe the service's state rather than the request. */
+const REFUSALS = new Set([429, 503, 507]);
 
 async function problemMessage(response, what) {
   let detail = `${response.status} ${response.statusText}`.trim();
@@ -26,7 +42,11 @@ async function problemMessage(response, what) {
   } catch {
     // Not JSON (a proxy's error page, say): the status line is all there is to tell.
   }
-  return new ServiceError(`${what}: ${detail}`, { status: response.status, errors });
+  const retry = Number(response.headers.get("Retry-After"));
+  const retryAfter = Number.isFinite(retry) && retry > 0 ? retry : null;
+  const error = new ServiceError(`${what}: ${detail}`, { status: response.status, errors, retryAfter });
+  if (REFUSALS.has(response.status)) for (const listener of refusalListeners) listener(error);
+  return error;
 }
 
 // A service run with --auth required answers 401 until the page has a session: the person
@@ -97,6 +117,97 @@ export const listScenes = () => requestJSON("v1/scenes", "Listing the scenes");
 
 export const listPresets = () => requestJSON("v1/presets", "Listing the presets");
 export const listAssets = () => requestJSON("v1/assets?limit=200", "Listing your models");
+
+/** @param {string} id */
+export const deleteAsset = (id) => request(`v1/assets/${id}`, "Deleting the model", { method: "DELETE" }, "application/json");
+
+export const usage = () => requestJSON("v1/usage", "Reading your usage");
+
+/** @param {string} token */
+export async function openSession(token) {
+  const options = { method: "POST", body: JSON.stringify({ token }) };
+  return (await request("v1/session", "Signing in", options, "application/json", true)).json();
+}
+
+export const closeSession = () =>
+  request("v1/session", "Signing out", { method: "DELETE" }, "application/json", true);
+
+/**
+ * A page of jobs, newest first.
+ * @param {{status?: string, limit: number, offset: number}} query
+ */
+export function listJobs({ status = "", limit, offset }) {
+  const params = new URLSearchParams({ limit: String(limit), offset: String(offset) });
+  if (status) params.set("status", status);
+  return requestJSON(`v1/jobs?${params}`, "Listing the jobs");
+}
+
+export const listBatches = () => requestJSON("v1/batches?limit=20", "Listing the batches");
+
+/** @param {string} id */
+export const retryJob = (id) => requestJSON(`v1/jobs/${id}/retry`, "Retrying the job", { method: "POST" });
+
+/** @param {string} id */
+export const deleteJob = (id) => request(`v1/jobs/${id}`, "Deleting the job", { method: "DELETE" }, "application/json");
+
+/**
+ * @param {string} id
+ * @param {number} priority
+ */
+export const setPriority = (id, priority) =>
+  requestJSON(`v1/jobs/${id}`, "Changing the priority", { method: "PATCH", body: JSON.stringify({ priority }) });
+
+/** @param {string} id */
+export const jobLog = async (id) => (await request(`v1/jobs/${id}/log`, "Reading the log", {}, "text/plain")).text();
+
+/**
+ * What the service would charge for a job (or, with `batch`, a batch), or its refusal.
+ * @param {object} body
+ * @param {boolean} batch
+ */
+export const price = (body, batch) =>
+  requestJSON(batch ? "v1/batches/price" : "v1/jobs/price", "Pricing", { method: "POST", body: JSON.stringify(body) });
+
+/** @param {object} body */
+export const submitBatch = (body) =>
+  requestJSON("v1/batches", "Submitting the batch", { method: "POST", body: JSON.stringify(body) });
+
+/**
+ * @param {string} job
+ * @param {number} index
+ */
+export const frameLayers = (job, index) => requestJSON(`v1/jobs/${job}/frames/${index}/layers`, `Reading frame ${index}`);
+
+/**
+ * One layer of a frame as float32, with its shape and range.
+ * @param {string} href
+ */
+export async function frameLayer(href) {
+  const response = await request(href.replace(/^\//, ""), "Reading the layer", {}, "application/octet-stream");
+  const header = (name) => response.headers.get(`X-Arcball-${name}`) ?? "";
+  const [low, high] = header("Range").split(" ").map(Number);
+  return {
+    width: Number(header("Width")),
+    height: Number(header("Height")),
+    channels: header("Channels").split(","),
+    range: [low, high],
+    values: new Float32Array(await response.arrayBuffer()),
+  };
+}
+
+/**
+ * Follow every change to the caller's jobs on one stream: `onJob` gets each `job` event's
+ * data. Returns a function that stops following.
+ * @param {(job: any) => void} onJob
+ * @param {(connected: boolean) => void} onState
+ */
+export function followJobs(onJob, onState) {
+  const source = new EventSource("v1/events");
+  source.addEventListener("job", (event) => onJob(JSON.parse(event.data)));
+  source.onopen = () => onState(true);
+  source.onerror = () => onState(false);
+  return () => source.close();
+}
 
 const ASSET = "asset:";
 

@@ -23,7 +23,19 @@ from ..jobs.store import JobStore
 from ..jobs.telemetry import RunnerMetrics
 from ..jobs.webhooks import Notifier
 from ..motion import compile_reduction
-from . import analysis, assets, batches, catalog, files, jobs, session, telemetry
+from . import (
+    analysis,
+    assets,
+    batches,
+    catalog,
+    channels,
+    files,
+    jobs,
+    pricing,
+    session,
+    telemetry,
+    watch,
+)
 from .head import HeadAsGet
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
@@ -165,6 +177,7 @@ def create_app(settings: Settings) -> FastAPI:
                 "ETag",
                 "Content-Range",
                 files.VERSION_HEADER,
+                *channels.LAYER_HEADERS,
             ],
         )
     if settings.allowed_hosts:
@@ -174,7 +187,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(catalog.health)
     app.include_router(telemetry.router)
     app.include_router(session.router)
-    for module in (catalog, analysis, jobs, batches, files, assets):
+    for module in (catalog, analysis, pricing, jobs, watch, batches, files, channels, assets):
         app.include_router(
             module.router, dependencies=[Depends(authenticate)], responses=problems(401)
         )

@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import functools
 import json
+from datetime import datetime
 from typing import Annotated
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Query, Response
 from fastapi.responses import PlainTextResponse
+from pydantic import BaseModel
 
 from ..accounts import Principal
 from ..jobs.admission import AdmissionError
@@ -27,7 +29,7 @@ from .problems import Problem, problems
 from .schema import json_body, request_body
 from .state import AppState, Caller, RateLimited, State
 
-__all__ = ["MAX_CATALOGUE", "router"]
+__all__ = ["MAX_CATALOGUE", "in_batch", "router", "selected_scenes"]
 
 #: Assets one catalogue batch may select.
 MAX_CATALOGUE = 1000
@@ -74,12 +76,12 @@ def submit_batch(
 
     def make() -> tuple[str, bool]:
         check_notify(state, request.notify)
-        jobs, costs = request.jobs(_selected(state, owner, request)), []
+        jobs, costs = request.jobs(selected_scenes(state, owner, request)), []
         for index, job in enumerate(jobs):
             try:
                 costs.append(admit(state, owner, job))
             except AdmissionError as exc:
-                raise _in_batch(exc, request, index) from None
+                raise in_batch(exc, request, index) from None
         check_capacity_for(state, owner, [cost.frames for cost in costs])
         specs = [
             NewJob(job.model_dump(mode="json"), job.kind, job.scene, job.priority, c.frames)
@@ -95,7 +97,7 @@ def submit_batch(
     return _public(batch_id, listed)
 
 
-def _selected(state: AppState, owner: str, request: BatchCreate) -> list[str] | None:
+def selected_scenes(state: AppState, owner: str, request: BatchCreate) -> list[str] | None:
     """The ``asset:ID`` of each asset a catalogue batch selects (None: it names scenes)."""
     if request.assets is None:
         return None
@@ -108,7 +110,7 @@ def _selected(state: AppState, owner: str, request: BatchCreate) -> list[str] | 
     return [f"{ASSET_PREFIX}{row.id}" for row in rows]
 
 
-def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> AdmissionError:
+def in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> AdmissionError:
     """A job's problem in the batch's words: ``scene`` → ``scenes[1]``, ``render`` → ``renders[0]``."""
     scene, render = divmod(index, len(request.renders))
     where = "assets" if request.assets is not None else "scenes"
@@ -118,6 +120,46 @@ def _in_batch(exc: AdmissionError, request: BatchCreate, index: int) -> Admissio
         head, dot, rest = path.partition(".")
         problems_.append((renamed.get(head, head) + dot + rest, message))
     return AdmissionError(problems_)
+
+
+class BatchListed(BaseModel):
+    id: str
+    status: JobStatus
+    jobs: int
+    frames_total: int
+    frames_done: int
+    created_at: datetime | None
+
+
+class BatchPage(BaseModel):
+    items: list[BatchListed]
+    total: int
+    limit: int
+    offset: int
+
+
+@router.get("", response_model=BatchPage)
+def list_batches(
+    state: State,
+    caller: Caller,
+    limit: Annotated[int, Query(ge=1, le=100)] = 20,
+    offset: Annotated[int, Query(ge=0, le=2**31)] = 0,
+) -> BatchPage:
+    """The caller's batches (an admin's: everyone's), newest first, with their combined
+    progress; ``GET /v1/batches/{id}`` lists one's jobs."""
+    page, total = state.store.list_batches(None if caller.admin else caller.name, limit, offset)
+    items = [
+        BatchListed(
+            id=batch_id,
+            status=batch_status(jobs),
+            jobs=len(jobs),
+            frames_total=sum(j.frames_total for j in jobs),
+            frames_done=sum(j.frames_done for j in jobs),
+            created_at=min((j.created_at for j in jobs), default=None),
+        )
+        for batch_id, jobs in page
+    ]
+    return BatchPage(items=items, total=total, limit=limit, offset=offset)
 
 
 @router.get("/{batch_id}", response_model=BatchPublic)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import zipfile
 from collections.abc import AsyncIterable, AsyncIterator, Callable, Iterator
 from pathlib import PurePosixPath
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 from fastapi import APIRouter, Query, Request, Response
 from fastapi import Path as PathParam
@@ -26,7 +26,9 @@ from .problems import Problem, problems
 from .state import AppState, Job, State
 from .stored import MEDIA_TYPES, stored_file
 
-__all__ = ["router"]
+__all__ = ["VERSION_HEADER", "FrameIndex", "held", "rendered_frame", "router"]
+
+_R = TypeVar("_R")
 
 router = APIRouter(prefix="/v1/jobs/{job_id}", tags=["downloads"], responses=problems(404, 422))
 
@@ -53,7 +55,7 @@ async def _released(body: AsyncIterable[Any], release: Callable[[], None]) -> As
         release()
 
 
-def held(state: AppState, job: JobRow, answer: Callable[[], Response]) -> Response:
+def held(state: AppState, job: JobRow, answer: Callable[[], _R]) -> _R:
     """``answer()``, counted as a download of ``job`` until its body has been sent.
 
     Raises
@@ -191,7 +193,8 @@ def frames(job: Job, state: State) -> list[FrameListed]:
     ]
 
 
-def _frame(job: JobRow, state: AppState, index: int) -> FramePublic:
+def rendered_frame(job: JobRow, state: AppState, index: int) -> FramePublic:
+    """Frame ``index`` of ``job``, once it has an EXR (a draft's or the final one's)."""
     row = state.store.frame(job.id, index)
     if row is None:
         raise Problem(404, f"job {job.id} has no frame {index} (it has {job.frames_total})")
@@ -210,7 +213,7 @@ def frame_exr(
 ) -> Response:
     """One frame as OpenEXR (``Range`` and ``ETag`` supported): the final frame once it
     exists, a progressive job's draft until then; ``X-Arcball-Frame-Version`` says which."""
-    frame = _frame(job, state, index)
+    frame = rendered_frame(job, state, index)
     assert frame.exr is not None
     return _frame_file(request, state, job, frame, frame.exr, "exr", redirect)
 
@@ -220,7 +223,7 @@ def frame_png(
     request: Request, job: Job, state: State, index: FrameIndex, redirect: Redirect = False
 ) -> Response:
     """One frame as an sRGB PNG preview (its draft, or final, as for the EXR)."""
-    frame = _frame(job, state, index)
+    frame = rendered_frame(job, state, index)
     if frame.png is None:
         raise Problem(404, f"frame {index} of job {job.id} has no PNG")
     return _frame_file(request, state, job, frame, frame.png, "png", redirect)

@@ -23,8 +23,8 @@ from ..jobs.webhooks import target_problem
 from ..jsontypes import JsonInt
 from .problems import Problem, problems
 from .schema import json_body, request_body
-from .state import AppState, Caller, Job, RateLimited, State, bearer_token
-from .streams import event_stream
+from .state import AppState, Caller, Job, RateLimited, State
+from .streams import event_stream, token_check
 
 __all__ = [
     "IdempotencyKey",
@@ -242,13 +242,7 @@ def job_events(
     A stream opened with a token that is then revoked ends with a ``revoked`` event. Each
     owner may hold ``max_event_streams_per_owner`` streams open (429 past it).
     """
-    token = bearer_token(request)
-
-    def still_allowed() -> bool:
-        return not state.settings.auth or (
-            token is not None and state.tokens.principal(token) is not None
-        )
-
+    still_allowed = token_check(state, request)
     state.streams.take(caller.name)
     stream = event_stream(state, job.id, last_event_id or 0, caller.name, still_allowed)
     return StreamingResponse(

@@ -140,6 +140,25 @@ class JobQueries(EventLog):
                 return None
             return self._select("WHERE batch_id = ?", [batch_id], "ORDER BY rowid")
 
+    def list_batches(
+        self, owner: str | None, limit: int, offset: int
+    ) -> tuple[list[tuple[str, list[JobRow]]], int]:
+        """A page of batches (``owner``'s, or everyone's), newest first, each with its jobs,
+        and how many in all."""
+        with self._lock:
+            where, args = ("WHERE owner = ?", [owner]) if owner is not None else ("", [])
+            total = self._db.execute(f"SELECT COUNT(*) FROM batches {where}", args).fetchone()[0]
+            ids = [
+                row["id"]
+                for row in self._db.execute(
+                    f"SELECT id FROM batches {where} ORDER BY created_at DESC LIMIT ? OFFSET ?",
+                    [*args, limit, offset],
+                ).fetchall()
+            ]
+        return [(i, self._select("WHERE batch_id = ?", [i], "ORDER BY rowid")) for i in ids], int(
+            total
+        )
+
     def request(self, job_id: str) -> dict[str, Any]:
         """The request a job was made from, as submitted (decoded only here, for the runner)."""
         with self._lock:
@@ -160,6 +179,13 @@ class JobQueries(EventLog):
                 where, [*args, limit, offset], "ORDER BY created_at DESC LIMIT ? OFFSET ?"
             )
         return rows, int(total)
+
+    def changed_since(self, owner: str | None, since: str, limit: int = 200) -> list[JobRow]:
+        """Jobs (``owner``'s, or everyone's) changed at ``since`` (an ISO time) or later,
+        the longest unchanged first: what a stream of many jobs sends next."""
+        terms = "WHERE updated_at >= ?" + (" AND owner = ?" if owner is not None else "")
+        args = [since, *([owner] if owner is not None else []), limit]
+        return self._select(terms, args, "ORDER BY updated_at LIMIT ?")
 
     def count_by_status(self) -> dict[JobStatus, int]:
         """How many jobs there are of each status (those of none left out)."""

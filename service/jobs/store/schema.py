@@ -49,6 +49,7 @@ CREATE INDEX IF NOT EXISTS jobs_finished ON jobs (finished_at);
 CREATE INDEX IF NOT EXISTS jobs_batch ON jobs (batch_id);
 CREATE INDEX IF NOT EXISTS jobs_owner ON jobs (owner, status);
 CREATE INDEX IF NOT EXISTS jobs_owner_created ON jobs (owner, created_at);
+CREATE INDEX IF NOT EXISTS jobs_owner_updated ON jobs (owner, updated_at);
 CREATE TABLE IF NOT EXISTS frames (
     job_id TEXT NOT NULL REFERENCES jobs(id),
     idx BIGINT NOT NULL,

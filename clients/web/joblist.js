@@ -1,0 +1,137 @@
+// @ts-check
+// The jobs view: the caller's jobs (an admin's: everyone's), a page at a time, filtered by
+// status, their bars moved by the page's one stream of changes; and the batches with their
+// combined progress.
+
+import { clearError, element, select, showError, button } from "./dom.js";
+import { age, bar, count, link, row } from "./format.js";
+import { listen } from "./live.js";
+import { registerView } from "./router.js";
+import * as service from "./service.js";
+
+const PAGE = 50;
+let offset = 0;
+let total = 0;
+/** @type {(() => void) | null} */
+let stopListening = null;
+/** @type {ReturnType<typeof setTimeout> | null} */
+let reloading = null;
+
+/** @param {any} job */
+function thumbnail(job) {
+  if (job.frames_done === 0 && job.status !== "succeeded") return "";
+  const image = document.createElement("img");
+  image.src = `v1/jobs/${job.id}/frames/0.png`;
+  image.alt = `first frame of job ${job.id.slice(0, 8)}`;
+  image.loading = "lazy";
+  image.className = "thumb";
+  image.onerror = () => image.remove(); // a job whose first frame is not there (yet)
+  return image;
+}
+
+/** @param {any} job */
+function jobRow(job) {
+  const tr = row([
+    thumbnail(job),
+    link(`#/jobs/${job.id}`, job.id.slice(0, 8)),
+    job.kind,
+    job.scene,
+    job.status,
+    bar(job.frames_done, job.frames_total, `frames of job ${job.id.slice(0, 8)}`),
+    job.owner,
+    String(job.priority),
+    age(job.created_at),
+  ]);
+  tr.dataset.job = job.id;
+  tr.dataset.status = job.status;
+  return tr;
+}
+
+/** A change from the stream, shown in its row; a job new to this page reloads it. */
+function changed(job) {
+  const tr = /** @type {HTMLTableRowElement | null} */ (element("jobs-rows").querySelector(`tr[data-job="${job.id}"]`));
+  if (!tr) {
+    if (offset === 0) reloadSoon();
+    return;
+  }
+  const hadFrames = tr.cells[0].childElementCount > 0;
+  tr.dataset.status = job.status;
+  tr.cells[4].textContent = job.status;
+  const meter = /** @type {HTMLProgressElement} */ (tr.cells[5].firstElementChild);
+  meter.max = Math.max(job.frames_total, 1);
+  meter.value = job.frames_done;
+  tr.cells[7].textContent = String(job.priority);
+  if (!hadFrames && job.frames_done > 0) tr.cells[0].replaceChildren(thumbnail(job));
+}
+
+function reloadSoon() {
+  if (reloading !== null) return;
+  reloading = setTimeout(() => {
+    reloading = null;
+    loadJobs();
+  }, 500);
+}
+
+async function loadJobs() {
+  try {
+    const page = await service.listJobs({ status: select("jobs-status").value, limit: PAGE, offset });
+    total = page.total;
+    element("jobs-rows").replaceChildren(...page.items.map(jobRow));
+    const last = Math.min(offset + page.items.length, total);
+    element("jobs-page").textContent = total ? `${count(offset + 1)}–${count(last)} of ${count(total)}` : "No jobs yet.";
+    button("jobs-previous").disabled = offset === 0;
+    button("jobs-next").disabled = last >= total;
+  } catch (error) {
+    showError(error);
+  }
+}
+
+async function loadBatches() {
+  try {
+    const page = await service.listBatches();
+    element("batches-rows").replaceChildren(
+      ...page.items.map((/** @type {any} */ batch) => {
+        const tr = row([
+          batch.id.slice(0, 8),
+          String(batch.jobs),
+          batch.status,
+          bar(batch.frames_done, batch.frames_total, `frames of batch ${batch.id.slice(0, 8)}`),
+          batch.created_at ? age(batch.created_at) : "",
+        ]);
+        tr.dataset.batch = batch.id;
+        return tr;
+      }),
+    );
+  } catch (error) {
+    showError(error);
+  }
+}
+
+function show() {
+  clearError();
+  stopListening ??= listen(changed);
+  loadJobs();
+  loadBatches();
+}
+
+/** Stop following when another view is shown. */
+function hidden() {
+  stopListening?.();
+  stopListening = null;
+}
+
+export function installJobList() {
+  registerView("jobs", show, hidden);
+  select("jobs-status").addEventListener("change", () => {
+    offset = 0;
+    loadJobs();
+  });
+  button("jobs-previous").addEventListener("click", () => {
+    offset = Math.max(0, offset - PAGE);
+    loadJobs();
+  });
+  button("jobs-next").addEventListener("click", () => {
+    offset += PAGE;
+    loadJobs();
+  });
+}

@@ -1,0 +1,33 @@
+// @ts-check
+// The page's one stream of job changes (GET /v1/events), shared by every view that shows
+// jobs: open while one of them listens, closed when none does, so a list of 200 jobs costs
+// one connection.
+
+import { followJobs } from "./service.js";
+
+/** @type {Set<(job: any) => void>} */
+const listeners = new Set();
+/** @type {(() => void) | null} */
+let stop = null;
+
+/** @param {boolean} connected */
+function showConnection(connected) {
+  document.body.dataset.live = connected ? "on" : "off";
+}
+
+/**
+ * Call `listener` with each job change until the returned function is called.
+ * @param {(job: any) => void} listener
+ */
+export function listen(listener) {
+  listeners.add(listener);
+  stop ??= followJobs((job) => listeners.forEach((l) => l(job)), showConnection);
+  return () => {
+    listeners.delete(listener);
+    if (listeners.size === 0 && stop) {
+      stop();
+      stop = null;
+      delete document.body.dataset.live;
+    }
+  };
+}
