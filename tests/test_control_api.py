@@ -155,6 +155,11 @@ def test_a_frames_layers_are_its_exrs_channels_as_float32(
         assert np.array_equal(values, expected), name
         low, high = (float(v) for v in answer.headers["X-Arcball-Range"].split())
         assert (low, high) == (float(expected.min()), float(expected.max()))
+    thumbnail = ann.get(f"/v1/jobs/{job_id}/frames/0/thumb.png")
+    assert thumbnail.headers["content-type"] == "image/png"
+    (tmp_path / "thumb.png").write_bytes(thumbnail.content)
+    shown = oiio.ImageBuf(str(tmp_path / "thumb.png")).spec()
+    assert max(shown.width, shown.height) <= 160 and shown.width / shown.height == 32 / 24
     assert ann.get(f"/v1/jobs/{job_id}/frames/0/layers/albedo").status_code == 404
     assert ann.get(f"/v1/jobs/{job_id}/frames/0/layers/..%2Fx").status_code in (404, 422)
     assert ann.get(f"/v1/jobs/{job_id}/frames/5/layers").status_code == 404

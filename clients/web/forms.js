@@ -128,7 +128,7 @@ async function drawCameras(directions) {
   const { center, radius } = preview.modelSphere;
   const context = /** @type {CanvasRenderingContext2D} */ (cameras.getContext("2d"));
   const dots = directions
-    .map((/** @type {number[]} */ d) => preview.project(d.map((c, k) => center[k] + 1.6 * radius * c), width, height))
+    .map((/** @type {number[]} */ d) => preview.project(d.map((c, k) => center[k] + 1.25 * radius * c), width, height))
     .filter((/** @type {any} */ p) => p !== null)
     .sort((/** @type {any} */ a, /** @type {any} */ b) => b.depth - a.depth);
   for (const dot of dots) {

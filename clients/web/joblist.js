@@ -3,13 +3,12 @@
 // status, their bars moved by the page's one stream of changes; and the batches with their
 // combined progress.
 
-import { clearError, element, select, showError, button } from "./dom.js";
+import { button, clearError, element, select, showError } from "./dom.js";
 import { age, bar, count, link, row } from "./format.js";
 import { listen } from "./live.js";
 import { registerView } from "./router.js";
 import * as service from "./service.js";
 
-const PAGE = 50;
 let offset = 0;
 let total = 0;
 /** @type {(() => void) | null} */
@@ -21,7 +20,7 @@ let reloading = null;
 function thumbnail(job) {
   if (job.frames_done === 0 && job.status !== "succeeded") return "";
   const image = document.createElement("img");
-  image.src = `v1/jobs/${job.id}/frames/0.png`;
+  image.src = `v1/jobs/${job.id}/frames/0/thumb.png`;
   image.alt = `first frame of job ${job.id.slice(0, 8)}`;
   image.loading = "lazy";
   image.className = "thumb";
@@ -74,7 +73,8 @@ function reloadSoon() {
 
 async function loadJobs() {
   try {
-    const page = await service.listJobs({ status: select("jobs-status").value, limit: PAGE, offset });
+    const limit = Number(select("jobs-per-page").value);
+    const page = await service.listJobs({ status: select("jobs-status").value, limit, offset });
     total = page.total;
     element("jobs-rows").replaceChildren(...page.items.map(jobRow));
     const last = Math.min(offset + page.items.length, total);
@@ -89,6 +89,10 @@ async function loadJobs() {
 async function loadBatches() {
   try {
     const page = await service.listBatches();
+    if (!page.items.length) {
+      element("batches-rows").replaceChildren(row(["No batches yet."]));
+      return;
+    }
     element("batches-rows").replaceChildren(
       ...page.items.map((/** @type {any} */ batch) => {
         const tr = row([
@@ -122,16 +126,19 @@ function hidden() {
 
 export function installJobList() {
   registerView("jobs", show, hidden);
-  select("jobs-status").addEventListener("change", () => {
-    offset = 0;
-    loadJobs();
-  });
+  for (const id of ["jobs-status", "jobs-per-page"]) {
+    select(id).addEventListener("change", () => {
+      offset = 0;
+      loadJobs();
+    });
+  }
+  const perPage = () => Number(select("jobs-per-page").value);
   button("jobs-previous").addEventListener("click", () => {
-    offset = Math.max(0, offset - PAGE);
+    offset = Math.max(0, offset - perPage());
     loadJobs();
   });
   button("jobs-next").addEventListener("click", () => {
-    offset += PAGE;
+    offset += perPage();
     loadJobs();
   });
 }

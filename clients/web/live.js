@@ -3,6 +3,7 @@
 // jobs: open while one of them listens, closed when none does, so a list of 200 jobs costs
 // one connection.
 
+import { element } from "./dom.js";
 import { followJobs } from "./service.js";
 
 /** @type {Set<(job: any) => void>} */
@@ -13,6 +14,7 @@ let stop = null;
 /** @param {boolean} connected */
 function showConnection(connected) {
   document.body.dataset.live = connected ? "on" : "off";
+  element("jobs-live").textContent = connected ? "Live." : "Reconnecting…";
 }
 
 /**
@@ -28,6 +30,7 @@ export function listen(listener) {
       stop();
       stop = null;
       delete document.body.dataset.live;
+      element("jobs-live").textContent = "";
     }
   };
 }

@@ -83,7 +83,7 @@ function draw(layer) {
   const canvas = /** @type {HTMLCanvasElement} */ (element("viewer-canvas"));
   canvas.width = layer.width;
   canvas.height = layer.height;
-  canvas.style.width = `${Math.min(720, layer.width * Math.max(1, Math.floor(720 / layer.width)))}px`;
+  canvas.style.width = `${Math.min(560, layer.width * Math.max(1, Math.floor(560 / layer.width)))}px`;
   const context = canvas.getContext("2d");
   if (!context) return;
   const image = context.createImageData(layer.width, layer.height);

@@ -229,6 +229,15 @@ def frame_png(
     return _frame_file(request, state, job, frame, frame.png, "png", redirect)
 
 
+@router.get("/frames/{index}/thumb.png", **download("image/png"))
+def frame_thumbnail(request: Request, job: Job, state: State, index: FrameIndex) -> Response:
+    """A final frame's thumbnail (160 pixels on its long side, sRGB PNG): what lists show."""
+    row = state.store.frame(job.id, index)
+    if row is None or row.thumb is None:
+        raise Problem(404, f"frame {index} of job {job.id} has no thumbnail (yet)")
+    return _frame_file(request, state, job, frame_public(row), row.thumb, "thumb.png", False)
+
+
 #: The header naming which version of a frame a download served.
 VERSION_HEADER = "X-Arcball-Frame-Version"
 
