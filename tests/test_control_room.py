@@ -1,6 +1,8 @@
 """The page as the service's control room, in a real headless Chromium against a real server
 that really renders: the jobs list and its live bars, one job's page and its actions, the
-forms, the models, the EXR viewer, the account, refusals in words, and an axe-core audit.
+forms, the models, the EXR viewer, the account, refusals in words, and an axe-core audit;
+then the routes it stands on, over HTTP alone (prices, the one stream of job changes, the
+batches listed, a frame's layers as float32).
 
 Alice uses the page (signed in through its account view, as a person would); Bob is the
 other user whose jobs she must never see.
@@ -12,6 +14,8 @@ import json
 import os
 import re
 import subprocess
+import threading
+import time
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -34,7 +38,8 @@ SMALL = {"width": 32, "height": 24, "spp": 2}
 @pytest.fixture(scope="module")
 def tokens(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str | Path]:
     data = tmp_path_factory.mktemp("control-room") / "data"
-    return {"data": data, "alice": make_token(data, "alice"), "bob": make_token(data, "bob")}
+    names = {"alice": False, "bob": False, "root": True}  # root is an admin
+    return {"data": data, **{name: make_token(data, name, admin) for name, admin in names.items()}}
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +53,15 @@ def server(tokens: dict[str, str | Path]) -> Iterator[Server]:
 def alice(server: Server, tokens: dict[str, str | Path]) -> Iterator[httpx.Client]:
     with as_user(server, str(tokens["alice"])) as client:
         yield client
+
+
+@pytest.fixture(scope="module")
+def users(server: Server, tokens: dict[str, str | Path]) -> Iterator[dict[str, httpx.Client]]:
+    """HTTP clients of Alice, Bob and an admin."""
+    clients = {name: as_user(server, str(tokens[name])) for name in ("alice", "bob", "root")}
+    yield clients
+    for client in clients.values():
+        client.close()
 
 
 @pytest.fixture(scope="module")
@@ -201,6 +215,31 @@ def test_an_orbit_and_a_dataset_from_their_forms_produce_their_files(
     assert any(n.endswith("transforms.json") for n in names), names
     assert any("depth/" in n for n in names) and any("masks/" in n for n in names)
     assert alice.get(f"/v1/jobs/{dataset}").json()["frames_total"] == 3
+
+
+def test_a_batch_from_its_form_is_priced_whole_and_listed_with_its_progress(
+    server: Server, page: Page, alice: httpx.Client
+) -> None:
+    open_form(page, server.url)
+    page.select_option("#form-kind", "batch")
+    page.select_option("#form-scenes", ["die", "gnomon"])
+    page.select_option("#form-size", "64x48")
+    page.fill("#form-spp", "1")
+    page.fill("#form-spp-list", "2")
+    page.fill("#form-frames", "2")
+    page.wait_for_selector("#render-form[data-priced='8']")  # 2 scenes × 2 renders × 2 frames
+    assert "4 jobs" in page.locator("#form-price").text_content()
+    page.click("#form-submit")
+    page.wait_for_url(re.compile(r"#/jobs$"))
+    batch = page.locator("#batches-rows tr[data-batch]").first
+    batch.wait_for()
+    batch_id = batch.get_attribute("data-batch")
+    jobs = alice.get(f"/v1/batches/{batch_id}").json()["jobs"]
+    assert sorted(j["scene"] for j in jobs) == ["die", "die", "gnomon", "gnomon"]
+    for job in jobs:
+        wait_for(alice, job["id"], ("succeeded",))
+    page.reload()
+    page.wait_for_selector(f"#batches-rows tr[data-batch='{batch_id}'] td:has-text('succeeded')")
 
 
 CAMERA_DOTS = """(canvas) => {
@@ -410,7 +449,149 @@ def test_a_full_queue_and_a_spent_quota_are_shown_in_words(
         page.wait_for_selector("#service-state[data-status='429']:not([hidden])")
         words = page.locator("#service-state").text_content() or ""
         assert "quota" in words.lower() and "Try again in" in words
+        client.post(f"/v1/jobs/{busy['id']}/cancel")
+        page.goto(crowded.url + "/#/jobs")
+        page.wait_for_selector("body[data-live='on']")
+        crowded.stop()  # the page is told, over its stream, that the service stops
+        page.wait_for_selector("#service-state[data-status='stopping']:not([hidden])")
+        assert "The service is stopping" in page.locator("#service-state").text_content()
     finally:
         page.close()
-        client.post(f"/v1/jobs/{busy['id']}/cancel")
         client.close()
+
+
+# The routes the views stand on, over HTTP alone.
+
+
+def test_a_job_is_priced_as_it_would_be_admitted_and_nothing_is_queued(
+    users: dict[str, httpx.Client],
+) -> None:
+    alice = users["alice"]
+    before = alice.get("/v1/jobs").json()["total"]
+    orbit = {"scene": "gnomon", "orbit": {"views": 6, "pattern": "ring"}, "render": SMALL}
+    price = alice.post("/v1/jobs/price", json=orbit).json()
+    assert (price["frames"], price["pixels"], price["spp"]) == (6, 32 * 24, 2)
+    assert price["pixel_samples"] == 6 * 32 * 24 * 2
+    assert price["limits"]["max_frames"] == 2000
+    directions = np.array(price["directions"])
+    assert directions.shape == (6, 3) and np.allclose(np.linalg.norm(directions, axis=1), 1)
+    assert np.allclose(directions[:, 1], 0)  # a ring at the band's middle: the equator
+    turntable = {"scene": "die", "turntable": {"frames": 9}, "render": SMALL}
+    assert alice.post("/v1/jobs/price", json=turntable).json()["directions"] is None
+    refused = alice.post("/v1/jobs/price", json={**orbit, "orbit": {"views": 3000}})
+    assert refused.status_code == 422
+    assert refused.json()["errors"][0]["path"] == "orbit.views"
+    unknown = alice.post("/v1/jobs/price", json={**turntable, "scene": "asset:" + "0" * 64})
+    assert unknown.status_code == 422 and "upload the model first" in unknown.text
+    assert alice.get("/v1/jobs").json()["total"] == before
+
+
+def test_a_batch_is_priced_summed_and_its_refusal_names_the_scene_and_render(
+    users: dict[str, httpx.Client],
+) -> None:
+    batch = {"scenes": ["die", "globe"], "turntable": {"frames": 4},
+             "renders": [SMALL, {**SMALL, "spp": 8}]}  # fmt: skip
+    price = users["alice"].post("/v1/batches/price", json=batch).json()
+    assert (price["jobs"], price["frames"]) == (4, 16)
+    assert price["pixel_samples"] == 4 * 32 * 24 * (2 + 8) * 2
+    bad = {**batch, "renders": [SMALL, {**SMALL, "width": 4096, "height": 4096}]}
+    refused = users["alice"].post("/v1/batches/price", json=bad)
+    assert refused.status_code == 422
+    assert refused.json()["errors"][0]["path"].startswith("renders[1]")
+
+
+def read_events(client: httpx.Client, seconds: float, into: list[dict]) -> None:
+    """The ``job`` events of ``GET /v1/events`` until ``seconds`` pass with none."""
+    try:
+        with client.stream("GET", "/v1/events", timeout=httpx.Timeout(5, read=seconds)) as stream:
+            kind = None
+            for line in stream.iter_lines():
+                if line.startswith("event: "):
+                    kind = line.removeprefix("event: ")
+                elif line.startswith("data: ") and kind == "job":
+                    into.append(json.loads(line.removeprefix("data: ")))
+    except httpx.ReadTimeout:
+        return  # quiet for long enough: every change has been sent
+
+
+def test_one_stream_carries_every_change_to_the_callers_jobs_and_no_one_elses(
+    users: dict[str, httpx.Client],
+) -> None:
+    seen: dict[str, list[dict]] = {"alice": [], "bob": [], "root": []}
+    readers = [
+        threading.Thread(target=read_events, args=(users[name], 4.0, seen[name])) for name in seen
+    ]
+    for reader in readers:
+        reader.start()
+    time.sleep(1.0)
+    body = {"scene": "die", "turntable": {"frames": 3}, "render": SMALL}
+    first, second = (users["alice"].post("/v1/jobs", json=body).json()["id"] for _ in range(2))
+    wait_for(users["alice"], second, ("succeeded",))
+    for reader in readers:
+        reader.join()
+    mine = [e for e in seen["alice"] if e["id"] == first]
+    assert mine[-1]["status"] == "succeeded" and mine[-1]["frames_done"] == 3
+    assert [e["frames_done"] for e in mine] == sorted(e["frames_done"] for e in mine)
+    assert {e["id"] for e in seen["alice"]} >= {first, second}
+    assert not [e for e in seen["bob"] if e["id"] in (first, second)]  # not bob's
+    assert {e["id"] for e in seen["root"]} >= {first, second}  # an admin sees everyone's
+    # Each change once: the overlap that rereads recent changes sends none twice.
+    stamps = [(e["id"], e["updated_at"]) for e in seen["alice"]]
+    assert len(stamps) == len(set(stamps))
+
+
+def test_batches_are_listed_with_their_combined_progress(users: dict[str, httpx.Client]) -> None:
+    bob = users["bob"]
+    body = {"scenes": ["die", "gnomon"], "turntable": {"frames": 2}, "renders": [SMALL]}
+    made = bob.post("/v1/batches", json=body).json()
+    for job in made["jobs"]:
+        wait_for(bob, job["id"], ("succeeded",))
+    listed = bob.get("/v1/batches").json()
+    entry = next(b for b in listed["items"] if b["id"] == made["id"])
+    assert (entry["id"], entry["jobs"], entry["status"]) == (made["id"], 2, "succeeded")
+    assert (entry["frames_done"], entry["frames_total"]) == (4, 4)
+    assert all(b["id"] != made["id"] for b in users["alice"].get("/v1/batches").json()["items"])
+    assert users["root"].get("/v1/batches").json()["total"] >= 1
+
+
+def test_a_frames_layers_are_its_exrs_channels_as_float32(
+    users: dict[str, httpx.Client], tmp_path: Path
+) -> None:
+    alice = users["alice"]
+    body = {
+        "scene": "globe",
+        "orbit": {"views": 1},
+        "render": {**SMALL, "aovs": ["depth", "normal"]},
+    }
+    job_id = alice.post("/v1/jobs", json=body).json()["id"]
+    wait_for(alice, job_id, ("succeeded",))
+    listed = alice.get(f"/v1/jobs/{job_id}/frames/0/layers").json()
+    assert (listed["width"], listed["height"], listed["version"]) == (32, 24, "final")
+    layers = {layer["name"]: layer for layer in listed["layers"]}
+    assert {n: layers[n]["channels"] for n in layers} == {
+        "rgba": ["R", "G", "B", "A"], "depth": ["Z"], "normal": ["N.X", "N.Y", "N.Z"]
+    }  # fmt: skip
+    exr = tmp_path / "frame.exr"
+    exr.write_bytes(alice.get(f"/v1/jobs/{job_id}/frames/0.exr").content)
+    image = oiio.ImageBuf(str(exr))
+    pixels = np.asarray(image.get_pixels(oiio.FLOAT))
+    names = list(image.spec().channelnames)
+    for name in ("rgba", "depth", "normal"):
+        answer = alice.get(layers[name]["href"])
+        assert answer.headers["content-type"] == "application/octet-stream"
+        shape = (int(answer.headers["X-Arcball-Height"]), int(answer.headers["X-Arcball-Width"]))
+        channels = answer.headers["X-Arcball-Channels"].split(",")
+        values = np.frombuffer(answer.content, "<f4").reshape(*shape, len(channels))
+        expected = pixels[..., [names.index(c) for c in channels]]
+        assert np.array_equal(values, expected), name
+        low, high = (float(v) for v in answer.headers["X-Arcball-Range"].split())
+        assert (low, high) == (float(expected.min()), float(expected.max()))
+    thumbnail = alice.get(f"/v1/jobs/{job_id}/frames/0/thumb.png")
+    assert thumbnail.headers["content-type"] == "image/png"
+    (tmp_path / "thumb.png").write_bytes(thumbnail.content)
+    shown = oiio.ImageBuf(str(tmp_path / "thumb.png")).spec()
+    assert max(shown.width, shown.height) <= 160 and shown.width / shown.height == 32 / 24
+    assert alice.get(f"/v1/jobs/{job_id}/frames/0/layers/albedo").status_code == 404
+    assert alice.get(f"/v1/jobs/{job_id}/frames/0/layers/..%2Fx").status_code in (404, 422)
+    assert alice.get(f"/v1/jobs/{job_id}/frames/5/layers").status_code == 404
+    assert users["bob"].get(f"/v1/jobs/{job_id}/frames/0/layers").status_code == 404

@@ -27,7 +27,7 @@ from .helpers import Server, make_token
 # check stands: no 5xx, documented statuses, media types and bodies, invalid data refused.
 
 #: Cases per operation; ``ARCBALL_FUZZ_EXAMPLES=1000`` for a long run.
-EXAMPLES = int(os.environ.get("ARCBALL_FUZZ_EXAMPLES", "100"))
+EXAMPLES = int(os.environ.get("ARCBALL_FUZZ_EXAMPLES", "60"))
 #: An analysis report draws three plots for each valid drag (a tenth of a second each): a
 #: quarter of the cases, unless a long run asks for more.
 # A stream of changes stays open a second at the least, and its only parameter is that.

@@ -3,6 +3,7 @@
 // jobs: open while one of them listens, closed when none does, so a list of 200 jobs costs
 // one connection.
 
+import { showServiceState } from "./banner.js";
 import { element } from "./dom.js";
 import { followJobs } from "./service.js";
 
@@ -11,10 +12,16 @@ const listeners = new Set();
 /** @type {(() => void) | null} */
 let stop = null;
 
-/** @param {boolean} connected */
+/** @param {boolean | "stopping"} connected */
 function showConnection(connected) {
-  document.body.dataset.live = connected ? "on" : "off";
-  element("jobs-live").textContent = connected ? "Live." : "Reconnecting…";
+  if (connected === "stopping") {
+    showServiceState("The service is stopping: jobs carry on once it is back, and this page reconnects by itself.", null);
+    element("service-state").dataset.status = "stopping";
+  } else if (connected && element("service-state").dataset.status === "stopping") {
+    element("service-state").hidden = true; // it is back
+  }
+  document.body.dataset.live = connected === true ? "on" : "off";
+  element("jobs-live").textContent = connected === true ? "Live." : "Reconnecting…";
 }
 
 /**

@@ -197,13 +197,15 @@ export async function frameLayer(href) {
 
 /**
  * Follow every change to the caller's jobs on one stream: `onJob` gets each `job` event's
- * data. Returns a function that stops following.
+ * data; `onState` whether the stream is open, or "stopping" when the service says it stops.
+ * Returns a function that stops following.
  * @param {(job: any) => void} onJob
- * @param {(connected: boolean) => void} onState
+ * @param {(connected: boolean | "stopping") => void} onState
  */
 export function followJobs(onJob, onState) {
   const source = new EventSource("v1/events");
   source.addEventListener("job", (event) => onJob(JSON.parse(event.data)));
+  source.addEventListener("shutdown", () => onState("stopping"));
   source.onopen = () => onState(true);
   source.onerror = () => onState(false);
   return () => source.close();
