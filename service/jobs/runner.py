@@ -275,13 +275,14 @@ class JobRunner:
 
     def _record(self, running: RunningJob, future: Future) -> None:
         chunk = running.submitted.pop(future)
-        # Lost with a scheduler that went away, or a worker cut off from it: rendered again.
-        if future.cancelled() or isinstance(future.exception(), CommClosedError):
-            (running.drafts if chunk.draft else running.waiting).appendleft(chunk)
-            self.metrics.chunk_retries.inc()
-            return future.release()
         try:
             results = future.result()
+        except (CancelledError, CommClosedError):
+            # Lost with a scheduler that went away (as it is being read, too), or a worker cut
+            # off from it: rendered again, not counted against the chunk's tries.
+            (running.drafts if chunk.draft else running.waiting).appendleft(chunk)
+            self.metrics.chunk_retries.inc()
+            return
         except Exception as exc:
             error = f"{exc.__class__.__name__}: {exc}"
             if chunk.comparison:
