@@ -184,12 +184,18 @@ class Server:
                 if b"address already in use" in path.read_bytes():
                     return False
                 raise AssertionError("the server exited while starting")
-            time.sleep(0.3)
+            time.sleep(0.1)
         raise TimeoutError("the server did not start")
 
     def stop(self, sig: int = signal.SIGTERM) -> None:
+        """Stop it with ``sig``: SIGTERM to the server alone, which closes its own cluster
+        (sent to the group, it would reach the workers first, and their nanny would start
+        them again only to be closed: half a second more), any other signal to the group."""
         if self.process is not None and self.process.poll() is None:
-            os.killpg(self.process.pid, sig)
+            if sig == signal.SIGTERM:
+                self.process.send_signal(sig)
+            else:
+                os.killpg(self.process.pid, sig)
             self.process.wait(timeout=60)
         self.reap()
 

@@ -93,7 +93,7 @@ def context(
 
 
 @pytest.fixture
-def page(context: BrowserContext, server: Server) -> Iterator[Page]:
+def page(context: BrowserContext) -> Iterator[Page]:
     opened = context.new_page()
     problems: list[str] = []
     opened.on("pageerror", lambda error: problems.append(f"page error: {error}"))
@@ -106,9 +106,7 @@ def page(context: BrowserContext, server: Server) -> Iterator[Page]:
             else None
         ),
     )
-    opened.goto(server.url + "/")
-    opened.wait_for_selector("#view[data-scene='gnomon']")
-    yield opened
+    yield opened  # each test opens the view it needs
     opened.close()
     assert not problems, problems
 
