@@ -131,7 +131,7 @@ class AssetLibrary:
             429, 422 or 507 past a quota (:class:`AssetQuota`).
         """
         existed = self.records.get(asset.id, owner) is not None
-        document = _document(asset, source_bytes) | {"tags": tags or []}
+        document: dict[str, Any] = _document(asset, source_bytes) | {"tags": tags or []}
         row = self.records.add(
             asset.id,
             owner,
