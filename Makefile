@@ -122,6 +122,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_load
 	$(BIN)/python -m benchmarks.bench_scale
 	$(BIN)/python -m benchmarks.bench_catalogue
+	$(BIN)/python -m benchmarks.bench_bigmesh
 	CHROMIUM=$(CHROMIUM) $(BIN)/python -m benchmarks.bench_web
 
 # Blender Cycles as the measured peer. Its bpy wheel (about 370 MB) lives in an environment

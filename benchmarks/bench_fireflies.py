@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from pxr import Usd
 
+from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
 from service.render.layers import denoised_rgb
@@ -44,6 +45,7 @@ def main() -> None:
     parser.add_argument("--reference-spp", type=int, default=4096)
     parser.add_argument("--scenes", default="knot,globe")
     args = parser.parse_args()
+    print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-fireflies-"))
     for scene in args.scenes.split(","):
         usd = write_animation(

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd
 
+from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
 from service.render.layers import denoised_rgb
@@ -84,6 +85,7 @@ def main() -> None:
     parser.add_argument("--scenes", default="knot,globe")
     parser.add_argument("--targets", default=",".join(map(str, TARGETS)))
     args = parser.parse_args()
+    print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-noise-"))
     size = {"width": args.size, "height": args.size}
     for scene in args.scenes.split(","):

@@ -38,6 +38,7 @@ import numpy as np
 import OpenImageIO as oiio
 from pxr import Usd, UsdLux
 
+from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions, samples_taken
 from service.usd import resolve_scene, write_animation
@@ -195,6 +196,7 @@ def main() -> None:
         orthogonal_curve.append((spp, spent, relative_error(pixels, our_reference)))
     orthogonal_time = seconds_to_reach(orthogonal_curve, target)
 
+    print(f"machine: {machine()}")
     print(f"knot turntable, {args.threads} threads, max depth {MAX_DEPTH}, clamp 10, no denoiser")
     print(
         f"  mean brightness at {q}², Cycles / arcball-render references: "

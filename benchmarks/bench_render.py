@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd
 
+from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions, render_animation, translate_stage
 from service.render.layers import exr_pixels
@@ -41,6 +42,7 @@ def main() -> None:
     parser.add_argument("--low-spp", type=int, default=16, help="spp of the denoised image")
     parser.add_argument("--reference-spp", type=int, default=1024)
     args = parser.parse_args()
+    print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-render-"))
     usd = write_animation(
         turntable_animation(frames=args.frames), resolve_scene("knot"), work / "animation.usda"

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd
 
+from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import SAMPLERS, FrameRenderer, RenderOptions
 from service.usd import read_animation, resolve_scene, write_animation
@@ -55,6 +56,7 @@ def main() -> None:
     parser.add_argument("--scenes", default="knot,globe")
     parser.add_argument("--pixel-filter", default="box", choices=("box", "gaussian"))
     args = parser.parse_args()
+    print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-samplers-"))
     size = {"width": args.size, "height": args.size, "pixel_filter": args.pixel_filter}
     for scene in args.scenes.split(","):

@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.machine import machine
+
 ROOT = Path(__file__).parents[1]
 EVERY_COMMAND = (
     "import service.cli.analyze, service.cli.client, service.cli.dataset, "
@@ -54,6 +56,7 @@ def main() -> None:
     )
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
+    print(f"machine: {machine()}")
     measured = {name: seconds(command, args.runs) for name, command in CASES.items()}
     python, before = (
         measured["python -c pass (baseline)"],

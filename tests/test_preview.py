@@ -107,3 +107,26 @@ def test_key_light_is_the_distant_light_else_the_first_placed_light() -> None:
     assert key_light_direction(stage, UsdGeom.XformCache()) is None  # a dome has no direction
     UsdLux.SphereLight.Define(stage, "/Bulb").AddTranslateOp().Set((0.0, 3.0, 4.0))
     assert key_light_direction(stage, UsdGeom.XformCache()) == pytest.approx([0.0, 0.6, 0.8])
+
+
+def test_a_scan_of_a_quarter_million_triangles_is_clustered_then_simplified(
+    tmp_path: Path,
+) -> None:
+    from service.usd import resolve_scene
+
+    from .scans import write_scan
+
+    made = write_scan(250_000, tmp_path / "scan.usdc")
+    scene = resolve_scene(tmp_path / "scan.usdc")
+    preview = preview_mesh(scene, max_triangles=4000)
+    assert preview.source_triangles == made
+    (part,) = preview.parts
+    assert 0.5 * 4000 <= len(part.triangles) <= 1.2 * 4000
+    assert part.triangles.max() < len(part.points) and part.colors.shape == part.points.shape
+    exact = scene.stage.GetPrimAtPath("/Scan/Mesh")
+    points = np.asarray(UsdGeom.Mesh(exact).GetPointsAttr().Get(), dtype=np.float64)
+    distance, _ = cKDTree(points).query(part.points)
+    assert distance.max() < 0.02 * np.ptp(points, axis=0).max()  # on the surface
+    indices = np.asarray(UsdGeom.Mesh(exact).GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
+    volume = signed_volume(points, indices)
+    assert signed_volume(part.points, part.triangles) == pytest.approx(volume, rel=0.1)

@@ -44,7 +44,7 @@ class IngestLimits:
     max_unpacked_bytes: int = 256 * 1024 * 1024
     max_ratio: float = 200.0
     max_texture_pixels: int = 8192 * 8192
-    max_triangles: int = 2_000_000
+    max_triangles: int = 10_000_000
     max_texture_values: int = 2 * 8192 * 8192 * 4
     max_prims: int = 100_000
     max_array_values: int = 64_000_000

@@ -202,31 +202,32 @@ def _make_mesh(mi: Any, key: str, arrays: MeshArrays, bsdf: Any) -> Any:
     return mesh
 
 
-def translate_stage(
-    stage: Usd.Stage, options: RenderOptions, time_code: float | None = None
-) -> Translation:
-    """Translate a composed stage, as it is at ``time_code`` (its start by default), into Mitsuba.
+@dataclass
+class _Contents:
+    """What a stage holds for the renderer, read before any Mitsuba shape is made."""
 
-    Must run after :func:`~service.render.variant.select_variant`.
+    #: Each mesh's key → its world-space triangles and its BSDF.
+    meshes: dict[str, tuple[MeshArrays, Any]]
+    shape_prims: dict[str, str]
+    moving: list[MovingMesh]
+    lights: dict[str, Any]
+    moving_lights: dict[str, str]
+    camera: CameraSetup
+    report: list[str]
+    triangles: int
 
-    Raises
-    ------
-    ValueError
-        If the stage has neither a camera nor geometry to frame with one.
-    """
-    import mitsuba as mi
 
+def _read(mi: Any, stage: Usd.Stage, time_code: float | None) -> _Contents:
     report: list[str] = []
     start = Usd.TimeCode(stage.GetStartTimeCode() if time_code is None else time_code)
     cache = UsdGeom.XformCache(start)
     moving_paths = {str(p.GetPath()) for p in animated_prims(stage)}
     materials = _Materials(mi, report)
-    shapes: dict[str, Any] = {}
+    meshes: dict[str, tuple[MeshArrays, Any]] = {}
     shape_prims: dict[str, str] = {}
     moving: list[MovingMesh] = []
     lights: dict[str, Any] = {}
     moving_lights: dict[str, str] = {}
-    world_geometry: list[Array] = []
     triangles = 0
     for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
         imageable = UsdGeom.Imageable(prim)
@@ -256,7 +257,7 @@ def translate_stage(
             continue
         if len(arrays.faces) == 0:
             continue
-        key = f"shape_{len(shapes):03d}"
+        key = f"shape_{len(meshes):03d}"
         world = usd_matrix(cache.GetLocalToWorldTransform(prim))
         placed = MeshArrays(
             transform_points(world, arrays.points),
@@ -264,42 +265,65 @@ def translate_stage(
             None if arrays.normals is None else transform_normals(world, arrays.normals),
             arrays.st,
         )
-        shapes[key] = _make_mesh(mi, key, placed, materials.bsdf(prim))
+        meshes[key] = (placed, materials.bsdf(prim))
         shape_prims[key] = str(prim.GetPath())
-        world_geometry.append(placed.points)
         triangles += len(arrays.faces)
         if str(prim.GetPath()) in moving_paths:
             moving.append(MovingMesh(key, str(prim.GetPath()), arrays.points, arrays.normals))
+    world_geometry = [placed.points for placed, _ in meshes.values()]
     camera = scene_camera(stage, cache, world_geometry, report)
     if not lights:
         lights["light_default"] = {"type": "constant", "radiance": rgb(np.full(3, 0.5))}
         report.append("no lights: added a uniform grey sky")
+    return _Contents(meshes, shape_prims, moving, lights, moving_lights, camera, report, triangles)
+
+
+def translate_stage(
+    stage: Usd.Stage, options: RenderOptions, time_code: float | None = None
+) -> Translation:
+    """Translate a composed stage, as it is at ``time_code`` (its start by default), into Mitsuba.
+
+    Must run after :func:`~service.render.variant.select_variant`.
+
+    Raises
+    ------
+    ValueError
+        If the stage has neither a camera nor geometry to frame with one.
+    """
+    import mitsuba as mi
+
+    contents = _read(mi, stage, time_code)
+    shapes = {key: _make_mesh(mi, key, *mesh) for key, mesh in contents.meshes.items()}
+    contents.meshes.clear()  # Mitsuba holds its own copies
+    report = contents.report
     scene = mi.load_dict(
         {
             "type": "scene",
             "integrator": _integrator(mi, options, report),
-            "sensor": sensor(mi, camera, options),
+            "sensor": sensor(mi, contents.camera, options),
             **shapes,
-            **lights,
+            **contents.lights,
         }
     )
-    surface_sensor, surface_integrator = surface_pass(mi, camera, options)
+    surface_sensor, surface_integrator = surface_pass(mi, contents.camera, options)
     return Translation(
         scene=scene,
         aov_integrator=_aov_integrator(mi, options),
-        moving=moving,
-        camera=camera,
+        moving=contents.moving,
+        camera=contents.camera,
         report=report,
-        triangles=triangles,
+        triangles=contents.triangles,
         surface_sensor=surface_sensor,
         surface_integrator=surface_integrator,
-        shape_prims=shape_prims,
-        moving_lights=moving_lights,
+        shape_prims=contents.shape_prims,
+        moving_lights=contents.moving_lights,
     )
 
 
 def translation_report(stage: Usd.Stage) -> list[str]:
-    """What the renderer skips or changes in ``stage``: the report of a tiny translation.
+    """What the renderer skips or changes in ``stage``, read as a translation reads it but
+    without building the scene (a model of millions of triangles would spend seconds on an
+    acceleration structure no one traces).
 
     Uses the process's Mitsuba variant, or ``scalar_rgb`` (which needs no LLVM) when none is
     set yet.
@@ -308,5 +332,4 @@ def translation_report(stage: Usd.Stage) -> list[str]:
 
     if mi.variant() is None:
         mi.set_variant("scalar_rgb")
-    options = RenderOptions(width=8, height=8, spp=1, integrator="path")
-    return translate_stage(stage, options).report
+    return _read(mi, stage, None).report

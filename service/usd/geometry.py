@@ -111,6 +111,19 @@ def primvar(prim: Usd.Prim, name: str, code: Usd.TimeCode) -> tuple[Array | None
     return None, ""
 
 
+def _fan_corners(counts: np.ndarray) -> np.ndarray:
+    """Each triangle's three corners (indices into the face-vertex list), shape (T, 3): a
+    polygon of n corners fans into n − 2 triangles about its first."""
+    if (counts == 3).all():  # a scan's millions of triangles: nothing to fan
+        return np.arange(3 * len(counts), dtype=np.int64).reshape(-1, 3)
+    starts = np.cumsum(counts) - counts
+    per_face = np.maximum(counts - 2, 0)
+    face_of_triangle = np.repeat(np.arange(len(counts)), per_face)
+    k = np.arange(per_face.sum()) - np.repeat(np.cumsum(per_face) - per_face, per_face)
+    first = starts[face_of_triangle]
+    return np.stack([first, first + k + 1, first + k + 2], axis=1)
+
+
 def mesh_arrays(mesh: UsdGeom.Mesh, code: Usd.TimeCode | None = None) -> MeshArrays:
     """Triangulated local-space geometry of a ``UsdGeom.Mesh`` (polygons fanned).
 
@@ -124,15 +137,9 @@ def mesh_arrays(mesh: UsdGeom.Mesh, code: Usd.TimeCode | None = None) -> MeshArr
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(code), dtype=np.int64)
     if len(points) == 0 or len(counts) == 0:
         return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.uint32))
-    starts = np.cumsum(counts) - counts
-    per_face = np.maximum(counts - 2, 0)
-    face_of_triangle = np.repeat(np.arange(len(counts)), per_face)
-    k = np.arange(per_face.sum()) - np.repeat(np.cumsum(per_face) - per_face, per_face)
-    first = starts[face_of_triangle]
-    corners = np.stack([first, first + k + 1, first + k + 2], axis=1)
+    corners = _fan_corners(counts)
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
         corners = corners[:, [0, 2, 1]]
-    face_of_corner = np.repeat(np.arange(len(counts)), counts)
     prim = mesh.GetPrim()
     normals, normal_interp = primvar(prim, "normals", code)
     if normals is None and mesh.GetNormalsAttr().HasValue():
@@ -144,6 +151,7 @@ def mesh_arrays(mesh: UsdGeom.Mesh, code: Usd.TimeCode | None = None) -> MeshArr
     shared = all(interp in ("vertex", "varying", "") for interp in (normal_interp, st_interp))
     if shared:
         return MeshArrays(points, indices[corners].astype(np.uint32), normals, st)
+    face_of_corner = np.repeat(np.arange(len(counts)), counts)
     return MeshArrays(
         points[indices],
         corners.astype(np.uint32),

@@ -41,6 +41,10 @@ __all__ = [
 #: Triangles in a preview unless the caller asks for another budget.
 DEFAULT_PREVIEW_TRIANGLES = 4000
 _GREY = np.array([0.18, 0.18, 0.18])
+#: Triangles of a prim past which it is clustered to four times its budget before it is
+#: simplified (:func:`_cluster`): the quadric simplifier stops early on what clustering
+#: leaves non-manifold, but from four times the budget it still reaches it.
+_CLUSTERED_ABOVE = 200_000
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,45 @@ def _weld(arrays: MeshArrays, colors: Array) -> tuple[Array, np.ndarray, Array]:
         (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
     )
     return arrays.points[first], faces[whole], colors[first]
+
+
+def _cluster(arrays: MeshArrays, colors: Array, triangles: int) -> tuple[Array, np.ndarray, Array]:
+    """Vertex clustering onto a grid fine enough to keep about ``triangles``: each occupied
+    cell becomes one vertex (its members' mean position and colour), which welds too.
+
+    A scan of millions of triangles costs the quadric simplifier two seconds a million; the
+    grid costs a sort.
+    """
+    points, faces = arrays.points, arrays.faces.astype(np.int64)
+    sample = faces[:: max(1, len(faces) // 100_000)]
+    edges = points[sample[:, 1:]] - points[sample[:, :1]]
+    area = 0.5 * np.linalg.norm(np.cross(edges[:, 0], edges[:, 1]), axis=1).mean() * len(faces)
+    lower = points.min(axis=0)
+    extent = float((points.max(axis=0) - lower).max())
+    # A closed surface keeps about two triangles per occupied cell.
+    cell = max(float(np.sqrt(2.0 * area / triangles)), extent / 2**20, 1e-12)
+    grid = np.floor((points - lower) / cell).astype(np.int64)
+    key = (grid[:, 0] << 42) | (grid[:, 1] << 21) | grid[:, 2]
+    _, cluster, members = np.unique(key, return_inverse=True, return_counts=True)
+    cluster = cluster.reshape(-1)
+
+    def mean(values: Array) -> Array:
+        columns = [np.bincount(cluster, weights=values[:, k]) for k in range(values.shape[1])]
+        return np.stack(columns, axis=1) / members[:, None]
+
+    merged = cluster[faces]
+    whole = (
+        (merged[:, 0] != merged[:, 1])
+        & (merged[:, 1] != merged[:, 2])
+        & (merged[:, 2] != merged[:, 0])
+    )
+    merged = merged[whole]
+    # Two faces between the same three cells are one: keep the first.
+    ordered = np.sort(merged, axis=1)
+    _, first = np.unique(
+        (ordered[:, 0] << 42) | (ordered[:, 1] << 21) | ordered[:, 2], return_index=True
+    )
+    return mean(points), merged[np.sort(first)], mean(colors)
 
 
 def _texture_colors(texture: UsdShade.Shader, st: Array) -> Array | None:
@@ -204,8 +247,11 @@ def preview_mesh(scene: Scene, max_triangles: int = DEFAULT_PREVIEW_TRIANGLES) -
     for prim, arrays in found:
         world = usd_matrix(cache.GetLocalToWorldTransform(prim))
         placed = MeshArrays(transform_points(world, arrays.points), arrays.faces, st=arrays.st)
-        points, faces, colors = _weld(placed, _vertex_colors(prim, arrays))
-        budget = max(12, int(max_triangles * len(faces) / max(total, 1)))
+        budget = max(12, int(max_triangles * len(placed.faces) / max(total, 1)))
+        if len(placed.faces) > _CLUSTERED_ABOVE:
+            points, faces, colors = _cluster(placed, _vertex_colors(prim, arrays), 4 * budget)
+        else:
+            points, faces, colors = _weld(placed, _vertex_colors(prim, arrays))
         if len(faces) > budget:
             points, faces, colors = _simplify(points, faces, colors, budget)
         parts.append(
