@@ -78,7 +78,7 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
     data = tmp_path / "data"
     server = Server(data, "--workers", "1").start()
     # Long enough to be mid-job when stopped (a second or two in), short enough to finish.
-    body = {"turntable": {"frames": 160}, "scene": "globe", "render": {**TINY, "width": 48}}
+    body = {"turntable": {"frames": 100}, "scene": "globe", "render": {**TINY, "width": 48}}
     events: list[tuple[int, str, dict[str, Any]]] = []
     try:
         with server.client() as client:
@@ -114,8 +114,8 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
         with back.client() as client:
             resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
             assert resumed[-1][2]["status"] == "succeeded"
-            assert_complete(client, data, job["id"], 160)
-            assert_complete(client, data, second["id"], 160)
+            assert_complete(client, data, job["id"], 100)
+            assert_complete(client, data, second["id"], 100)
             waiter.join(timeout=60)
             assert waited and waited[0].status == "succeeded"
     finally:

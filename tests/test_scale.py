@@ -245,11 +245,13 @@ def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
 ) -> None:
     with local.client() as client:
         low = submit_and_wait_for_frames(client, {**LONG, "priority": 0}, 1)
+        # Four chunks of 10 frames and two of 9 and 7 (chunks.chunk_frames), so that each
+        # job's order shows in its chunks.
         medium = client.post(
-            "/v1/jobs", json={**LONG, "turntable": {"frames": 60}, "priority": 0}
+            "/v1/jobs", json={**LONG, "turntable": {"frames": 40}, "priority": 0}
         ).json()
         high = client.post(
-            "/v1/jobs", json={**LONG, "turntable": {"frames": 24}, "priority": 90}
+            "/v1/jobs", json={**LONG, "turntable": {"frames": 16}, "priority": 90}
         ).json()
         # A running job's priority changes too: the medium one overtakes the low one.
         wait_for(client, medium["id"], ("running",))

@@ -277,7 +277,7 @@ def test_render_shows_progress_then_the_frames(server: Server, page: Page) -> No
 
 def test_drafts_play_before_the_final_frames(page: Page) -> None:
     page.select_option("#size", "160x120")
-    page.fill("#spp", "256")  # finals slow enough (seconds each) for the drafts to be seen
+    page.fill("#spp", "128")  # finals slow enough (a second each) for the drafts to be seen
     page.fill("#fps", "6")
     assert page.is_checked("#progressive")  # the page's default
     drag(page, line((-100, 20), (100, -20), steps=30), pause_ms=15)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import logging
+import os
 import signal
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from types import FrameType
@@ -213,4 +216,11 @@ def serve(
         timeout_keep_alive=5,
         http=bounded_http(sockets),
     )
-    Server(config).run()
+    server = Server(config)
+    server.run()
+    # The lifespan has closed the cluster, the store and the database. What is left is the
+    # interpreter's teardown of USD, numba, LLVM and Dask: a second of every stop, for nothing.
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0 if server.started else 3)  # 3: uvicorn's status for a failed startup
