@@ -207,11 +207,13 @@ def local(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     server.stop()
 
 
-# Long enough to be split into several chunks, so that priorities act within the job.
+# Long enough to be split into several chunks, so that priorities act within the job. At
+# max_depth 6 the chunk rule cuts it into chunks of 19 frames (at 2, the knot's paths end as
+# soon, but the rule would make chunks of 48: each of them a wait of 15 s on this machine).
 LONG = {
     "turntable": {"frames": 300},
     "scene": "knot",
-    "render": {**TINY, "width": 64, "height": 64, "spp": 64},
+    "render": {**TINY, "width": 64, "height": 64, "spp": 64, "max_depth": 6},
 }
 SHORT = {"turntable": {"frames": 4}, "scene": "gnomon", "render": TINY}
 
@@ -245,8 +247,8 @@ def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
 ) -> None:
     with local.client() as client:
         low = submit_and_wait_for_frames(client, {**LONG, "priority": 0}, 1)
-        # Four chunks of 10 frames and two of 9 and 7 (chunks.chunk_frames), so that each
-        # job's order shows in its chunks.
+        # Four chunks of 10 frames and four of 4 (chunks.chunk_frames), so that each job's
+        # order shows in its chunks.
         medium = client.post(
             "/v1/jobs", json={**LONG, "turntable": {"frames": 40}, "priority": 0}
         ).json()
