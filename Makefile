@@ -114,6 +114,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_rotation
 	$(BIN)/python -m benchmarks.bench_usd
 	$(BIN)/python -m benchmarks.bench_render
+	$(BIN)/python -m benchmarks.bench_frameloop
 	$(BIN)/python -m benchmarks.bench_fireflies
 	$(BIN)/python -m benchmarks.bench_noise
 	$(BIN)/python -m benchmarks.bench_samplers
