@@ -114,6 +114,10 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
         with back.client() as client:
             resumed = sse_events(client, job["id"], last_event_id=events[-1][0])
             assert resumed[-1][2]["status"] == "succeeded"
+            # Both ended first: each check holds the whole store to what the frames name,
+            # and a job still rendering has files stored that it has not recorded yet.
+            for either in (job, second):
+                wait_for(client, either["id"], ("succeeded", "failed", "canceled"))
             assert_complete(client, data, job["id"], 100)
             assert_complete(client, data, second["id"], 100)
             waiter.join(timeout=60)

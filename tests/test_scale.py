@@ -54,6 +54,23 @@ def test_the_chunk_rule() -> None:
     assert chunks.chunk_frames(48, 2, default) == 1  # the default frame: one per chunk
 
 
+def test_a_jobs_waiting_chunks_are_cut_again_at_the_frame_time_measured() -> None:
+    from collections import deque
+
+    from service.jobs.running import Chunk, RunningJob, cut_chunks
+
+    sheet = Chunk([0, 1, 2], comparison=True)
+    waiting = deque([*cut_chunks(list(range(48, 300)), 48), sheet])
+    running = RunningJob(None, None, None, {}, waiting)  # type: ignore[arg-type]
+    running.replan(0.36, slots=2)  # estimated at 0.04 s a frame, measured at 0.36
+    finals = [chunk for chunk in running.waiting if not chunk.comparison]
+    assert [f for chunk in finals for f in chunk.frames] == list(range(48, 300))  # in order
+    assert max(len(chunk.frames) for chunk in finals) == 5  # 2 s of work: MAX_CHUNK_S
+    assert running.waiting[-1] is sheet  # the comparison sheet stays last
+    running.replan(0.01, slots=2)  # tiny frames: fewer, larger chunks again
+    assert len(running.waiting) == 1 + -(-252 // 63)  # a quarter of the frames each
+
+
 @pytest.fixture(scope="module")
 def farm(
     tmp_path_factory: pytest.TempPathFactory,

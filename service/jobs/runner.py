@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import logging
 import shutil
+import statistics
 import threading
 import time
 from collections.abc import Callable
@@ -38,6 +39,7 @@ from ..usd import resolve_scene
 from .admission import Limits
 from .artifacts import JobArtifacts
 from .assets import AssetLibrary, asset_id_of
+from .chunks import FRAME_FIXED_S
 from .failpoints import failpoint
 from .late import LateFiles, remove_unnamed, sweep_unrecorded
 from .models import FrameStatus, JobCreate, JobStatus
@@ -301,6 +303,9 @@ class JobRunner:
         if results["report"] and not running.reported:
             running.reported = True
             self.store.log_event(running.job.id, "warning", {"renderer": results["report"]})
+        if not (chunk.draft or chunk.comparison) and results["frames"]:
+            measured = statistics.fmean(frame["seconds"] for frame in results["frames"])
+            running.replan(measured + FRAME_FIXED_S, self.slots())
         for frame in results["frames"]:
             stored = stored_frame(frame)
             if chunk.draft:

@@ -14,7 +14,7 @@ from .chunks import chunk_frames, frame_seconds
 from .models import JobCreate
 from .store import JobRow, StoredFrame
 
-__all__ = ["Chunk", "RunningJob", "plan_chunks", "stored_frame", "task_options"]
+__all__ = ["Chunk", "RunningJob", "cut_chunks", "plan_chunks", "stored_frame", "task_options"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,18 @@ class RunningJob:
         """Whether any of its chunks waits or is on the cluster."""
         return bool(self.drafts or self.waiting or self.submitted)
 
+    def replan(self, seconds_per_frame: float, slots: int) -> None:
+        """Cut the finals still waiting again, at the frame time its chunks measured: the
+        estimate they were first cut by (:func:`~service.jobs.chunks.frame_seconds`) can be
+        several times off on a given machine, and a chunk past ``MAX_CHUNK_S`` holds back
+        progress, priorities and cancels."""
+        frames = [f for chunk in self.waiting if not chunk.comparison for f in chunk.frames]
+        if not frames:
+            return
+        last = [chunk for chunk in self.waiting if chunk.comparison]
+        self.waiting = cut_chunks(frames, chunk_frames(len(frames), slots, seconds_per_frame))
+        self.waiting.extend(last)
+
     def next_chunk(self) -> tuple[Chunk, dict[str, Any]]:
         """The chunk to submit next, and the options it renders with."""
         if self.drafts:
@@ -80,7 +92,11 @@ def plan_chunks(
     frames: list[int], slots: int, options: RenderOptions, draft: bool = False
 ) -> deque[Chunk]:
     """``frames`` in chunks sized for ``slots`` worker threads at these options."""
-    size = chunk_frames(len(frames), slots, frame_seconds(options))
+    return cut_chunks(frames, chunk_frames(len(frames), slots, frame_seconds(options)), draft)
+
+
+def cut_chunks(frames: list[int], size: int, draft: bool = False) -> deque[Chunk]:
+    """``frames`` in order, ``size`` a chunk (the last one may hold fewer)."""
     return deque(Chunk(frames[i : i + size], draft) for i in range(0, len(frames), size))
 
 
