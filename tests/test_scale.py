@@ -62,12 +62,14 @@ def test_a_jobs_waiting_chunks_are_cut_again_at_the_frame_time_measured() -> Non
     sheet = Chunk([0, 1, 2], comparison=True)
     waiting = deque([*cut_chunks(list(range(48, 300)), 48), sheet])
     running = RunningJob(None, None, None, {}, waiting)  # type: ignore[arg-type]
-    running.replan(0.36, slots=2)  # estimated at 0.04 s a frame, measured at 0.36
+    running.replan([0.33, 0.35], slots=2)  # estimated at 0.04 s a frame, measured at 0.35
     finals = [chunk for chunk in running.waiting if not chunk.comparison]
     assert [f for chunk in finals for f in chunk.frames] == list(range(48, 300))  # in order
     assert max(len(chunk.frames) for chunk in finals) == 5  # 2 s of work: MAX_CHUNK_S
     assert running.waiting[-1] is sheet  # the comparison sheet stays last
-    running.replan(0.01, slots=2)  # tiny frames: fewer, larger chunks again
+    running.replan([], slots=2)  # nothing measured: nothing changes
+    assert len(running.waiting) == len(finals) + 1
+    running.replan([0.001], slots=2)  # tiny frames: fewer, larger chunks again
     assert len(running.waiting) == 1 + -(-252 // 63)  # a quarter of the frames each
 
 

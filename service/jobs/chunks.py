@@ -1,7 +1,7 @@
 """How many frames go in one Dask task: enough tasks for the cluster, few enough to pay off.
 
 Each chunk pays a fixed cost before its first frame (fetching the job's inputs, opening the
-stage, translating it into Mitsuba, the store's round trips). Two rules set its size:
+stage, translating it into Mitsuba, the store's round trips). Three rules set its size:
 
 - enough chunks to keep every worker thread busy: ``CHUNKS_PER_SLOT`` per thread, so the
   last chunks of a job still spread over the cluster and another job's frames can interleave;
@@ -10,7 +10,10 @@ stage, translating it into Mitsuba, the store's round trips). Two rules set its 
   or a dead worker losing nothing more) a chunk at a time. This one wins over the last.
 
 ``benchmarks/bench_scale.py`` measures the fixed cost and the frame time on this machine;
-the constants below come from it (see the README's benchmark section).
+the constants below come from it (see the README's benchmark section). A job's first chunks
+are cut by :func:`frame_seconds`, an estimate that can be several times off on another
+machine or scene; once a chunk has reported, the job's waiting chunks are cut again at the
+frame time it measured (:meth:`~service.jobs.running.RunningJob.replan`).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from ..render import RenderOptions
 __all__ = [
     "CHUNKS_PER_SLOT",
     "CHUNK_OVERHEAD_S",
+    "IN_FLIGHT_PER_SLOT",
     "MAX_CHUNK_S",
     "MAX_OVERHEAD",
     "chunk_frames",
@@ -42,6 +46,9 @@ MAX_CHUNK_S = 2.0
 
 #: Chunks per worker thread a job is split into.
 CHUNKS_PER_SLOT = 2
+
+#: Chunks kept in flight per worker thread: one running, one waiting to start at once.
+IN_FLIGHT_PER_SLOT = 2
 
 #: The largest share of a chunk's time its fixed cost may take.
 MAX_OVERHEAD = 0.1

@@ -19,7 +19,6 @@ from __future__ import annotations
 import functools
 import logging
 import shutil
-import statistics
 import threading
 import time
 from collections.abc import Callable
@@ -39,7 +38,7 @@ from ..usd import resolve_scene
 from .admission import Limits
 from .artifacts import JobArtifacts
 from .assets import AssetLibrary, asset_id_of
-from .chunks import FRAME_FIXED_S
+from .chunks import IN_FLIGHT_PER_SLOT
 from .failpoints import failpoint
 from .late import LateFiles, remove_unnamed, sweep_unrecorded
 from .models import FrameStatus, JobCreate, JobStatus
@@ -56,9 +55,6 @@ log = logging.getLogger(__name__)
 
 #: Seconds between retention passes.
 RETENTION_EVERY_S = 60.0
-
-#: Chunks kept in flight per worker thread: one running, one waiting to start at once.
-IN_FLIGHT_PER_SLOT = 2
 
 
 class JobRunner:
@@ -303,9 +299,8 @@ class JobRunner:
         if results["report"] and not running.reported:
             running.reported = True
             self.store.log_event(running.job.id, "warning", {"renderer": results["report"]})
-        if not (chunk.draft or chunk.comparison) and results["frames"]:
-            measured = statistics.fmean(frame["seconds"] for frame in results["frames"])
-            running.replan(measured + FRAME_FIXED_S, self.slots())
+        if not (chunk.draft or chunk.comparison):
+            running.replan([frame["seconds"] for frame in results["frames"]], self.slots())
         for frame in results["frames"]:
             stored = stored_frame(frame)
             if chunk.draft:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import statistics
 from collections import deque
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -10,7 +11,7 @@ from distributed import Future
 
 from ..render import RenderOptions
 from .artifacts import JobInputs
-from .chunks import chunk_frames, frame_seconds
+from .chunks import FRAME_FIXED_S, chunk_frames, frame_seconds
 from .models import JobCreate
 from .store import JobRow, StoredFrame
 
@@ -64,16 +65,17 @@ class RunningJob:
         """Whether any of its chunks waits or is on the cluster."""
         return bool(self.drafts or self.waiting or self.submitted)
 
-    def replan(self, seconds_per_frame: float, slots: int) -> None:
-        """Cut the finals still waiting again, at the frame time its chunks measured: the
-        estimate they were first cut by (:func:`~service.jobs.chunks.frame_seconds`) can be
-        several times off on a given machine, and a chunk past ``MAX_CHUNK_S`` holds back
-        progress, priorities and cancels."""
+    def replan(self, seconds: list[float], slots: int) -> None:
+        """Cut the finals still waiting again, at the frame time a chunk measured (its frames'
+        render ``seconds``): the estimate they were first cut by
+        (:func:`~service.jobs.chunks.frame_seconds`) can be several times off on a given
+        machine, and a chunk past ``MAX_CHUNK_S`` holds back progress, priorities and cancels."""
         frames = [f for chunk in self.waiting if not chunk.comparison for f in chunk.frames]
-        if not frames:
+        if not frames or not seconds:
             return
         last = [chunk for chunk in self.waiting if chunk.comparison]
-        self.waiting = cut_chunks(frames, chunk_frames(len(frames), slots, seconds_per_frame))
+        per_frame = statistics.fmean(seconds) + FRAME_FIXED_S
+        self.waiting = cut_chunks(frames, chunk_frames(len(frames), slots, per_frame))
         self.waiting.extend(last)
 
     def next_chunk(self) -> tuple[Chunk, dict[str, Any]]:
