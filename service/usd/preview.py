@@ -120,8 +120,7 @@ def _cluster(arrays: MeshArrays, colors: Array, triangles: int) -> tuple[Array, 
     # A closed surface keeps about two triangles per occupied cell.
     cell = max(float(np.sqrt(2.0 * area / triangles)), extent / 2**20, 1e-12)
     grid = np.floor((points - lower) / cell).astype(np.int64)
-    key = (grid[:, 0] << 42) | (grid[:, 1] << 21) | grid[:, 2]
-    _, cluster, members = np.unique(key, return_inverse=True, return_counts=True)
+    _, cluster, members = np.unique(_packed(grid), return_inverse=True, return_counts=True)
     cluster = cluster.reshape(-1)
 
     def mean(values: Array) -> Array:
@@ -136,11 +135,13 @@ def _cluster(arrays: MeshArrays, colors: Array, triangles: int) -> tuple[Array, 
     )
     merged = merged[whole]
     # Two faces between the same three cells are one: keep the first.
-    ordered = np.sort(merged, axis=1)
-    _, first = np.unique(
-        (ordered[:, 0] << 42) | (ordered[:, 1] << 21) | ordered[:, 2], return_index=True
-    )
+    _, first = np.unique(_packed(np.sort(merged, axis=1)), return_index=True)
     return mean(points), merged[np.sort(first)], mean(colors)
+
+
+def _packed(triples: np.ndarray) -> np.ndarray:
+    """Rows of three non-negative integers below 2²¹ as one int64 each, for one ``np.unique``."""
+    return (triples[:, 0] << 42) | (triples[:, 1] << 21) | triples[:, 2]
 
 
 def _texture_colors(texture: UsdShade.Shader, st: Array) -> Array | None:
@@ -248,10 +249,11 @@ def preview_mesh(scene: Scene, max_triangles: int = DEFAULT_PREVIEW_TRIANGLES) -
         world = usd_matrix(cache.GetLocalToWorldTransform(prim))
         placed = MeshArrays(transform_points(world, arrays.points), arrays.faces, st=arrays.st)
         budget = max(12, int(max_triangles * len(placed.faces) / max(total, 1)))
+        colors = _vertex_colors(prim, arrays)
         if len(placed.faces) > _CLUSTERED_ABOVE:
-            points, faces, colors = _cluster(placed, _vertex_colors(prim, arrays), 4 * budget)
+            points, faces, colors = _cluster(placed, colors, 4 * budget)
         else:
-            points, faces, colors = _weld(placed, _vertex_colors(prim, arrays))
+            points, faces, colors = _weld(placed, colors)
         if len(faces) > budget:
             points, faces, colors = _simplify(points, faces, colors, budget)
         parts.append(
