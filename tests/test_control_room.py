@@ -120,6 +120,9 @@ def test_a_job_submitted_with_the_cli_appears_and_its_bar_moves_to_done(
 ) -> None:
     streams: list[str] = []
     page.on("request", lambda r: streams.append(r.url) if "events" in r.url else None)
+    # The list answers 3 s late, as a busy service might: the stream's changes come
+    # while it is read, and neither may hide the other's.
+    page.route("**/v1/jobs?*", lambda route: (time.sleep(3.0), route.continue_()))
     page.goto(server.url + "/#/jobs")
     page.wait_for_selector("body[data-live='on']")  # the one stream is open
     command = [str(BIN / "arcball-render"), "submit", "--turntable", "12", "--scene", "die",
@@ -128,11 +131,15 @@ def test_a_job_submitted_with_the_cli_appears_and_its_bar_moves_to_done(
     made = subprocess.run(command, capture_output=True, text=True, env=env, check=True)
     job_id = json.loads(made.stdout)["id"]
     page.wait_for_selector(job_row(page, job_id), timeout=10_000)
-    # From here on the stream moves the row in place: the list is not read again.
+    # From here on the stream moves the row in place: the list is not read again, and the
+    # row stays the same element.
     page.locator(job_row(page, job_id)).evaluate("row => row.dataset.watched = 'yes'")
+    reads: list[str] = []
+    page.on("request", lambda r: reads.append(r.url) if "/v1/jobs?" in r.url else None)
     page.wait_for_selector(
-        job_row(page, job_id, "succeeded") + "[data-watched='yes']", timeout=120_000
+        job_row(page, job_id, "succeeded") + "[data-watched='yes']", timeout=60_000
     )
+    assert reads == []
     bar = page.locator(job_row(page, job_id) + " progress")
     assert bar.evaluate("b => [b.value, b.max]") == [12, 12]
     cells = page.locator(job_row(page, job_id) + " td").all_text_contents()

@@ -15,6 +15,11 @@ let total = 0;
 let stopListening = null;
 /** @type {ReturnType<typeof setTimeout> | null} */
 let reloading = null;
+/** Reads of the list begun, and of them still unanswered. */
+let reads = 0;
+let reading = 0;
+/** @type {Map<string, any>} the stream's changes that came during a read, by job id */
+const arrived = new Map();
 
 /** @param {any} job */
 function thumbnail(job) {
@@ -42,17 +47,21 @@ function jobRow(job) {
     age(job.created_at),
   ]);
   tr.dataset.job = job.id;
-  tr.dataset.status = job.status;
+  tr.dataset.updated = "0";
+  update(tr, job);
   return tr;
 }
 
-/** A change from the stream, shown in its row; a job new to this page reloads it. */
-function changed(job) {
-  const tr = /** @type {HTMLTableRowElement | null} */ (element("jobs-rows").querySelector(`tr[data-job="${job.id}"]`));
-  if (!tr) {
-    if (offset === 0) reloadSoon();
-    return;
-  }
+/**
+ * Show `job` in its row, unless the row already shows a later state of it: a list read
+ * and the stream can each bring what the other brought first.
+ * @param {HTMLTableRowElement} tr
+ * @param {any} job a listed job or a stream's summary of one
+ */
+function update(tr, job) {
+  const updated = Date.parse(job.updated_at);
+  if (updated < Number(tr.dataset.updated)) return;
+  tr.dataset.updated = String(updated);
   const hadFrames = tr.cells[0].childElementCount > 0;
   tr.dataset.status = job.status;
   tr.cells[4].textContent = job.status;
@@ -63,6 +72,25 @@ function changed(job) {
   if (!hadFrames && job.frames_done > 0) tr.cells[0].replaceChildren(thumbnail(job));
 }
 
+/** @param {string} id */
+const shownRow = (id) =>
+  /** @type {HTMLTableRowElement | null} */ (element("jobs-rows").querySelector(`tr[data-job="${id}"]`));
+
+/**
+ * A change from the stream, shown in its row; a job new to this page reloads it. While the
+ * list is being read, changes wait for it, so the read cannot hide a later one.
+ * @param {any} job
+ */
+function changed(job) {
+  if (reading > 0) {
+    arrived.set(job.id, job);
+    return;
+  }
+  const tr = shownRow(job.id);
+  if (tr) update(tr, job);
+  else if (offset === 0) reloadSoon();
+}
+
 function reloadSoon() {
   if (reloading !== null) return;
   reloading = setTimeout(() => {
@@ -71,18 +99,35 @@ function reloadSoon() {
   }, 500);
 }
 
+/** Read the page of jobs again; a row already shown stays the same element, moved in place. */
 async function loadJobs() {
+  const read = ++reads;
+  reading += 1;
   try {
     const limit = Number(select("jobs-per-page").value);
     const page = await service.listJobs({ status: select("jobs-status").value, limit, offset });
+    if (read !== reads) return; // a later read (another filter, page or change) answers instead
     total = page.total;
-    element("jobs-rows").replaceChildren(...page.items.map(jobRow));
+    const rows = page.items.map((/** @type {any} */ job) => {
+      const tr = shownRow(job.id);
+      if (!tr) return jobRow(job);
+      update(tr, job);
+      return tr;
+    });
+    element("jobs-rows").replaceChildren(...rows);
     const last = Math.min(offset + page.items.length, total);
     element("jobs-page").textContent = total ? `${count(offset + 1)}–${count(last)} of ${count(total)}` : "No jobs yet.";
     button("jobs-previous").disabled = offset === 0;
     button("jobs-next").disabled = last >= total;
   } catch (error) {
     showError(error);
+  } finally {
+    reading -= 1;
+    if (reading === 0) {
+      const late = [...arrived.values()];
+      arrived.clear();
+      late.forEach(changed);
+    }
   }
 }
 
