@@ -50,7 +50,7 @@ def test_the_chunk_rule() -> None:
                 if seconds >= 9 * chunks.CHUNK_OVERHEAD_S:  # slow frames spread out
                     assert -(-frames // size) >= min(frames, slots * chunks.CHUNKS_PER_SLOT) / 2
     default = chunks.frame_seconds(RenderSettings().options())
-    assert 0.5 < default < 3.0
+    assert 0.5 < default < 10.0
     assert chunks.chunk_frames(48, 2, default) == 1  # the default frame: one per chunk
 
 

@@ -28,6 +28,8 @@ __all__ = [
     "IN_FLIGHT_PER_SLOT",
     "MAX_CHUNK_S",
     "MAX_OVERHEAD",
+    "SECONDS_PER_SAMPLE",
+    "SECONDS_PER_SAMPLE_BOUNCE",
     "chunk_frames",
     "frame_seconds",
 ]
@@ -38,7 +40,10 @@ CHUNK_OVERHEAD_S = 0.04
 #: Seconds a frame costs whatever its size (writing its EXR, PNG and thumbnail), measured.
 FRAME_FIXED_S = 0.01
 
-#: Seconds per camera sample per path bounce, measured (bench_scale, one worker thread).
+#: Seconds per camera sample, and per sample and path bounce, on one worker thread while the
+#: others render too (as a job's chunks do): a 64² 64-spp frame of the knot takes about
+#: 0.36 s at max_depth 2 and 0.43 s at 6, since most paths end before the depth does.
+SECONDS_PER_SAMPLE = 1.2e-6
 SECONDS_PER_SAMPLE_BOUNCE = 6e-8
 
 #: The most work one chunk holds, in seconds.
@@ -55,10 +60,12 @@ MAX_OVERHEAD = 0.1
 
 
 def frame_seconds(options: RenderOptions) -> float:
-    """A rough frame time on one thread: pixels × samples × bounces (× 2 with AOVs)."""
+    """A rough frame time on one thread: pixels × samples × (1 + a little per bounce), × 2
+    with AOVs."""
     passes = 2 if options.render_aovs else 1
-    samples = options.width * options.height * options.spp * options.max_depth
-    return FRAME_FIXED_S + samples * SECONDS_PER_SAMPLE_BOUNCE * passes
+    samples = options.width * options.height * options.spp
+    per_sample = SECONDS_PER_SAMPLE + SECONDS_PER_SAMPLE_BOUNCE * options.max_depth
+    return FRAME_FIXED_S + samples * per_sample * passes
 
 
 def chunk_frames(frames: int, slots: int, seconds_per_frame: float) -> int:
