@@ -18,6 +18,7 @@ from typing import Annotated, Any, TypeVar, get_type_hints
 import typer
 
 from ..render import MAX_SIZE, RenderOptions
+from ..render.options import CLAMP_INDIRECT
 from ..render.presets import DEFAULT_PRESET, PRESET_FIELDS, preset_settings
 from .common import Denoise, PresetOption, Spp, fail
 
@@ -73,7 +74,7 @@ class RenderFlags:
     clamp_indirect: Annotated[
         float,
         typer.Option(help="clamped_path: most light an indirect path may carry (0: off)."),
-    ] = 10.0
+    ] = CLAMP_INDIRECT
     caustics: Annotated[
         bool,
         typer.Option(

@@ -21,6 +21,7 @@ from ..motion import (
 )
 from ..motion.orbits import Pattern, orbit_directions
 from ..render import MAX_SIZE, MAX_SPP, RenderOptions
+from ..render.options import CLAMP_INDIRECT
 from ..render.presets import DEFAULT_PRESET, PRESETS, PresetName
 from ..rotation import unit_vector
 from ..rotation.quaternion import Array
@@ -122,7 +123,10 @@ class RenderSettings(_Strict):
         "more, taking p² samples for a prime p (48 takes 49, 50 takes 121).",
     )
     clamp_indirect: JsonFloat = Field(
-        10.0, ge=0, le=1e6, description="Most light an indirect path may carry; 0: no clamping."
+        CLAMP_INDIRECT,
+        ge=0,
+        le=1e6,
+        description="Most light an indirect path may carry; 0: no clamping.",
     )
     caustics: JsonBool = Field(
         True, description="Follow glossy reflections after a diffuse bounce (clamped_path)."

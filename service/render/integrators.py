@@ -3,19 +3,29 @@
 Mitsuba's ``path`` integrator is unbiased, and so it keeps the rare paths that carry a lot of
 light: on the knot, light from the small sphere light reflected off the rough copper onto the
 floor, seen as single bright pixels. :class:`ClampedPath` is the same path tracer (emitter
-sampling, multiple importance sampling, Russian roulette), with the controls production
-renderers use to trade a little bias for clean frames:
+sampling, multiple importance sampling, Russian roulette), with a better choice of lights and
+the controls production renderers use to trade a little bias for clean frames:
 
+- ``lights = "each_delta"``: every point and distant light is connected at every vertex,
+  and one of the other lights, chosen uniformly, is sampled beside them. ``path`` picks one
+  light of all, so a scene's sun lit a third of the knot's samples at three times its value:
+  most of the worst pixels' error (``benchmarks/bench_fireflies.py`` measures it). Unbiased;
+  ``"uniform"`` samples as ``path`` does.
 - ``clamp_indirect``: the contribution of every indirect path (light that has bounced at
   least once before the surface the camera sees is lit) is clamped to this value, by its
   largest channel, keeping its colour; direct light is never clamped. 0 turns it off.
 - ``caustics = False``: after a diffuse bounce, a path no longer follows glossy or specular
   reflections, and lights are sampled through the diffuse lobes only (diffuse → glossy →
   light paths are dropped: the floor's view of the copper's highlights).
+- ``split = True`` adds, as AOVs, where each sample's light came from (:data:`SPLIT_PARTS`):
+  by path (direct, indirect, or through a glossy or specular vertex after a diffuse one) and
+  by light (delta, area or environment). The parts sum to the beauty, so a frame's worst
+  pixels can be traced to their cause.
 
-With ``clamp_indirect = 0`` and caustics kept, it renders what ``path`` renders, sample for
-sample. It is written with ``@dr.syntax``, so Dr.Jit traces its loop into one kernel like the
-built-in integrators, and the frame loop's kernels stay cache hits.
+With ``clamp_indirect = 0``, caustics kept and ``lights = "uniform"``, it renders what
+``path`` renders, sample for sample. It is written with ``@dr.syntax``, so Dr.Jit traces its
+loop into one kernel like the built-in integrators, and the frame loop's kernels stay cache
+hits.
 """
 
 from __future__ import annotations
@@ -25,7 +35,7 @@ from typing import Any
 import drjit
 import mitsuba
 
-__all__ = ["CLAMPED_PATH", "register_integrators"]
+__all__ = ["CLAMPED_PATH", "SPLIT_PARTS", "register_integrators"]
 
 # Module globals, not locals of the function that defines the class: ``@dr.syntax`` rewrites
 # ``sample`` and runs it again among this module's globals. Typed Any: Dr.Jit's types depend
@@ -35,6 +45,15 @@ mi: Any = mitsuba
 
 #: The plugin name of :class:`ClampedPath` once registered.
 CLAMPED_PATH = "clamped_path"
+
+#: The paths a contribution can come by: light on the first surface the camera sees;
+#: light that bounced before it; light through a glossy or specular vertex after a diffuse
+#: one (the floor's view of the copper's highlights), the classic source of fireflies.
+SPLIT_PATHS = ("direct", "indirect", "caustic")
+#: The lights it can come from: a point or distant light, a light with a surface, the sky.
+SPLIT_LIGHTS = ("delta", "area", "environment")
+#: The AOVs of ``split = True``, each an RGB triple named ``path.light``.
+SPLIT_PARTS = tuple(f"{path}.{light}" for path in SPLIT_PATHS for light in SPLIT_LIGHTS)
 
 _registered: set[str] = set()
 
@@ -56,6 +75,30 @@ def mis_weight(pdf_a: Any, pdf_b: Any) -> Any:
     return dr.select(dr.isfinite(weight), weight, 0.0)
 
 
+def light_kind(emitter: Any) -> Any:
+    """The index in :data:`SPLIT_LIGHTS` of each lane's emitter (vectorised)."""
+    flags = emitter.flags()
+    surface = dr.select(mi.has_flag(flags, mi.EmitterFlags.Surface), 1, 2)
+    return mi.UInt32(dr.select(mi.has_flag(flags, mi.EmitterFlags.Delta), 0, surface))
+
+
+def split_into(parts: list[Any], value: Any, path: Any, light: Any) -> list[Any]:
+    """``parts`` (one Spectrum per :data:`SPLIT_PARTS`) with ``value`` added to the part of
+    ``path`` (index in :data:`SPLIT_PATHS`) and ``light`` in each lane."""
+    lights = len(SPLIT_LIGHTS)
+    return [
+        part + dr.select((path == i // lights) & (light == i % lights), value, 0.0)
+        for i, part in enumerate(parts)
+    ]
+
+
+def _delta_and_others(scene: Any) -> tuple[list[Any], list[Any]]:
+    """The scene's point and distant lights, and its other lights."""
+    emitters = scene.emitters()
+    delta = [e for e in emitters if mi.has_flag(e.flags(), mi.EmitterFlags.Delta)]
+    return delta, [e for e in emitters if not mi.has_flag(e.flags(), mi.EmitterFlags.Delta)]
+
+
 def _clamped_path_class() -> Any:
     """The integrator class, defined once Mitsuba has a variant (its base classes need one)."""
 
@@ -67,6 +110,13 @@ def _clamped_path_class() -> Any:
             self.clamp_indirect = float(props.get("clamp_indirect", 10.0))
             self.caustics = bool(props.get("caustics", True))
             self.hide_emitters = bool(props.get("hide_emitters", False))
+            self.split = bool(props.get("split", False))
+            self.each_delta = str(props.get("lights", "each_delta")) == "each_delta"
+
+        def aov_names(self) -> list[str]:
+            if not self.split:
+                return []
+            return [f"{part}.{channel}" for part in SPLIT_PARTS for channel in "RGB"]
 
         def _clamped(self, value: Any, indirect: Any) -> Any:
             if self.clamp_indirect <= 0.0:
@@ -76,6 +126,36 @@ def _clamped_path_class() -> Any:
                 indirect & (peak > self.clamp_indirect), self.clamp_indirect / peak, 1.0
             )
             return value * scale
+
+        def _light_samples(
+            self, scene: Any, si: Any, sampler: Any, active: Any
+        ) -> list[tuple[Any, Any, Any]]:
+            """The light samples taken at ``si``: (direction sample, weight, whether it lights
+            the point unoccluded) for each, their weights already over their probability."""
+            if not self.each_delta:
+                light, weight = scene.sample_emitter_direction(si, sampler.next_2d(), True, active)
+                return [(light, weight, active & (light.pdf != 0.0))]
+            delta, others = _delta_and_others(scene)
+            samples = [e.sample_direction(si, sampler.next_2d(), active) for e in delta]
+            if others:
+                index = dr.minimum(mi.UInt32(sampler.next_1d() * len(others)), len(others) - 1)
+                emitter = dr.gather(mi.EmitterPtr, mi.EmitterPtr(others), index, active)
+                light, weight = emitter.sample_direction(si, sampler.next_2d(), active)
+                light.pdf /= len(others)
+                samples.append((light, weight * len(others)))
+            lit = []
+            for light, weight in samples:
+                seen = active & (light.pdf != 0.0)
+                seen &= ~scene.ray_test(si.spawn_ray_to(light.p), seen)
+                lit.append((light, dr.select(seen, weight, 0.0), seen))
+            return lit
+
+        def _emitter_pdf(self, scene: Any, previous: Any, hit: Any, active: Any) -> Any:
+            """The density with which :meth:`_light_samples` at ``previous`` takes ``hit``."""
+            if not self.each_delta:
+                return scene.pdf_emitter_direction(previous, hit, active)
+            others = len(_delta_and_others(scene)[1])  # a light a path hits is never delta
+            return hit.emitter.pdf_direction(previous, hit, active) / max(others, 1)
 
         @dr.syntax
         def sample(
@@ -99,17 +179,23 @@ def _clamped_path_class() -> Any:
             previous = dr.zeros(mi.SurfaceInteraction3f)
             previous_pdf = mi.Float(1.0)
             previous_delta = mi.Bool(True)
+            caustic = mi.Bool(False)  # a glossy or specular lobe was followed after a diffuse one
+            parts = [mi.Spectrum(0.0) for _ in SPLIT_PARTS] if self.split else []
             while dr.hint(active, max_iterations=self.max_depth, label="Clamped path"):
                 si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
                 covered |= (depth == 0) & si.is_valid()
 
                 # Light the path hits: weighted against having sampled it at the last vertex.
                 hit = mi.DirectionSample3f(scene, si=si, ref=previous)
-                emitter_pdf = scene.pdf_emitter_direction(previous, hit, ~previous_delta)
+                emitter_pdf = self._emitter_pdf(scene, previous, hit, ~previous_delta)
                 emitted = throughput * mis_weight(previous_pdf, emitter_pdf) * hit.emitter.eval(si)
                 if dr.hint(self.hide_emitters, mode="scalar"):
                     emitted = dr.select(depth == 0, 0.0, emitted)
-                radiance += self._clamped(emitted, depth >= 2)
+                emitted = self._clamped(emitted, depth >= 2)
+                radiance += emitted
+                if dr.hint(self.split, mode="scalar"):
+                    path = dr.select(caustic, 2, dr.select(depth >= 2, 1, 0))
+                    parts = split_into(parts, emitted, mi.UInt32(path), light_kind(hit.emitter))
 
                 active_next = (depth + 1 < self.max_depth) & si.is_valid()
                 bsdf = si.bsdf(ray)
@@ -117,19 +203,31 @@ def _clamped_path_class() -> Any:
 
                 # Light sampled from here (next event estimation).
                 lit = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-                light, light_weight = scene.sample_emitter_direction(
-                    si, sampler.next_2d(), True, lit
-                )
-                lit &= light.pdf != 0.0
-                wo = si.to_local(light.d)
-                value, pdf = bsdf.eval_pdf(every, si, wo, lit)
-                if dr.hint(not self.caustics, mode="scalar"):
-                    diffuse_value, diffuse_pdf = bsdf.eval_pdf(diffuse_only, si, wo, lit)
-                    value = dr.select(filtered, diffuse_value, value)
-                    pdf = dr.select(filtered, diffuse_pdf, pdf)
-                weight = dr.select(light.delta, 1.0, mis_weight(light.pdf, pdf))
-                direct = dr.select(lit, throughput * weight * value * light_weight, 0.0)
-                radiance += self._clamped(direct, depth >= 1)
+                for light, light_weight, lit_by in self._light_samples(scene, si, sampler, lit):
+                    wo = si.to_local(light.d)
+                    value, pdf = bsdf.eval_pdf(every, si, wo, lit_by)
+                    if dr.hint(not self.caustics, mode="scalar"):
+                        diffuse_value, diffuse_pdf = bsdf.eval_pdf(diffuse_only, si, wo, lit_by)
+                        value = dr.select(filtered, diffuse_value, value)
+                        pdf = dr.select(filtered, diffuse_pdf, pdf)
+                    weight = dr.select(light.delta, 1.0, mis_weight(light.pdf, pdf))
+                    direct = dr.select(lit_by, throughput * weight * value * light_weight, 0.0)
+                    clamped = self._clamped(direct, depth >= 1)
+                    radiance += clamped
+                    if dr.hint(self.split, mode="scalar"):
+                        # The diffuse lobes' share of the light, and the rest (glossy, specular).
+                        diffuse = bsdf.eval_pdf(diffuse_only, si, wo, lit_by)[0] * dr.select(
+                            lit_by, throughput * weight * light_weight, 0.0
+                        )
+                        diffuse *= dr.select(
+                            dr.max(direct) > 0, dr.max(clamped) / dr.max(direct), 0
+                        )
+                        path = mi.UInt32(dr.select(depth >= 1, 1, 0))
+                        kind = light_kind(light.emitter)
+                        parts = split_into(parts, diffuse, dr.select(caustic, 2, path), kind)
+                        parts = split_into(
+                            parts, clamped - diffuse, dr.select(caustic | diffused, 2, path), kind
+                        )
 
                 # The next bounce.
                 bounce, bounce_weight = bsdf.sample(
@@ -138,6 +236,7 @@ def _clamped_path_class() -> Any:
                 if dr.hint(not self.caustics, mode="scalar"):
                     glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
                     active_next &= ~(filtered & glossy)
+                caustic |= diffused & ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
                 diffused |= mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
                 ray = si.spawn_ray(si.to_world(bounce.wo))
                 throughput *= bounce_weight
@@ -153,6 +252,7 @@ def _clamped_path_class() -> Any:
                 throughput[roulette] *= dr.rcp(survive)
                 active_next &= ~roulette | (sampler.next_1d() < survive)
                 active = active_next & (dr.max(throughput) != 0.0)
-            return radiance, covered, []
+            aovs = [channel for part in parts for channel in (part.x, part.y, part.z)]
+            return radiance, covered, aovs
 
     return ClampedPath

@@ -7,7 +7,9 @@ from dataclasses import dataclass, field
 
 __all__ = [
     "AOVS",
+    "CLAMP_INDIRECT",
     "INTEGRATORS",
+    "LIGHT_SAMPLING",
     "MAX_SIZE",
     "MAX_SPP",
     "RENDERED_AOVS",
@@ -23,6 +25,17 @@ MAX_SPP = 65536
 #: ``clamped_path`` (the default: firefly control, see :mod:`service.render.integrators`) or
 #: Mitsuba's unbiased ``path``, for reference renders.
 INTEGRATORS = ("clamped_path", "path")
+#: How ``clamped_path`` samples lights at each vertex: ``each_delta`` (the default) connects
+#: every point and distant light and one of the others, chosen uniformly; ``uniform`` picks
+#: one light of all, as Mitsuba's ``path`` does (and so renders what it renders, sample for
+#: sample). A sun sampled a third of the time leaves its light in a third of the samples,
+#: at three times its value: on the knot that was most of the worst pixels' error.
+LIGHT_SAMPLING = ("each_delta", "uniform")
+#: The most light an indirect path may carry by default. With each delta light connected,
+#: 30 keeps the knot's error falling as 1/√spp up to 1 024 spp (a clamp of 10 darkened it by
+#: 0.2 %, a bias that stopped the error at about 0.005), and under 0 it is a quarter lower
+#: at 64 spp than unclamped (``benchmarks/bench_fireflies.py``).
+CLAMP_INDIRECT = 30.0
 #: ``multijitter`` (the default: correlated multi-jittered samples, stratified within each
 #: pixel; on the knot at 64 spp it has a third of ``independent``'s RMSE in the same time),
 #: ``independent`` (uniform random samples) or ``orthogonal`` (orthogonal-array samples,
@@ -78,8 +91,9 @@ class RenderOptions:
     max_size: int = MAX_SIZE
     integrator: str = "clamped_path"
     sampler: str = "multijitter"
-    clamp_indirect: float = 10.0
+    clamp_indirect: float = CLAMP_INDIRECT
     caustics: bool = True
+    light_sampling: str = "each_delta"
     #: Render each frame in passes until its estimated relative RMS error is this low (then
     #: ``spp`` is the most a frame may take); None: exactly ``spp`` samples.
     noise: float | None = None
@@ -98,6 +112,11 @@ class RenderOptions:
         if self.integrator not in INTEGRATORS:
             raise ValueError(
                 f"unknown integrator {self.integrator!r}: use one of {', '.join(INTEGRATORS)}"
+            )
+        if self.light_sampling not in LIGHT_SAMPLING:
+            raise ValueError(
+                f"unknown light sampling {self.light_sampling!r}: use one of "
+                + ", ".join(LIGHT_SAMPLING)
             )
         if self.sampler not in SAMPLERS:
             raise ValueError(f"unknown sampler {self.sampler!r}: use one of {', '.join(SAMPLERS)}")

@@ -36,6 +36,7 @@ from .sensor import sensor, surface_pass
 __all__ = [
     "MovingMesh",
     "Translation",
+    "integrator_dict",
     "translate_stage",
     "translation_report",
 ]
@@ -153,7 +154,9 @@ class _Materials:
         return bool(np.any(np.asarray(value, dtype=float) != 0.0))
 
 
-def _integrator(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
+def integrator_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
+    """The Mitsuba integrator ``options`` ask for, as a dictionary; what it cannot give
+    is said in ``report``."""
     common = {"max_depth": options.max_depth, "hide_emitters": not options.background}
     if options.integrator == "path":
         return {"type": "path", **common}
@@ -167,6 +170,7 @@ def _integrator(mi: Any, options: RenderOptions, report: list[str]) -> dict[str,
         **common,
         "clamp_indirect": options.clamp_indirect,
         "caustics": options.caustics,
+        "lights": options.light_sampling,
     }
 
 
@@ -299,7 +303,7 @@ def translate_stage(
     scene = mi.load_dict(
         {
             "type": "scene",
-            "integrator": _integrator(mi, options, report),
+            "integrator": integrator_dict(mi, options, report),
             "sensor": sensor(mi, contents.camera, options),
             **shapes,
             **contents.lights,
