@@ -41,6 +41,7 @@ from pxr import Usd, UsdLux
 from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions, samples_taken
+from service.render.options import CLAMP_INDIRECT
 from service.usd import resolve_scene, write_animation
 
 ROOT = Path(__file__).parents[1]
@@ -149,7 +150,7 @@ def main() -> None:
     stage = Usd.Stage.Open(str(usd))
     lights, world = light_plan(stage)
     plan = {"usd": str(usd), "lights": lights, "world": world, "threads": args.threads}
-    render = {"max_depth": MAX_DEPTH, "seed": 0}
+    render = {"max_depth": MAX_DEPTH, "seed": 0, "clamp_indirect": CLAMP_INDIRECT}
 
     # Whole processes, 8 frames each; Blender's lines also give its seconds per frame.
     began = time.perf_counter()
@@ -197,7 +198,10 @@ def main() -> None:
     orthogonal_time = seconds_to_reach(orthogonal_curve, target)
 
     print(f"machine: {machine()}")
-    print(f"knot turntable, {args.threads} threads, max depth {MAX_DEPTH}, clamp 10, no denoiser")
+    print(
+        f"knot turntable, {args.threads} threads, max depth {MAX_DEPTH}, "
+        f"indirect clamp {CLAMP_INDIRECT:g}, no denoiser"
+    )
     print(
         f"  mean brightness at {q}², Cycles / arcball-render references: "
         f"{cycles_reference.mean() / our_reference.mean():.3f}"

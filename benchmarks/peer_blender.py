@@ -61,7 +61,7 @@ def configure(scene: Any, render: dict[str, Any], threads: int) -> None:
     for limit in ("max", "diffuse", "glossy", "transmission", "transparent_max"):
         setattr(cycles, f"{limit}_bounces", bounces)
     cycles.sample_clamp_direct = 0.0
-    cycles.sample_clamp_indirect = render.get("clamp_indirect", 10.0)
+    cycles.sample_clamp_indirect = render["clamp_indirect"]
     settings = scene.render
     settings.engine = "CYCLES"
     settings.threads_mode = "FIXED"

@@ -266,7 +266,7 @@ def test_a_later_high_priority_job_finishes_first_and_priority_changes_apply(
 ) -> None:
     with local.client() as client:
         low = submit_and_wait_for_frames(client, {**LONG, "priority": 0}, 1)
-        # Four chunks of 10 frames and four of 4 (chunks.chunk_frames), so that each job's
+        # Ten chunks and four, of 4 frames each (chunks.chunk_frames), so that each job's
         # order shows in its chunks.
         medium = client.post(
             "/v1/jobs", json={**LONG, "turntable": {"frames": 40}, "priority": 0}

@@ -4,7 +4,8 @@ A preset sets how many samples a frame takes, how deep its paths go, whether it 
 denoised and the noise it renders to; any of these given explicitly wins over the preset.
 The API, the CLI and the web page all default to :data:`DEFAULT_PRESET`, whose values are
 also :class:`~service.render.options.RenderOptions`' own defaults. The values come from
-``benchmarks/bench_fireflies.py`` (knot, 256², against a 4 096-spp reference).
+``benchmarks/bench_fireflies.py`` (knot and globe, 128² and 256², against 4 096-spp
+references).
 """
 
 from __future__ import annotations
@@ -32,12 +33,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # A whole animation within seconds: 8 samples cleaned by OIDN are as close to the
     # reference as 16 plain ones, in the time of 8.
     "draft": {"spp": 8, "max_depth": 4, "denoise": True, "noise": None},
-    # Fireflies clamped, samples stratified (a 6 × 8 grid): about a third of the 99.9th-
-    # percentile error of 64 unbiased, independent samples, in less time (multi-jittered
-    # samples cost a little more each). OIDN gains nothing here.
+    # Each delta light connected, fireflies clamped, samples stratified (a 6 × 8 grid):
+    # 0.32–0.47× the 99.9th-percentile error of 64 unbiased, independent samples on the knot
+    # (0.20× on the globe), in about their time. OIDN gains nothing here.
     "preview": {"spp": 48, "max_depth": 6, "denoise": False, "noise": None},
     # Each frame until its estimated relative RMS error is 2 %, at most 1 024 samples (the
-    # knot at 128² reaches it with about 1 700: it stops at the cap, near 2.5 %).
+    # knot's frame 0 reaches it with about 500, the globe's with about 130).
     "final": {"spp": 1024, "max_depth": 8, "denoise": False, "noise": 0.02},
 }
 DEFAULT_PRESET: PresetName = "preview"
