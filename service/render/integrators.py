@@ -35,6 +35,8 @@ from typing import Any
 import drjit
 import mitsuba
 
+from .options import CLAMP_INDIRECT
+
 __all__ = ["CLAMPED_PATH", "SPLIT_PARTS", "register_integrators"]
 
 # Module globals, not locals of the function that defines the class: ``@dr.syntax`` rewrites
@@ -107,7 +109,7 @@ def _clamped_path_class() -> Any:
             super().__init__(props)
             self.max_depth = int(props.get("max_depth", 6))
             self.rr_depth = int(props.get("rr_depth", 5))
-            self.clamp_indirect = float(props.get("clamp_indirect", 10.0))
+            self.clamp_indirect = float(props.get("clamp_indirect", CLAMP_INDIRECT))
             self.caustics = bool(props.get("caustics", True))
             self.hide_emitters = bool(props.get("hide_emitters", False))
             self.split = bool(props.get("split", False))
