@@ -41,6 +41,7 @@ from pxr import Usd, UsdLux
 from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions, samples_taken
+from service.render.layers import denoised_rgb
 from service.render.options import CLAMP_INDIRECT
 from service.usd import resolve_scene, write_animation
 
@@ -121,15 +122,54 @@ def seconds_to_reach(curve: list[tuple[int, float, float]], target: float) -> fl
 
 
 def ours(
-    stage: Usd.Stage, size: int, spp: int, seed: int, sampler: str = "multijitter"
+    stage: Usd.Stage,
+    size: int,
+    spp: int,
+    seed: int,
+    sampler: str = "multijitter",
+    denoise: bool = False,
 ) -> tuple[np.ndarray, float]:
-    """A frame of arcball-render in this process (compiled first) and its seconds."""
-    options = RenderOptions(width=size, height=size, spp=spp, sampler=sampler)
+    """A frame of arcball-render in this process (compiled first) and its seconds, OIDN's
+    included when ``denoise``."""
+    options = RenderOptions(width=size, height=size, spp=spp, sampler=sampler, denoise=denoise)
     renderer = FrameRenderer(stage, options)
     renderer.render(seed)
     began = time.perf_counter()
     pixels = renderer.render(seed + 1)
-    return pixels.astype(np.float64)[..., :3], time.perf_counter() - began
+    rgb = denoised_rgb(pixels, options) if denoise else pixels[..., :3]
+    return rgb.astype(np.float64), time.perf_counter() - began
+
+
+Curve = list[tuple[int, float, float]]
+
+
+def cycles_curve(
+    python: str, plan: dict[str, Any], ladder: list[dict[str, Any]], work: Path, denoise: bool
+) -> Curve:
+    """Cycles' (spp, seconds, error) along ``ladder``, against its reference in ``work``."""
+    tag = "d" if denoise else "q"
+    renders = [{**r, "denoise": denoise, "folder": str(work / f"{tag}{r['spp']}")} for r in ladder]
+    lines, _ = blender(python, {**plan, "renders": renders})
+    seconds = {Path(line["folder"]).name: line["seconds"] for line in lines}
+    reference = read_rgb(work / "reference" / "frame.0000.exr")
+    return [
+        (
+            r["spp"],
+            seconds[f"{tag}{r['spp']}"],
+            relative_error(read_rgb(work / f"{tag}{r['spp']}" / "frame.0000.exr"), reference),
+        )
+        for r in ladder
+    ]
+
+
+def our_curve(
+    stage: Usd.Stage, size: int, reference: np.ndarray, counts: list[int], **settings: Any
+) -> Curve:
+    curve = []
+    for spp in counts:
+        pixels, spent = ours(stage, size, spp, 1, **settings)
+        curve.append((spp, spent, relative_error(pixels, reference)))
+    return curve
 
 
 def main() -> None:
@@ -171,36 +211,38 @@ def main() -> None:
     q = args.quality_size
     ladder = [{**render, "size": q, "spp": spp, "frames": [0]} for spp in LADDER]
     reference = {**render, "size": q, "spp": args.reference_spp, "seed": 99, "frames": [0]}
-    renders = [{**r, "folder": str(work / f"q{r['spp']}")} for r in [*ladder, reference]]
-    lines, _ = blender(args.blender_python, {**plan, "renders": renders})
-    seconds = {Path(line["folder"]).name: line["seconds"] for line in lines}
-    cycles_reference = read_rgb(work / f"q{args.reference_spp}" / "frame.0000.exr")
-    cycles_curve = [
-        (
-            spp,
-            seconds[f"q{spp}"],
-            relative_error(read_rgb(work / f"q{spp}" / "frame.0000.exr"), cycles_reference),
-        )
-        for spp in LADDER
-    ]
+    blender(
+        args.blender_python, {**plan, "renders": [{**reference, "folder": str(work / "reference")}]}
+    )
+    cycles_reference = read_rgb(work / "reference" / "frame.0000.exr")
+    cycles = cycles_curve(args.blender_python, plan, ladder, work, denoise=False)
     our_reference, _ = ours(stage, q, args.reference_spp, 99)
-    our_curve = []
-    for spp in LADDER:
-        pixels, spent = ours(stage, q, spp, 1)
-        our_curve.append((spp, spent, relative_error(pixels, our_reference)))
-    target = next(e for spp, _, e in our_curve if spp == args.spp)
-    their_time, our_time = (seconds_to_reach(c, target) for c in (cycles_curve, our_curve))
+    our = our_curve(stage, q, our_reference, list(LADDER))
+    target = next(e for spp, _, e in our if spp == args.spp)
+    their_time, our_time = (seconds_to_reach(c, target) for c in (cycles, our))
     # The orthogonal sampler, to the same error: its counts are what it takes (p², p prime).
-    orthogonal_curve = []
-    for spp in sorted({samples_taken(spp, "orthogonal") for spp in LADDER}):
-        pixels, spent = ours(stage, q, spp, 1, "orthogonal")
-        orthogonal_curve.append((spp, spent, relative_error(pixels, our_reference)))
-    orthogonal_time = seconds_to_reach(orthogonal_curve, target)
+    counts = sorted({samples_taken(spp, "orthogonal") for spp in LADDER})
+    orthogonal = our_curve(stage, q, our_reference, counts, sampler="orthogonal")
+    orthogonal_time = seconds_to_reach(orthogonal, target)
+    # Both denoised (OIDN with albedo and normal guides on both sides), to the error each
+    # side's own denoised --spp frame leaves, against the same references.
+    cycles_denoised = cycles_curve(args.blender_python, plan, ladder, work, denoise=True)
+    our_denoised = our_curve(stage, q, our_reference, list(LADDER), denoise=True)
+    denoised_rows = []
+    for side, curve in (("ours", our_denoised), ("Cycles'", cycles_denoised)):
+        aim = next(e for spp, _, e in curve if spp == args.spp)
+        denoised_rows.append(
+            (
+                f"s/frame to {aim:.3f}, {side} denoised {args.spp} spp",
+                seconds_to_reach(cycles_denoised, aim),
+                seconds_to_reach(our_denoised, aim),
+            )
+        )
 
     print(f"machine: {machine()}")
     print(
         f"knot turntable, {args.threads} threads, max depth {MAX_DEPTH}, "
-        f"indirect clamp {CLAMP_INDIRECT:g}, no denoiser"
+        f"indirect clamp {CLAMP_INDIRECT:g}"
     )
     print(
         f"  mean brightness at {q}², Cycles / arcball-render references: "
@@ -211,14 +253,18 @@ def main() -> None:
         (f"s/frame at {args.spp} spp, {args.size}²", their_frame, our_frame),
         (f"s/frame to {target:.3f} relative error, {q}²", their_time, our_time),
         ("  the same, --sampler orthogonal", their_time, orthogonal_time),
+        *denoised_rows,
         (f"whole process, 8 frames at {args.spp} spp, {args.size}²", their_process, our_process),
     ]
     for name, theirs, own in rows:
         print(f"  {name:44s} {theirs:8.2f} {own:8.2f} {theirs / own:6.1f}×")
     print(f"  error by spp at {q}² (Cycles / arcball-render):")
-    for (spp, _, theirs), (_, _, own) in zip(cycles_curve, our_curve, strict=True):
+    for (spp, _, theirs), (_, _, own) in zip(cycles, our, strict=True):
         print(f"    {spp:4d}  {theirs:.4f} / {own:.4f}")
-    print("  orthogonal: " + ", ".join(f"{spp} spp {e:.4f}" for spp, _, e in orthogonal_curve))
+    print("  orthogonal: " + ", ".join(f"{spp} spp {e:.4f}" for spp, _, e in orthogonal))
+    print(f"  denoised, error by spp at {q}² (Cycles / arcball-render):")
+    for (spp, _, theirs), (_, _, own) in zip(cycles_denoised, our_denoised, strict=True):
+        print(f"    {spp:4d}  {theirs:.4f} / {own:.4f}")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ reads a plan as JSON on standard input::
 
     {"usd": PATH, "lights": {NAME: {"energy": W, "angle": RAD}}, "world": [R, G, B],
      "threads": 2, "renders": [{"size": 256, "spp": 64, "max_depth": 6, "seed": 0,
+                                "clamp_indirect": 30, "denoise": false,
                                 "frames": [0, 1], "folder": PATH}, ...]}
 
 imports the USD once, sets each named light as the plan says (Blender's USD import converts
@@ -54,7 +55,10 @@ def configure(scene: Any, render: dict[str, Any], threads: int) -> None:
     cycles.samples = render["spp"]
     cycles.seed = render["seed"]
     cycles.use_adaptive_sampling = False
-    cycles.use_denoising = False
+    # Its own denoiser as a Blender user gets it: OIDN, guided by albedo and normal passes.
+    cycles.use_denoising = render.get("denoise", False)
+    cycles.denoiser = "OPENIMAGEDENOISE"
+    cycles.denoising_input_passes = "RGB_ALBEDO_NORMAL"
     # Mitsuba's max_depth counts the camera ray and the light's vertex: depth 2 is direct
     # light only, which is Cycles' 0 bounces.
     bounces = render["max_depth"] - 2

@@ -111,6 +111,10 @@ def _while(bed: Bed, token: str, progress: Callable[[], int]) -> list[str]:
     time.sleep(CUT_S)
     bed.restore("worker-1")
     bed.restart(leader, "serve")  # back, as a follower
+    # Up before the next disruption: a node that starts while its store is cut exits (it
+    # checks the store first), and nothing here restarts a node as an orchestrator would.
+    bed.wait_ready(f"{bed.api_url(leader)}/healthz")
+    said.append(f"{time.monotonic():.1f} {leader} back")
     after(50)
     bed.kill("scheduler", "scheduler")
     bed.restart("scheduler", "scheduler")
@@ -177,7 +181,7 @@ def test_a_hundred_jobs_survive_a_dead_leader_a_cut_worker_a_restarted_scheduler
         time.sleep(1.0)
     chaos.join(timeout=120)
     print("\n".join(said))
-    assert len(said) == 6, said  # every disruption happened, while jobs were running
+    assert len(said) == 7, said  # every disruption happened, while jobs were running
     failed = {
         i: (j["status"], j.get("error")) for i, j in jobs.items() if j["status"] != "succeeded"
     }
