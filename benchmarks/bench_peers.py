@@ -128,10 +128,18 @@ def ours(
     seed: int,
     sampler: str = "multijitter",
     denoise: bool = False,
+    pixel_filter: str = "gaussian",
 ) -> tuple[np.ndarray, float]:
     """A frame of arcball-render in this process (compiled first) and its seconds, OIDN's
-    included when ``denoise``."""
-    options = RenderOptions(width=size, height=size, spp=spp, sampler=sampler, denoise=denoise)
+    included when ``denoise`` (which renders through a box filter)."""
+    options = RenderOptions(
+        width=size,
+        height=size,
+        spp=spp,
+        sampler=sampler,
+        denoise=denoise,
+        pixel_filter=pixel_filter,
+    )
     renderer = FrameRenderer(stage, options)
     renderer.render(seed)
     began = time.perf_counter()
@@ -227,7 +235,9 @@ def main() -> None:
     # Both denoised (OIDN with albedo and normal guides on both sides), to the error each
     # side's own denoised --spp frame leaves, against the same references.
     cycles_denoised = cycles_curve(args.blender_python, plan, ladder, work, denoise=True)
-    our_denoised = our_curve(stage, q, our_reference, list(LADDER), denoise=True)
+    # OIDN takes frames through a box filter: so is the reference they are held to.
+    box_reference, _ = ours(stage, q, args.reference_spp, 99, pixel_filter="box")
+    our_denoised = our_curve(stage, q, box_reference, list(LADDER), denoise=True)
     denoised_rows = []
     for side, curve in (("ours", our_denoised), ("Cycles'", cycles_denoised)):
         aim = next(e for spp, _, e in curve if spp == args.spp)
