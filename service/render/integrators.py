@@ -181,7 +181,7 @@ def _clamped_path_class() -> Any:
             previous = dr.zeros(mi.SurfaceInteraction3f)
             previous_pdf = mi.Float(1.0)
             previous_delta = mi.Bool(True)
-            caustic = mi.Bool(False)  # a glossy or specular lobe was followed after a diffuse one
+            caustic = mi.Bool(False)  # split: a glossy or specular lobe after a diffuse one
             parts = [mi.Spectrum(0.0) for _ in SPLIT_PARTS] if self.split else []
             while dr.hint(active, max_iterations=self.max_depth, label="Clamped path"):
                 si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
@@ -238,7 +238,9 @@ def _clamped_path_class() -> Any:
                 if dr.hint(not self.caustics, mode="scalar"):
                     glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
                     active_next &= ~(filtered & glossy)
-                caustic |= diffused & ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
+                if dr.hint(self.split, mode="scalar"):
+                    glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
+                    caustic |= diffused & glossy
                 diffused |= mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
                 ray = si.spawn_ray(si.to_world(bounce.wo))
                 throughput *= bounce_weight

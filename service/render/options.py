@@ -33,8 +33,8 @@ INTEGRATORS = ("clamped_path", "path")
 LIGHT_SAMPLING = ("each_delta", "uniform")
 #: The most light an indirect path may carry by default. With each delta light connected,
 #: 30 keeps the knot's error falling as 1/√spp up to 1 024 spp (a clamp of 10 darkened it by
-#: 0.2 %, a bias that stopped the error at about 0.005), and under 0 it is a quarter lower
-#: at 64 spp than unclamped (``benchmarks/bench_fireflies.py``).
+#: 0.2 %, a bias that stopped the error at about 0.005), and at 64 spp its error is about a
+#: third lower than unclamped (``benchmarks/bench_fireflies.py``).
 CLAMP_INDIRECT = 30.0
 #: ``multijitter`` (the default: correlated multi-jittered samples, stratified within each
 #: pixel; on the knot at 64 spp it has a third of ``independent``'s RMSE in the same time),
@@ -93,7 +93,7 @@ class RenderOptions:
     sampler: str = "multijitter"
     clamp_indirect: float = CLAMP_INDIRECT
     caustics: bool = True
-    light_sampling: str = "each_delta"
+    light_sampling: str = LIGHT_SAMPLING[0]
     #: Render each frame in passes until its estimated relative RMS error is this low (then
     #: ``spp`` is the most a frame may take); None: exactly ``spp`` samples.
     noise: float | None = None
