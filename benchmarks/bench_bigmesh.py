@@ -9,6 +9,8 @@ a scan of 20 000 triangles measured first in the same run:
 - ``preview``: the first ``GET /v1/assets/{id}/preview-mesh`` once the model is stored;
 - ``render``: a one-frame 256² 64-spp turntable of the file by ``arcball-render turntable``
   in a fresh process, its wall time and its peak resident memory (the whole process);
+- ``later frame``: each frame past the first of a five-frame turntable in the same way
+  (the five frames' wall time less the one frame's, over four);
 - ``job``: the same frame as a job of the service, from submission to its frame.
 
 Goals on the 2-core development machine, at 5 million triangles: the upload within the
@@ -47,13 +49,17 @@ class Steps:
     preview_s: float | str = "-"
     render_s: float | str = "-"
     render_rss_gib: float | str = "-"
+    later_frame_s: float | str = "-"
     job_s: float | str = "-"
 
 
-def render_in_a_process(path: Path, folder: Path, spp: int, size: int) -> tuple[float, float]:
+def render_in_a_process(
+    path: Path, folder: Path, spp: int, size: int, frames: int = 1
+) -> tuple[float, float]:
     """Wall seconds and peak resident GiB of ``arcball-render turntable`` on ``path``."""
     command = [
-        sys.executable, "-m", "service", "turntable", "--scene", str(path), "--frames", "1",
+        sys.executable, "-m", "service", "turntable", "--scene", str(path),
+        "--frames", str(frames),
         "--width", str(size), "--height", str(size), "--spp", str(spp), "-o", str(folder),
     ]  # fmt: skip
     began = time.perf_counter()
@@ -82,6 +88,8 @@ def measure(client: httpx.Client, triangles: int, folder: Path, spp: int, size: 
     answer = client.get(f"/v1/assets/{asset}/preview-mesh")
     steps.preview_s = time.perf_counter() - began if answer.is_success else f"{answer.status_code}"
     steps.render_s, steps.render_rss_gib = render_in_a_process(path, folder / "out", spp, size)
+    five, _ = render_in_a_process(path, folder / "out5", spp, size, frames=5)
+    steps.later_frame_s = (five - steps.render_s) / 4
     body = {
         "scene": f"asset:{asset}",
         "turntable": {"frames": 1},
@@ -127,7 +135,7 @@ def main() -> None:
             server.stop()
     base = rows[0]
     print(f"{'triangles':>11} {'file':>8} {'upload':>16} {'preview':>16} {'render':>16} "
-          f"{'peak RSS':>16} {'job':>16}")  # fmt: skip
+          f"{'peak RSS':>16} {'later frame':>16} {'job':>16}")  # fmt: skip
     for row in rows:
         print(
             f"{row.triangles:>11,} {row.file_mb:6.1f} MB"
@@ -135,6 +143,7 @@ def main() -> None:
             f" {cell(row.preview_s, base.preview_s, 's'):>16}"
             f" {cell(row.render_s, base.render_s, 's'):>16}"
             f" {cell(row.render_rss_gib, base.render_rss_gib, 'GiB'):>16}"
+            f" {cell(row.later_frame_s, base.later_frame_s, 's'):>16}"
             f" {cell(row.job_s, base.job_s, 's'):>16}"
         )
     print(f"goals at 5 million triangles: preview ≤ {GOALS['preview_s']} s, "

@@ -1,11 +1,13 @@
 """Samplers at equal sample counts: which leaves the least noise for the time it takes?
 
-For the knot and the globe, frame 2 of a turntable at ``--size``²: a ``--reference-spp``
-reference (multi-jittered, through ``--pixel-filter``, box by default), then each sampler at 25, 49 and 121 spp (squares of
-primes, which every sampler here takes as asked), three seeds each. Printed: relative RMSE,
-seconds a frame, and the efficiency against ``multijitter`` at the same count,
-``(error² × seconds)`` of multijitter over that of the sampler: above 1, the sampler reaches a
-given error sooner. Run: ``make bench`` or ``python -m benchmarks.bench_samplers``.
+For the knot and the globe, frames 0, 2 and 5 of a turntable at ``--size``²: a
+``--reference-spp`` reference for each (multi-jittered, through ``--pixel-filter``, box by
+default), then each sampler at 16, 64 and 256 spp (powers of two, which the Sobol samplers
+stratify best, and squares, which ``multijitter`` takes as asked; ``orthogonal`` takes the
+next square of a prime), three seeds on each frame. Printed: relative RMSE, seconds a frame,
+and the efficiency against ``multijitter`` at the same count, ``(error² × seconds)`` of
+multijitter over that of the sampler: above 1, the sampler reaches a given error sooner.
+Run: ``make bench`` or ``python -m benchmarks.bench_samplers``.
 """
 
 from __future__ import annotations
@@ -20,31 +22,33 @@ from pxr import Usd
 
 from benchmarks.machine import machine
 from service.motion import turntable_animation
-from service.render import SAMPLERS, FrameRenderer, RenderOptions
+from service.render import SAMPLERS, FrameRenderer, RenderOptions, samples_taken
 from service.usd import read_animation, resolve_scene, write_animation
 
-COUNTS = (25, 49, 121)
+COUNTS = (16, 64, 256)
 SEEDS = (1, 2, 3)
-FRAME = 2
+FRAMES = (0, 2, 5)
 
 
-def placed(stage: Usd.Stage, options: RenderOptions) -> FrameRenderer:
-    renderer = FrameRenderer(stage, options)
-    motion = read_animation(stage, [stage.GetStartTimeCode() + FRAME])
+def place(renderer: FrameRenderer, stage: Usd.Stage, frame: int) -> None:
+    motion = read_animation(stage, [stage.GetStartTimeCode() + frame])
     renderer.move({path: m[0] for path, m in motion.transforms.items()})
-    return renderer
 
 
-def measure(renderer: FrameRenderer, reference: np.ndarray) -> tuple[float, float]:
-    """Mean relative RMSE over the seeds, and seconds a frame (compiled first)."""
+def measure(
+    renderer: FrameRenderer, stage: Usd.Stage, references: dict[int, np.ndarray]
+) -> tuple[float, float]:
+    """Mean relative RMSE over the frames and seeds, and seconds a frame (compiled first)."""
     renderer.render(0)
     errors, seconds = [], 0.0
-    for seed in SEEDS:
-        began = time.perf_counter()
-        pixels = renderer.render(seed)[..., :3].astype(np.float64)
-        seconds += time.perf_counter() - began
-        errors.append(float(np.sqrt(np.mean((pixels - reference) ** 2)) / reference.mean()))
-    return float(np.mean(errors)), seconds / len(SEEDS)
+    for frame, reference in references.items():
+        place(renderer, stage, frame)
+        for seed in SEEDS:
+            began = time.perf_counter()
+            pixels = renderer.render(seed)[..., :3].astype(np.float64)
+            seconds += time.perf_counter() - began
+            errors.append(float(np.sqrt(np.mean((pixels - reference) ** 2)) / reference.mean()))
+    return float(np.mean(errors)), seconds / len(errors)
 
 
 def main() -> None:
@@ -52,7 +56,7 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--size", type=int, default=128)
-    parser.add_argument("--reference-spp", type=int, default=8192)
+    parser.add_argument("--reference-spp", type=int, default=4096)
     parser.add_argument("--scenes", default="knot,globe")
     parser.add_argument("--pixel-filter", default="box", choices=("box", "gaussian"))
     args = parser.parse_args()
@@ -64,23 +68,33 @@ def main() -> None:
             turntable_animation(frames=8), resolve_scene(scene), work / scene / "a.usda"
         ).path
         stage = Usd.Stage.Open(str(usd))
-        truth = placed(stage, RenderOptions(**size, spp=args.reference_spp)).render(99)
-        reference = truth[..., :3].astype(np.float64)
-        print(f"{scene}: frame {FRAME} at {args.size}², {args.reference_spp}-spp reference")
+        truth = FrameRenderer(stage, RenderOptions(**size, spp=args.reference_spp))
+        references = {}
+        for frame in FRAMES:
+            place(truth, stage, frame)
+            references[frame] = truth.render(99)[..., :3].astype(np.float64)
+        print(f"{scene}: frames {FRAMES} at {args.size}², {args.reference_spp}-spp references")
         print(
-            f"  {'spp':>4s} {'sampler':>12s} {'rel. RMSE':>9s} {'s/frame':>7s} {'efficiency':>10s}"
+            f"  {'spp':>4s} {'sampler':>12s} {'taken':>5s} {'rel. RMSE':>9s} {'s/frame':>7s} "
+            f"{'efficiency':>10s}"
         )
         for spp in COUNTS:
             results = {
                 sampler: measure(
-                    placed(stage, RenderOptions(**size, spp=spp, sampler=sampler)), reference
+                    FrameRenderer(stage, RenderOptions(**size, spp=spp, sampler=sampler)),
+                    stage,
+                    references,
                 )
                 for sampler in SAMPLERS
             }
             base_error, base_seconds = results["multijitter"]
             for sampler, (error, seconds) in results.items():
                 efficiency = base_error**2 * base_seconds / (error**2 * seconds)
-                print(f"  {spp:4d} {sampler:>12s} {error:9.4f} {seconds:7.3f} {efficiency:9.2f}×")
+                taken = samples_taken(spp, sampler)
+                print(
+                    f"  {spp:4d} {sampler:>12s} {taken:5d} {error:9.4f} {seconds:7.3f} "
+                    f"{efficiency:9.2f}×"
+                )
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from service.render import (
 from service.render.noise import pass_noise, relative_noise
 from service.render.output import read_png
 from service.render.presets import DEFAULT_PRESET, preset_settings
+from service.render.translate import sampler_dict
 from service.render.variant import probe_variant, select_variant
 from service.rotation import (
     angle_between,
@@ -32,7 +33,7 @@ from service.rotation import (
     quaternion_from_axis_angle,
     rotate_vectors,
 )
-from service.usd import resolve_scene, write_animation
+from service.usd import animated_prims, resolve_scene, write_animation
 from service.usd.geometry import mesh_arrays
 
 from .helpers import ROOT, cli, cli_process
@@ -134,6 +135,40 @@ def test_no_kernel_is_compiled_after_the_first_frame(tilted_turntable: Path) -> 
     assert all(k["cache_hit"] for k in kernels), [
         k.get("hash") for k in kernels if not k["cache_hit"]
     ]
+
+
+def still_at(stage: Usd.Stage, time_code: float) -> Usd.Stage:
+    """A copy of ``stage`` with every animated prim held still as it is at ``time_code``."""
+    copy = Usd.Stage.CreateInMemory()
+    copy.GetRootLayer().TransferContent(stage.Flatten())
+    for prim in animated_prims(copy):
+        xformable = UsdGeom.Xformable(prim)
+        local = xformable.GetLocalTransformation(Usd.TimeCode(time_code))
+        xformable.ClearXformOpOrder()
+        xformable.AddTransformOp().Set(local)
+    return copy
+
+
+def test_a_moved_frame_is_the_frame_of_its_pose_held_still(tilted_turntable: Path) -> None:
+    # Moving meshes are instances, moved by their transforms: the frame must be what the
+    # same pose renders with its triangles placed in world space.
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    options = RenderOptions(width=64, height=64, spp=16, max_depth=3, aovs=("instance",))
+    from service.usd import read_animation
+
+    moving = FrameRenderer(stage, options)
+    assert moving.translation.moving
+    code = stage.GetStartTimeCode() + 3
+    transforms = read_animation(stage, [code]).transforms
+    moving.move({path: m[0] for path, m in transforms.items()})
+    moved = moving.render(5)
+    still = FrameRenderer(still_at(stage, code), options)
+    assert not still.translation.moving
+    held = still.render(5)
+    assert not np.allclose(moved, FrameRenderer(stage, options).render(5), atol=0.05)
+    close = np.isclose(moved, held, atol=1e-3).all(axis=-1)
+    assert close.mean() > 0.99, close.mean()  # a ray may graze an edge either way
+    assert np.abs(moved - held).mean() < 1e-3
 
 
 def cube_model(path: Path) -> Path:
@@ -612,21 +647,27 @@ def test_samples_taken_is_what_mitsubas_samplers_take() -> None:
 
     select_variant()
     for sampler in SAMPLERS:
+        plugin = sampler_dict(mi, RenderOptions(sampler=sampler), [])
         for spp in [*range(1, 130), 1000, 4096]:
-            loaded = mi.load_dict({"type": sampler, "sample_count": spp})
+            loaded = mi.load_dict({**plugin, "sample_count": spp})
             assert samples_taken(spp, sampler) == loaded.sample_count(), (sampler, spp)
 
 
 def test_stratified_samples_are_closer_to_the_reference(knot_stage: Usd.Stage) -> None:
     reference = knot_frame(knot_stage, 1024, 99, integrator="path")
-    errors = {
-        sampler: np.mean(
-            [rmse(knot_frame(knot_stage, 25, s, sampler=sampler), reference) for s in (1, 2)]
-        )
+    frames = {
+        sampler: [knot_frame(knot_stage, 25, s, sampler=sampler) for s in (1, 2)]
         for sampler in SAMPLERS
     }
+    errors = {
+        sampler: np.mean([rmse(f, reference) for f in two]) for sampler, two in frames.items()
+    }
+    for sampler, two in frames.items():  # unbiased: the same mean as the reference's
+        assert np.mean(two) == pytest.approx(reference.mean(), rel=0.01), sampler
     assert errors["multijitter"] < 0.8 * errors["independent"], errors
     assert errors["orthogonal"] < 0.8 * errors["independent"], errors  # 25 = 5²: as many
+    assert errors["sobol"] < 0.8 * errors["independent"], errors
+    assert errors["zsobol"] < 0.8 * errors["independent"], errors
 
 
 def test_a_frame_records_the_samples_the_sampler_took(

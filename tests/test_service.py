@@ -281,7 +281,7 @@ def bad_requests() -> list[tuple[str, str, dict[str, Any], int, str]]:
         (
             "POST",
             "/v1/jobs",
-            {"json": {**job, "render": {"sampler": "sobol"}}},
+            {"json": {**job, "render": {"sampler": "halton"}}},
             422,
             "render.sampler",
         ),

@@ -42,7 +42,7 @@ class RenderSettings(TypedDict, total=False):
     aovs: list[Literal["depth", "normal", "albedo", "position", "instance", "object"]]
     denoise: bool
     integrator: Literal["clamped_path", "path"]
-    sampler: Literal["multijitter", "independent", "orthogonal"]
+    sampler: Literal["multijitter", "independent", "orthogonal", "sobol", "zsobol"]
     clamp_indirect: float
     caustics: bool
     noise: float | None

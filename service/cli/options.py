@@ -67,8 +67,10 @@ class RenderFlags:
         str,
         typer.Option(
             help="multijitter (stratified in each pixel; may round --spp up: 50 takes 56), "
-            "independent, or orthogonal (the least noise per second from 25 spp; takes p² "
-            "samples, p prime: 48 takes 49, 50 takes 121)."
+            "independent, orthogonal (stratified in every pair of dimensions; takes p² "
+            "samples, p prime: 48 takes 49, 50 takes 121), sobol (Owen-scrambled Sobol; any "
+            "count, powers of two best) or zsobol (sobol with neighbouring pixels stratified "
+            "together: blue noise)."
         ),
     ] = "multijitter"
     clamp_indirect: Annotated[

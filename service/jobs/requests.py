@@ -115,12 +115,14 @@ class RenderSettings(_Strict):
         "clamped_path",
         description="clamped_path: firefly control; path: Mitsuba's, unbiased (for references).",
     )
-    sampler: Literal["multijitter", "independent", "orthogonal"] = Field(
+    sampler: Literal["multijitter", "independent", "orthogonal", "sobol", "zsobol"] = Field(
         "multijitter",
         description="multijitter: stratified within each pixel (less noise at equal spp, which "
         "it may round up: 50 takes 56); independent: uniform random samples; orthogonal: "
-        "stratified in every pair of dimensions, the least noise per second at 25 spp and "
-        "more, taking p² samples for a prime p (48 takes 49, 50 takes 121).",
+        "stratified in every pair of dimensions, taking p² samples for a prime p (48 takes "
+        "49, 50 takes 121); sobol: Owen-scrambled Sobol, any count as asked (powers of two "
+        "stratify best); zsobol: the same, neighbouring pixels' samples stratified together "
+        "(the noise left is blue: finer grained).",
     )
     clamp_indirect: JsonFloat = Field(
         CLAMP_INDIRECT,

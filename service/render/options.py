@@ -42,7 +42,7 @@ CLAMP_INDIRECT = 30.0
 #: stratified in every pair of dimensions; ``p²`` of them for a prime ``p``, and each costs
 #: more: for one frame's samples, not for a noise target's passes of 4; see
 #: ``benchmarks/bench_samplers.py``).
-SAMPLERS = ("multijitter", "independent", "orthogonal")
+SAMPLERS = ("multijitter", "independent", "orthogonal", "sobol", "zsobol")
 #: AOV name → the channel names compositors expect.
 AOVS: dict[str, tuple[str, ...]] = {
     "depth": ("Z",),

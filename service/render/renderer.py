@@ -1,7 +1,8 @@
 """A USD stage translated once into Mitsuba and rendered at any of its time codes.
 
-Per frame only the vertex buffers of moving meshes change (``mi.traverse`` +
-``params.update()``) and the seed is opaque, so after frame 1 every kernel is a cache hit.
+Per frame only the transforms of moving meshes (Mitsuba instances) change (``mi.traverse``
++ ``params.update()``), and they and the seed are opaque, so after frame 1 every kernel is a
+cache hit.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from .objects import SurfaceIds
 from .options import RenderOptions
 from .passes import Rendered, adaptive_frame
 from .sensor import principal_point
-from .translate import Translation, translate_stage
+from .translate import MovingMesh, Translation, translate_stage
 from .variant import DEFAULT_VARIANT, select_variant
 
 __all__ = ["FrameRenderer"]
@@ -48,11 +49,6 @@ class FrameRenderer:
         self.options = options
         self.translation: Translation = translate_stage(stage, options)
         self.params = mi.traverse(self.translation.scene)
-        self._float = (
-            type(self.params[f"{self.translation.moving[0].key}.vertex_positions"])
-            if self.translation.moving
-            else None
-        )
         #: Instance ids and the model's box, for the surface pass.
         self.ids = SurfaceIds(stage, self.translation.scene, self.translation.shape_prims)
         camera = self.translation.camera
@@ -122,17 +118,29 @@ class FrameRenderer:
             self._place_camera(transforms[camera.prim_path])
         if not self.translation.moving:
             return
-        assert self._float is not None
+        import drjit as dr
+
         for mesh in self.translation.moving:
             matrix = transforms[mesh.prim_path]
-            self.params[f"{mesh.key}.vertex_positions"] = self._float(
-                transform_points(matrix, mesh.points).astype(np.float32).ravel()
-            )
-            if mesh.normals is not None:
-                self.params[f"{mesh.key}.vertex_normals"] = self._float(
-                    transform_normals(matrix, mesh.normals).astype(np.float32).ravel()
-                )
+            if mesh.points is not None:  # not an instance: see MovingMesh
+                self._move_vertices(mesh, matrix)
+                continue
+            to_world = self.mi.Transform4f(matrix.tolist())
+            dr.make_opaque(to_world)  # a literal would be compiled into the kernels
+            self.params[f"{mesh.key}.to_world"] = to_world
         self.params.update()
+
+    def _move_vertices(self, mesh: MovingMesh, matrix: Array) -> None:
+        assert mesh.points is not None
+        key = f"{mesh.key}.vertex_positions"
+        self.params[key] = type(self.params[key])(
+            transform_points(matrix, mesh.points).astype(np.float32).ravel()
+        )
+        if mesh.normals is not None:
+            key = f"{mesh.key}.vertex_normals"
+            self.params[key] = type(self.params[key])(
+                transform_normals(matrix, mesh.normals).astype(np.float32).ravel()
+            )
 
     def render(self, index: int) -> Image:
         """Render ``spp`` samples (as the sampler takes them) with frame ``index``'s seed;

@@ -32,6 +32,7 @@ from .integrators import CLAMPED_PATH, register_integrators
 from .lights import SUPPORTED_LIGHTS, light_changes, light_dict, light_update, rgb
 from .options import RENDERED_AOVS, RenderOptions
 from .sensor import sensor, surface_pass
+from .sobol import OWEN_SOBOL, register_samplers
 
 __all__ = [
     "MovingMesh",
@@ -44,12 +45,13 @@ __all__ = [
 
 @dataclass(frozen=True)
 class MovingMesh:
-    """A mesh whose world transform changes: its key in the scene and its local geometry."""
+    """A mesh whose world transform changes: its key in the scene, its prim and, where it
+    is not an instance (the scalar variant), its local geometry to move vertex by vertex."""
 
     key: str
     prim_path: str
-    points: Array
-    normals: Array | None
+    points: Array | None = None
+    normals: Array | None = None
 
 
 @dataclass
@@ -174,6 +176,24 @@ def integrator_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[
     }
 
 
+def sampler_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
+    """The Mitsuba sampler ``options`` ask for, as a dictionary; what it cannot give is said
+    in ``report``."""
+    if options.sampler not in ("sobol", "zsobol"):
+        return {"type": options.sampler}
+    if str(mi.variant()).startswith("scalar"):
+        # It is written over Dr.Jit arrays, which the scalar variant does not have.
+        report.append("the sobol sampler needs an LLVM variant: rendered with multijitter")
+        return {"type": "multijitter"}
+    register_samplers()
+    return {
+        "type": OWEN_SOBOL,
+        "width": options.width,
+        "height": options.height,
+        "blue_noise": options.sampler == "zsobol",
+    }
+
+
 def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
     """A pass of its own for the AOVs: primary hits only, a fraction of the path tracer's cost
     (nesting the path tracer inside Mitsuba's ``aov`` integrator makes it ~2.3× slower)."""
@@ -181,6 +201,27 @@ def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
         return None
     aovs = ",".join(f"{name}:{RENDERED_AOVS[name][0]}" for name in options.render_aovs)
     return mi.load_dict({"type": "aov", "aovs": aovs})
+
+
+def _shapes(
+    mi: Any, key: str, arrays: MeshArrays, bsdf: Any, to_world: Array | None
+) -> dict[str, Any]:
+    """The scene's entries for a mesh. A moving mesh is an instance of a group holding its
+    local triangles (the scene must hold the group too): a frame moves it by its transform,
+    no vertex moves and only the scene's top-level acceleration structure is built again (a
+    5-million-triangle scan's turntable frame took 4.2 s when its vertices moved, against
+    1.0 s for one frame alone)."""
+    if to_world is None:
+        return {key: _make_mesh(mi, key, arrays, bsdf)}
+    group = mi.load_dict(
+        {"type": "shapegroup", "mesh": _make_mesh(mi, f"{key}_local", arrays, bsdf)}
+    )
+    instance = {
+        "type": "instance",
+        "shapegroup": group,
+        "to_world": mi.ScalarTransform4f(to_world.tolist()),
+    }
+    return {f"{key}_group": group, key: instance}
 
 
 def _make_mesh(mi: Any, key: str, arrays: MeshArrays, bsdf: Any) -> Any:
@@ -210,8 +251,9 @@ def _make_mesh(mi: Any, key: str, arrays: MeshArrays, bsdf: Any) -> Any:
 class _Contents:
     """What a stage holds for the renderer, read before any Mitsuba shape is made."""
 
-    #: Each mesh's key → its world-space triangles and its BSDF.
-    meshes: dict[str, tuple[MeshArrays, Any]]
+    #: Each mesh's key → its triangles, its BSDF and, for a moving mesh, its local-to-world
+    #: matrix (its triangles are then local; the others' are in world space).
+    meshes: dict[str, tuple[MeshArrays, Any, Array | None]]
     shape_prims: dict[str, str]
     moving: list[MovingMesh]
     lights: dict[str, Any]
@@ -226,8 +268,12 @@ def _read(mi: Any, stage: Usd.Stage, time_code: float | None) -> _Contents:
     start = Usd.TimeCode(stage.GetStartTimeCode() if time_code is None else time_code)
     cache = UsdGeom.XformCache(start)
     moving_paths = {str(p.GetPath()) for p in animated_prims(stage)}
+    # Mitsuba's scalar variant crashes tracing an instance with hidden emitters (3.9.1): there
+    # a moving mesh's vertices are moved instead.
+    instanced = not str(mi.variant()).startswith("scalar")
     materials = _Materials(mi, report)
-    meshes: dict[str, tuple[MeshArrays, Any]] = {}
+    meshes: dict[str, tuple[MeshArrays, Any, Array | None]] = {}
+    world_geometry: list[Array] = []
     shape_prims: dict[str, str] = {}
     moving: list[MovingMesh] = []
     lights: dict[str, Any] = {}
@@ -263,18 +309,19 @@ def _read(mi: Any, stage: Usd.Stage, time_code: float | None) -> _Contents:
             continue
         key = f"shape_{len(meshes):03d}"
         world = usd_matrix(cache.GetLocalToWorldTransform(prim))
-        placed = MeshArrays(
-            transform_points(world, arrays.points),
-            arrays.faces,
-            None if arrays.normals is None else transform_normals(world, arrays.normals),
-            arrays.st,
-        )
-        meshes[key] = (placed, materials.bsdf(prim))
+        world_geometry.append(transform_points(world, arrays.points))
+        moves = str(prim.GetPath()) in moving_paths
+        if moves and instanced:
+            meshes[key] = (arrays, materials.bsdf(prim), world)
+            moving.append(MovingMesh(key, str(prim.GetPath())))
+        else:
+            normals = None if arrays.normals is None else transform_normals(world, arrays.normals)
+            placed = MeshArrays(world_geometry[-1], arrays.faces, normals, arrays.st)
+            meshes[key] = (placed, materials.bsdf(prim), None)
+            if moves:
+                moving.append(MovingMesh(key, str(prim.GetPath()), arrays.points, arrays.normals))
         shape_prims[key] = str(prim.GetPath())
         triangles += len(arrays.faces)
-        if str(prim.GetPath()) in moving_paths:
-            moving.append(MovingMesh(key, str(prim.GetPath()), arrays.points, arrays.normals))
-    world_geometry = [placed.points for placed, _ in meshes.values()]
     camera = scene_camera(stage, cache, world_geometry, report)
     if not lights:
         lights["light_default"] = {"type": "constant", "radiance": rgb(np.full(3, 0.5))}
@@ -297,14 +344,21 @@ def translate_stage(
     import mitsuba as mi
 
     contents = _read(mi, stage, time_code)
-    shapes = {key: _make_mesh(mi, key, *mesh) for key, mesh in contents.meshes.items()}
+    shapes = {
+        name: shape
+        for key, mesh in contents.meshes.items()
+        for name, shape in _shapes(mi, key, *mesh).items()
+    }
     contents.meshes.clear()  # Mitsuba holds its own copies
     report = contents.report
     scene = mi.load_dict(
         {
             "type": "scene",
             "integrator": integrator_dict(mi, options, report),
-            "sensor": sensor(mi, contents.camera, options),
+            "sensor": {
+                **sensor(mi, contents.camera, options),
+                "sampler": sampler_dict(mi, options, report),
+            },
             **shapes,
             **contents.lights,
         }
