@@ -6,7 +6,9 @@ default), then each sampler at 16, 64 and 256 spp (powers of two, which the Sobo
 stratify best, and squares, which ``multijitter`` takes as asked; ``orthogonal`` takes the
 next square of a prime), three seeds on each frame. Printed: relative RMSE, seconds a frame,
 and the efficiency against ``multijitter`` at the same count, ``(error² × seconds)`` of
-multijitter over that of the sampler: above 1, the sampler reaches a given error sooner.
+multijitter over that of the sampler: above 1, the sampler reaches a given error sooner;
+and the error of 4 × 4 pixel means over the pixels' own, which white noise leaves at ¼ and
+blue noise (error that neighbouring pixels cancel) below it.
 Run: ``make bench`` or ``python -m benchmarks.bench_samplers``.
 """
 
@@ -28,6 +30,8 @@ from service.usd import read_animation, resolve_scene, write_animation
 COUNTS = (16, 64, 256)
 SEEDS = (1, 2, 3)
 FRAMES = (0, 2, 5)
+#: The side of the pixel blocks whose mean error tells blue noise from white.
+BLOCK = 4
 
 
 def place(renderer: FrameRenderer, stage: Usd.Stage, frame: int) -> None:
@@ -35,20 +39,32 @@ def place(renderer: FrameRenderer, stage: Usd.Stage, frame: int) -> None:
     renderer.move({path: m[0] for path, m in motion.transforms.items()})
 
 
+def relative_rmse(frame: np.ndarray, reference: np.ndarray, block: int = 1) -> float:
+    """The RMS difference over the reference's mean, of ``block`` × ``block`` pixel means."""
+    h, w = (n - n % block for n in frame.shape[:2])
+
+    def means(image: np.ndarray) -> np.ndarray:
+        return image[:h, :w].reshape(h // block, block, w // block, block, -1).mean(axis=(1, 3))
+
+    return float(np.sqrt(np.mean((means(frame) - means(reference)) ** 2)) / reference.mean())
+
+
 def measure(
     renderer: FrameRenderer, stage: Usd.Stage, references: dict[int, np.ndarray]
-) -> tuple[float, float]:
-    """Mean relative RMSE over the frames and seeds, and seconds a frame (compiled first)."""
+) -> tuple[float, float, float]:
+    """Mean relative RMSE over the frames and seeds, seconds a frame (compiled first), and
+    the error of BLOCK × BLOCK pixel means over the pixels' (white noise: 1 / BLOCK)."""
     renderer.render(0)
-    errors, seconds = [], 0.0
+    errors, blocks, seconds = [], [], 0.0
     for frame, reference in references.items():
         place(renderer, stage, frame)
         for seed in SEEDS:
             began = time.perf_counter()
             pixels = renderer.render(seed)[..., :3].astype(np.float64)
             seconds += time.perf_counter() - began
-            errors.append(float(np.sqrt(np.mean((pixels - reference) ** 2)) / reference.mean()))
-    return float(np.mean(errors)), seconds / len(errors)
+            errors.append(relative_rmse(pixels, reference))
+            blocks.append(relative_rmse(pixels, reference, BLOCK) / errors[-1])
+    return float(np.mean(errors)), seconds / len(errors), float(np.mean(blocks))
 
 
 def main() -> None:
@@ -76,7 +92,7 @@ def main() -> None:
         print(f"{scene}: frames {FRAMES} at {args.size}², {args.reference_spp}-spp references")
         print(
             f"  {'spp':>4s} {'sampler':>12s} {'taken':>5s} {'rel. RMSE':>9s} {'s/frame':>7s} "
-            f"{'efficiency':>10s}"
+            f"{'efficiency':>10s} {f'{BLOCK}×{BLOCK} blocks':>11s}"
         )
         for spp in COUNTS:
             results = {
@@ -87,13 +103,13 @@ def main() -> None:
                 )
                 for sampler in SAMPLERS
             }
-            base_error, base_seconds = results["multijitter"]
-            for sampler, (error, seconds) in results.items():
+            base_error, base_seconds, _ = results["multijitter"]
+            for sampler, (error, seconds, block) in results.items():
                 efficiency = base_error**2 * base_seconds / (error**2 * seconds)
                 taken = samples_taken(spp, sampler)
                 print(
                     f"  {spp:4d} {sampler:>12s} {taken:5d} {error:9.4f} {seconds:7.3f} "
-                    f"{efficiency:9.2f}×"
+                    f"{efficiency:9.2f}× {block:11.3f}"
                 )
 
 
