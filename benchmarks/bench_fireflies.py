@@ -35,8 +35,8 @@ from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
 from service.render.integrators import SPLIT_PARTS
 from service.render.layers import denoised_rgb
+from service.render.plugins import integrator_dict
 from service.render.presets import PRESETS
-from service.render.translate import integrator_dict
 from service.usd import resolve_scene, write_animation
 
 VARIANTS: dict[str, dict[str, Any]] = {

@@ -24,8 +24,8 @@ from service.render import (
 )
 from service.render.noise import pass_noise, relative_noise
 from service.render.output import read_png
+from service.render.plugins import sampler_dict
 from service.render.presets import DEFAULT_PRESET, preset_settings
-from service.render.translate import sampler_dict
 from service.render.variant import probe_variant, select_variant
 from service.rotation import (
     angle_between,

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from service.render.options import RenderOptions
-from service.render.translate import sampler_dict
+from service.render.plugins import sampler_dict
 from service.render.variant import select_variant
 
 

@@ -3,8 +3,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import NDArray
 from pxr import Usd, UsdGeom
@@ -29,20 +27,23 @@ class SurfaceIds:
     Parameters
     ----------
     stage : Usd.Stage
-    scene : mitsuba.Scene
-        The translation's scene: the order of its shapes is what Mitsuba's ``shape_index``
-        counts (from 1; 0 is none).
+    shape_indices : dict
+        Each mesh's key → what Mitsuba's ``shape_index`` AOV reads where it is hit (0 is
+        none): :attr:`~service.render.translate.Translation.shape_indices`.
     shape_prims : dict
         Each mesh's key in ``scene`` → its prim path.
     """
 
-    def __init__(self, stage: Usd.Stage, scene: Any, shape_prims: dict[str, str]) -> None:
+    def __init__(
+        self, stage: Usd.Stage, shape_indices: dict[str, int], shape_prims: dict[str, str]
+    ) -> None:
         paths = sorted(set(shape_prims.values()))
         #: id → prim path.
         self.instances = {number: path for number, path in enumerate(paths, start=1)}
         number_of = {path: number for number, path in self.instances.items()}
-        keys = [shape.id() for shape in scene.shapes()]
-        self._by_shape = np.array([0] + [number_of.get(shape_prims.get(k, ""), 0) for k in keys])
+        self._by_shape = np.zeros(max(shape_indices.values(), default=0) + 1, dtype=np.int64)
+        for key, index in shape_indices.items():
+            self._by_shape[index] = number_of.get(shape_prims.get(key, ""), 0)
         prim = stage.GetPrimAtPath(OBJECT_PRIM)
         root = prim if prim else stage.GetPseudoRoot()
         inside = (OBJECT_PRIM + "/",) if prim else ("/",)

@@ -50,7 +50,7 @@ class FrameRenderer:
         self.translation: Translation = translate_stage(stage, options)
         self.params = mi.traverse(self.translation.scene)
         #: Instance ids and the model's box, for the surface pass.
-        self.ids = SurfaceIds(stage, self.translation.scene, self.translation.shape_prims)
+        self.ids = SurfaceIds(stage, self.translation.shape_indices, self.translation.shape_prims)
         camera = self.translation.camera
         surface = self.translation.surface_sensor
         self._surface_params = None if surface is None else mi.traverse(surface)

@@ -28,16 +28,14 @@ from ..usd.geometry import (
     transform_points,
     usd_matrix,
 )
-from .integrators import CLAMPED_PATH, register_integrators
 from .lights import SUPPORTED_LIGHTS, light_changes, light_dict, light_update, rgb
-from .options import RENDERED_AOVS, RenderOptions
+from .options import RenderOptions
+from .plugins import aov_integrator, integrator_dict, sampler_dict
 from .sensor import sensor, surface_pass
-from .sobol import OWEN_SOBOL, register_samplers
 
 __all__ = [
     "MovingMesh",
     "Translation",
-    "integrator_dict",
     "translate_stage",
     "translation_report",
 ]
@@ -70,6 +68,8 @@ class Translation:
     surface_integrator: Any = None
     #: Each mesh's key in the scene → the prim it came from.
     shape_prims: dict[str, str] = field(default_factory=dict)
+    #: Each mesh's key → the value of Mitsuba's ``shape_index`` AOV where it is hit.
+    shape_indices: dict[str, int] = field(default_factory=dict)
     #: The distant and dome lights that change per frame: key → prim path.
     moving_lights: dict[str, str] = field(default_factory=dict)
 
@@ -156,72 +156,43 @@ class _Materials:
         return bool(np.any(np.asarray(value, dtype=float) != 0.0))
 
 
-def integrator_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
-    """The Mitsuba integrator ``options`` ask for, as a dictionary; what it cannot give
-    is said in ``report``."""
-    common = {"max_depth": options.max_depth, "hide_emitters": not options.background}
-    if options.integrator == "path":
-        return {"type": "path", **common}
-    if str(mi.variant()).startswith("scalar"):
-        # Its masked updates need vectorised types; the scalar fallback renders unclamped.
-        report.append("clamped_path needs an LLVM variant: rendered with path (no clamping)")
-        return {"type": "path", **common}
-    register_integrators()
-    return {
-        "type": CLAMPED_PATH,
-        **common,
-        "clamp_indirect": options.clamp_indirect,
-        "caustics": options.caustics,
-        "lights": options.light_sampling,
-    }
-
-
-def sampler_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[str, Any]:
-    """The Mitsuba sampler ``options`` ask for, as a dictionary; what it cannot give is said
-    in ``report``."""
-    if options.sampler not in ("sobol", "zsobol"):
-        return {"type": options.sampler}
-    if str(mi.variant()).startswith("scalar"):
-        # It is written over Dr.Jit arrays, which the scalar variant does not have.
-        report.append("the sobol sampler needs an LLVM variant: rendered with multijitter")
-        return {"type": "multijitter"}
-    register_samplers()
-    return {
-        "type": OWEN_SOBOL,
-        "width": options.width,
-        "height": options.height,
-        "blue_noise": options.sampler == "zsobol",
-    }
-
-
-def _aov_integrator(mi: Any, options: RenderOptions) -> Any:
-    """A pass of its own for the AOVs: primary hits only, a fraction of the path tracer's cost
-    (nesting the path tracer inside Mitsuba's ``aov`` integrator makes it ~2.3× slower)."""
-    if not options.render_aovs:
-        return None
-    aovs = ",".join(f"{name}:{RENDERED_AOVS[name][0]}" for name in options.render_aovs)
-    return mi.load_dict({"type": "aov", "aovs": aovs})
-
-
 def _shapes(
     mi: Any, key: str, arrays: MeshArrays, bsdf: Any, to_world: Array | None
-) -> dict[str, Any]:
-    """The scene's entries for a mesh. A moving mesh is an instance of a group holding its
-    local triangles (the scene must hold the group too): a frame moves it by its transform,
-    no vertex moves and only the scene's top-level acceleration structure is built again (a
-    5-million-triangle scan's turntable frame took 4.2 s when its vertices moved, against
-    1.0 s for one frame alone)."""
+) -> tuple[dict[str, Any], Any]:
+    """The scene's entries for a mesh, and the Mitsuba shape a ray that hits it reports.
+
+    A moving mesh is an instance of a group holding its local triangles (the scene must hold
+    the group too): a frame moves it by its transform, no vertex moves and only the scene's
+    top-level acceleration structure is built again (a 5-million-triangle scan's turntable
+    frame took 4.2 s when its vertices moved, against 1.0 s for one frame alone). A ray that
+    hits it reports the mesh inside.
+    """
     if to_world is None:
-        return {key: _make_mesh(mi, key, arrays, bsdf)}
-    group = mi.load_dict(
-        {"type": "shapegroup", "mesh": _make_mesh(mi, f"{key}_local", arrays, bsdf)}
-    )
+        mesh = _make_mesh(mi, key, arrays, bsdf)
+        return {key: mesh}, mesh
+    mesh = _make_mesh(mi, f"{key}_local", arrays, bsdf)
+    group = mi.load_dict({"type": "shapegroup", "mesh": mesh})
     instance = {
         "type": "instance",
         "shapegroup": group,
         "to_world": mi.ScalarTransform4f(to_world.tolist()),
     }
-    return {f"{key}_group": group, key: instance}
+    return {f"{key}_group": group, key: instance}, mesh
+
+
+def _shape_indices(mi: Any, scene: Any, hit: dict[str, Any]) -> dict[str, int]:
+    """Each mesh's key → the value Mitsuba's ``shape_index`` AOV takes where it is hit: in
+    the vectorised variants the registry index of the shape hit (``hit``), in the scalar one
+    the place of the scene's shape in its list, from 1."""
+    if str(mi.variant()).startswith("scalar"):
+        return {shape.id(): number for number, shape in enumerate(scene.shapes(), start=1)}
+    import drjit
+
+    dr: Any = drjit  # its stubs cannot follow the variant's types
+    return {
+        key: int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0])
+        for key, shape in hit.items()
+    }
 
 
 def _make_mesh(mi: Any, key: str, arrays: MeshArrays, bsdf: Any) -> Any:
@@ -344,11 +315,11 @@ def translate_stage(
     import mitsuba as mi
 
     contents = _read(mi, stage, time_code)
-    shapes = {
-        name: shape
-        for key, mesh in contents.meshes.items()
-        for name, shape in _shapes(mi, key, *mesh).items()
-    }
+    shapes: dict[str, Any] = {}
+    hit: dict[str, Any] = {}
+    for key, mesh in contents.meshes.items():
+        entries, hit[key] = _shapes(mi, key, *mesh)
+        shapes.update(entries)
     contents.meshes.clear()  # Mitsuba holds its own copies
     report = contents.report
     scene = mi.load_dict(
@@ -366,7 +337,7 @@ def translate_stage(
     surface_sensor, surface_integrator = surface_pass(mi, contents.camera, options)
     return Translation(
         scene=scene,
-        aov_integrator=_aov_integrator(mi, options),
+        aov_integrator=aov_integrator(mi, options),
         moving=contents.moving,
         camera=contents.camera,
         report=report,
@@ -374,6 +345,7 @@ def translate_stage(
         surface_sensor=surface_sensor,
         surface_integrator=surface_integrator,
         shape_prims=contents.shape_prims,
+        shape_indices=_shape_indices(mi, scene, hit),
         moving_lights=contents.moving_lights,
     )
 
