@@ -70,7 +70,7 @@ class RenderFlags:
             "independent, orthogonal (stratified in every pair of dimensions; takes p² "
             "samples, p prime: 48 takes 49, 50 takes 121), sobol (Owen-scrambled Sobol; any "
             "count, powers of two best) or zsobol (sobol with neighbouring pixels stratified "
-            "together: blue noise)."
+            "together)."
         ),
     ] = "multijitter"
     clamp_indirect: Annotated[

@@ -122,7 +122,7 @@ class RenderSettings(_Strict):
         "stratified in every pair of dimensions, taking p² samples for a prime p (48 takes "
         "49, 50 takes 121); sobol: Owen-scrambled Sobol, any count as asked (powers of two "
         "stratify best); zsobol: the same, neighbouring pixels' samples stratified together "
-        "(the noise left is blue: finer grained).",
+        "(meant for blue noise, which the bench does not find in path-traced frames).",
     )
     clamp_indirect: JsonFloat = Field(
         CLAMP_INDIRECT,

@@ -36,6 +36,7 @@ import drjit
 import mitsuba
 
 from .options import CLAMP_INDIRECT
+from .variant import register_plugin
 
 __all__ = ["CLAMPED_PATH", "SPLIT_PARTS", "register_integrators"]
 
@@ -57,17 +58,10 @@ SPLIT_LIGHTS = ("delta", "area", "environment")
 #: The AOVs of ``split = True``, each an RGB triple named ``path.light``.
 SPLIT_PARTS = tuple(f"{path}.{light}" for path in SPLIT_PATHS for light in SPLIT_LIGHTS)
 
-_registered: set[str] = set()
-
 
 def register_integrators() -> None:
     """Register :class:`ClampedPath` with Mitsuba for the variant now set (once per variant)."""
-    variant = str(mi.variant())
-    if variant in _registered:
-        return
-    integrator = _clamped_path_class()
-    mi.register_integrator(CLAMPED_PATH, lambda props: integrator(props))
-    _registered.add(variant)
+    register_plugin(CLAMPED_PATH, mi.register_integrator, _clamped_path_class)
 
 
 def mis_weight(pdf_a: Any, pdf_b: Any) -> Any:

@@ -31,7 +31,7 @@ class SurfaceIds:
         Each mesh's key → what Mitsuba's ``shape_index`` AOV reads where it is hit (0 is
         none): :attr:`~service.render.translate.Translation.shape_indices`.
     shape_prims : dict
-        Each mesh's key in ``scene`` → its prim path.
+        Each mesh's key → its prim path.
     """
 
     def __init__(

@@ -40,8 +40,9 @@ CLAMP_INDIRECT = 30.0
 #: pixel; on the knot at 64 spp it has a third of ``independent``'s RMSE in the same time),
 #: ``independent`` (uniform random samples) or ``orthogonal`` (orthogonal-array samples,
 #: stratified in every pair of dimensions; ``p²`` of them for a prime ``p``, and each costs
-#: more: for one frame's samples, not for a noise target's passes of 4; see
-#: ``benchmarks/bench_samplers.py``).
+#: more: for one frame's samples, not for a noise target's passes of 4), ``sobol`` and
+#: ``zsobol`` (Owen-scrambled Sobol, :mod:`service.render.sobol`: as little noise as
+#: ``multijitter`` in the same time, for any count); see ``benchmarks/bench_samplers.py``.
 SAMPLERS = ("multijitter", "independent", "orthogonal", "sobol", "zsobol")
 #: AOV name → the channel names compositors expect.
 AOVS: dict[str, tuple[str, ...]] = {

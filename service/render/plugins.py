@@ -8,6 +8,7 @@ from typing import Any
 from .integrators import CLAMPED_PATH, register_integrators
 from .options import RENDERED_AOVS, RenderOptions
 from .sobol import OWEN_SOBOL, register_samplers
+from .variant import is_scalar
 
 __all__ = ["aov_integrator", "integrator_dict", "sampler_dict"]
 
@@ -18,7 +19,7 @@ def integrator_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[
     common = {"max_depth": options.max_depth, "hide_emitters": not options.background}
     if options.integrator == "path":
         return {"type": "path", **common}
-    if str(mi.variant()).startswith("scalar"):
+    if is_scalar(mi):
         # Its masked updates need vectorised types; the scalar fallback renders unclamped.
         report.append("clamped_path needs an LLVM variant: rendered with path (no clamping)")
         return {"type": "path", **common}
@@ -37,9 +38,9 @@ def sampler_dict(mi: Any, options: RenderOptions, report: list[str]) -> dict[str
     in ``report``."""
     if options.sampler not in ("sobol", "zsobol"):
         return {"type": options.sampler}
-    if str(mi.variant()).startswith("scalar"):
+    if is_scalar(mi):
         # It is written over Dr.Jit arrays, which the scalar variant does not have.
-        report.append("the sobol sampler needs an LLVM variant: rendered with multijitter")
+        report.append(f"{options.sampler} needs an LLVM variant: rendered with multijitter")
         return {"type": "multijitter"}
     register_samplers()
     return {

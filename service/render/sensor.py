@@ -23,14 +23,18 @@ def surface_pass(mi: Any, camera: CameraSetup, options: RenderOptions) -> tuple[
     without jitter) into a box-filtered film: every pixel holds the surface its centre sees."""
     if not options.surface_aovs:
         return None, None
-    centred = sensor(mi, camera, options)
+    centred = sensor(
+        mi, camera, options, {"type": "stratified", "jitter": False, "sample_count": 1}
+    )
     centred["film"]["rfilter"] = {"type": "box"}
-    centred["sampler"] = {"type": "stratified", "jitter": False, "sample_count": 1}
     return mi.load_dict(centred), mi.load_dict({"type": "aov", "aovs": SURFACE_CHANNELS})
 
 
-def sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, Any]:
-    """Mitsuba's perspective sensor for the USD camera, its film and sampler as asked."""
+def sensor(
+    mi: Any, camera: CameraSetup, options: RenderOptions, sampler: dict[str, Any]
+) -> dict[str, Any]:
+    """Mitsuba's perspective sensor for the USD camera, its film as asked, and ``sampler``
+    (:func:`~service.render.plugins.sampler_dict`'s, or the surface pass's own)."""
     m = camera.to_world
     origin = m[:3, 3]
     forward = m[:3, :3] @ np.array([0.0, 0.0, -1.0])
@@ -53,7 +57,7 @@ def sensor(mi: Any, camera: CameraSetup, options: RenderOptions) -> dict[str, An
             origin=origin.tolist(), target=(origin + forward).tolist(), up=up.tolist()
         ),
         "film": film,
-        "sampler": {"type": options.sampler},
+        "sampler": sampler,
     }
 
 

@@ -5,15 +5,22 @@ Each draw, one or two dimensions, takes the first two dimensions of the Sobol se
 way ``2^m`` boxes of equal area can), Owen-scrambled by hashing, as in Burley's *Practical
 Hash-based Owen Scrambling* (JCGT 2020) and pbrt-v4's ``PaddedSobolSampler``:
 
-- each pixel and each draw shuffle the sample index by a random permutation of its ``k`` bits
-  (``2^k ≥ spp``), so that draws are not correlated with each other (padding);
+- each pixel and each draw put the pixel's samples in a random order of their own (Kensler's
+  permutation, as Mitsuba's ``multijitter`` uses), so that draws are not correlated with
+  each other (padding);
 - each coordinate's bits are then flipped, each depending on the bits above it (a nested
   uniform scramble): the points keep their stratification, and each is uniform.
+
+With ``blue_noise`` (``zsobol``), pixels are ordered along a Z curve and each aligned tile of
+pixels takes one block of the sequence, its place within the block scrambled per draw, as
+pbrt-v4's ``ZSobolSampler`` does: the samples of each aligned 2×2, 4×4 … block of pixels are
+stratified together.
 
 Mitsuba ships no such sampler (its ``ldsampler`` scrambles a (0,2)-sequence by XOR, and
 ``multijitter`` needs a square count). Any count is taken as asked; powers of two stratify
 best. The dimension drawn is a Dr.Jit variable, so a sampler used inside a symbolic loop
-draws new dimensions at every iteration.
+draws new dimensions at every iteration. ``benchmarks/bench_samplers.py`` measures both
+against Mitsuba's samplers.
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ from typing import Any
 
 import drjit
 import mitsuba
+
+from .variant import register_plugin
 
 __all__ = ["OWEN_SOBOL", "owen_scramble", "register_samplers", "sobol_pair"]
 
@@ -37,17 +46,10 @@ GOLDEN = 0x9E3779B9
 #: 2⁻²⁴: a float from the top 24 bits stays below 1.
 TOP_24 = 1.0 / (1 << 24)
 
-_registered: set[str] = set()
-
 
 def register_samplers() -> None:
     """Register the sampler with Mitsuba for the variant now set (once per variant)."""
-    variant = str(mi.variant())
-    if variant in _registered:
-        return
-    sampler = _owen_sobol_class()
-    mi.register_sampler(OWEN_SOBOL, lambda props: sampler(props))
-    _registered.add(variant)
+    register_plugin(OWEN_SOBOL, mi.register_sampler, _owen_sobol_class)
 
 
 def mix(x: Any) -> Any:

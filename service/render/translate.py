@@ -32,6 +32,7 @@ from .lights import SUPPORTED_LIGHTS, light_changes, light_dict, light_update, r
 from .options import RenderOptions
 from .plugins import aov_integrator, integrator_dict, sampler_dict
 from .sensor import sensor, surface_pass
+from .variant import is_scalar
 
 __all__ = [
     "MovingMesh",
@@ -163,9 +164,9 @@ def _shapes(
 
     A moving mesh is an instance of a group holding its local triangles (the scene must hold
     the group too): a frame moves it by its transform, no vertex moves and only the scene's
-    top-level acceleration structure is built again (a 5-million-triangle scan's turntable
-    frame took 4.2 s when its vertices moved, against 1.0 s for one frame alone). A ray that
-    hits it reports the mesh inside.
+    top-level acceleration structure is built again (a 5-million-triangle scan's later
+    turntable frames took 4.19 s each when its vertices moved, 2.30 s as an instance). A ray
+    that hits it reports the mesh inside.
     """
     if to_world is None:
         mesh = _make_mesh(mi, key, arrays, bsdf)
@@ -184,7 +185,7 @@ def _shape_indices(mi: Any, scene: Any, hit: dict[str, Any]) -> dict[str, int]:
     """Each mesh's key → the value Mitsuba's ``shape_index`` AOV takes where it is hit: in
     the vectorised variants the registry index of the shape hit (``hit``), in the scalar one
     the place of the scene's shape in its list, from 1."""
-    if str(mi.variant()).startswith("scalar"):
+    if is_scalar(mi):
         return {shape.id(): number for number, shape in enumerate(scene.shapes(), start=1)}
     import drjit
 
@@ -241,7 +242,7 @@ def _read(mi: Any, stage: Usd.Stage, time_code: float | None) -> _Contents:
     moving_paths = {str(p.GetPath()) for p in animated_prims(stage)}
     # Mitsuba's scalar variant crashes tracing an instance with hidden emitters (3.9.1): there
     # a moving mesh's vertices are moved instead.
-    instanced = not str(mi.variant()).startswith("scalar")
+    instanced = not is_scalar(mi)
     materials = _Materials(mi, report)
     meshes: dict[str, tuple[MeshArrays, Any, Array | None]] = {}
     world_geometry: list[Array] = []
@@ -326,10 +327,7 @@ def translate_stage(
         {
             "type": "scene",
             "integrator": integrator_dict(mi, options, report),
-            "sensor": {
-                **sensor(mi, contents.camera, options),
-                "sampler": sampler_dict(mi, options, report),
-            },
+            "sensor": sensor(mi, contents.camera, options, sampler_dict(mi, options, report)),
             **shapes,
             **contents.lights,
         }

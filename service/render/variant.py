@@ -11,14 +11,18 @@ import os
 import subprocess
 import sys
 import warnings
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "DEFAULT_VARIANT",
     "FALLBACK_VARIANT",
     "LLVM_CANDIDATES",
+    "is_scalar",
     "probe_variant",
+    "register_plugin",
     "select_variant",
 ]
 
@@ -37,6 +41,30 @@ mi.set_variant({variant!r})
 total = dr.sum(dr.minimum(dr.sqrt(dr.arange(mi.Float, 64)), 5.0))[0]
 print("ok" if abs(total - 275.634) < 0.01 else total)
 """
+
+
+_registered: set[tuple[str, str]] = set()
+
+
+def is_scalar(mi: Any) -> bool:
+    """Whether the variant now set is a scalar one (no Dr.Jit arrays: the fallback)."""
+    return str(mi.variant()).startswith("scalar")
+
+
+def register_plugin(
+    name: str, register: Callable[..., None], make_class: Callable[[], Any]
+) -> None:
+    """Register the Python plugin ``name`` with Mitsuba (``register``: ``mi.register_*``) for
+    the variant now set, once per variant: ``make_class`` defines its class for that
+    variant, whose base classes it depends on."""
+    import mitsuba as mi
+
+    key = (str(mi.variant()), name)
+    if key in _registered:
+        return
+    plugin = make_class()
+    register(name, lambda props: plugin(props))
+    _registered.add(key)
 
 
 def _ensure_llvm_path() -> None:
