@@ -294,6 +294,8 @@ def test_drafts_play_before_the_final_frames(page: Page) -> None:
     page.wait_for_function(
         "document.querySelector('#flip-image').src.includes('version=final')", timeout=10_000
     )
+    # "done." comes before the page has read the frames and filled in the links.
+    page.wait_for_selector("#results:not([hidden])", timeout=10_000)
     assert page.locator("#links a").count() == 6
 
 
