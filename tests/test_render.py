@@ -33,7 +33,7 @@ from service.rotation import (
     quaternion_from_axis_angle,
     rotate_vectors,
 )
-from service.usd import animated_prims, resolve_scene, write_animation
+from service.usd import animated_prims, read_animation, resolve_scene, write_animation
 from service.usd.geometry import mesh_arrays
 
 from .helpers import ROOT, cli, cli_process
@@ -118,7 +118,6 @@ def test_no_kernel_is_compiled_after_the_first_frame(tilted_turntable: Path) -> 
         pytest.fail(
             f"the LLVM variant should run here (make installs libllvm19), got {renderer.variant}"
         )
-    from service.usd import read_animation
 
     animation = read_animation(stage)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
@@ -154,7 +153,6 @@ def test_a_moved_frame_is_the_frame_of_its_pose_held_still(tilted_turntable: Pat
     # same pose renders with its triangles placed in world space.
     stage = Usd.Stage.Open(str(tilted_turntable))
     options = RenderOptions(width=64, height=64, spp=16, max_depth=3, aovs=("instance",))
-    from service.usd import read_animation
 
     moving = FrameRenderer(stage, options)
     assert moving.translation.moving
@@ -565,6 +563,27 @@ def test_connecting_each_delta_light_renders_what_path_does_with_less_noise(
         rmse(each_delta, reference),
         rmse(uniform, reference),
     )
+
+
+def test_the_default_integrator_replays_frozen_as_it_renders(knot_stage: Usd.Stage) -> None:
+    # bench_frameloop times mi.render inside dr.freeze: a recording must be possible with
+    # the knot's several area lights, and replay the frame the loop renders, moved or not.
+    import drjit as dr
+
+    renderer = FrameRenderer(knot_stage, RenderOptions(width=32, height=32, spp=4))
+    mi, scene = renderer.mi, renderer.translation.scene
+    assert len(scene.emitters()) >= 3  # the sun, and two lights chosen between
+
+    @dr.freeze
+    def frozen(scene: object, seed: object) -> object:
+        return mi.render(scene, spp=4, seed=seed)
+
+    transforms = read_animation(knot_stage).transforms
+    for frame in range(3):
+        renderer.move({path: m[frame % 2] for path, m in transforms.items()})
+        plain = np.asarray(mi.render(scene, spp=4, seed=dr.opaque(mi.UInt32, frame)))
+        replayed = np.asarray(frozen(scene, dr.opaque(mi.UInt32, frame)))
+        np.testing.assert_allclose(replayed, plain, atol=1e-5)
 
 
 def test_clamping_indirect_light_removes_fireflies(knot_stage: Usd.Stage) -> None:

@@ -88,11 +88,24 @@ def split_into(parts: list[Any], value: Any, path: Any, light: Any) -> list[Any]
     ]
 
 
-def _delta_and_others(scene: Any) -> tuple[list[Any], list[Any]]:
-    """The scene's point and distant lights, and its other lights."""
+def _delta_and_others(scene: Any) -> tuple[list[Any], list[int]]:
+    """The scene's point and distant lights, and the places of its other lights in
+    ``scene.emitters()``."""
     emitters = scene.emitters()
     delta = [e for e in emitters if mi.has_flag(e.flags(), mi.EmitterFlags.Delta)]
-    return delta, [e for e in emitters if not mi.has_flag(e.flags(), mi.EmitterFlags.Delta)]
+    others = [
+        k for k, e in enumerate(emitters) if not mi.has_flag(e.flags(), mi.EmitterFlags.Delta)
+    ]
+    return delta, others
+
+
+def _place_of(index: Any, places: list[int]) -> Any:
+    """``places[index]`` as literals: an array made here from a list would be a variable the
+    kernel takes from outside, which ``dr.freeze`` cannot record."""
+    place = mi.UInt32(places[0])
+    for k, value in enumerate(places[1:], 1):
+        place = dr.select(index == k, value, place)
+    return place
 
 
 def _clamped_path_class() -> Any:
@@ -135,7 +148,8 @@ def _clamped_path_class() -> Any:
             samples = [e.sample_direction(si, sampler.next_2d(), active) for e in delta]
             if others:
                 index = dr.minimum(mi.UInt32(sampler.next_1d() * len(others)), len(others) - 1)
-                emitter = dr.gather(mi.EmitterPtr, mi.EmitterPtr(others), index, active)
+                place = _place_of(index, others)
+                emitter = dr.gather(mi.EmitterPtr, scene.emitters_dr(), place, active)
                 light, weight = emitter.sample_direction(si, sampler.next_2d(), active)
                 light.pdf /= len(others)
                 samples.append((light, weight * len(others)))
