@@ -15,7 +15,7 @@ from .helpers import ROOT
 
 #: Lowest first: a package may import the packages of any earlier layer, and its own.
 LAYERS: list[set[str]] = [
-    {"service", "lazy", "jsontypes", "rotation", "storage", "database"},  # "service": __version__
+    {"service", "lazy", "jsontypes", "hosts", "rotation", "storage", "database"},  # "service": __version__
     {"accounts", "motion"},
     {"usd"},
     {"render", "datasets"},

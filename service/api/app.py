@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import AsyncIterator
+from concurrent.futures import Future
 from contextlib import asynccontextmanager
 
-from distributed import Client, LocalCluster
-from distributed.security import Security
+from distributed import Client
 from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from prometheus_client import CollectorRegistry
@@ -36,6 +36,7 @@ from . import (
     telemetry,
     watch,
 )
+from .cluster import LocalWorkers, start_local_cluster
 from .head import HeadAsGet
 from .problems import AllowedHosts, BodyLimit, install_problem_handlers, problems
 from .schema import install_openapi
@@ -63,8 +64,10 @@ token sees all); anyone else's answer 404.
 """
 
 
-def create_app(settings: Settings) -> FastAPI:
-    """The service, with its cluster started (or joined) for the app's lifetime."""
+def create_app(settings: Settings, local_cluster: Future[LocalWorkers] | None = None) -> FastAPI:
+    """The service, with its cluster joined, or started for the app's lifetime: the local
+    cluster ``local_cluster`` is starting, when given (one lifetime only, as it is closed at
+    its end)."""
     registry = CollectorRegistry()  # the app's own: two apps in one process count apart
 
     @asynccontextmanager
@@ -75,23 +78,9 @@ def create_app(settings: Settings) -> FastAPI:
         if settings.scheduler:
             client = Client(settings.scheduler, security=settings.tls.security())
         else:
-            # Workers run whatever a client submits, so the embedded cluster admits only
-            # holders of its temporary certificate: this process and its workers.
-            security = Security.temporary()
-            cluster = LocalCluster(
-                n_workers=settings.workers,
-                threads_per_worker=1,
-                processes=True,
-                protocol="tls://",
-                host="127.0.0.1",
-                security=security,
-                dashboard_address=None,
-                preload=["service.jobs.worker_setup"],
-            )
-            # Without a dashboard the scheduler still serves its HTTP routes (cluster state,
-            # a proxy to the workers) on port 8787 of every interface: none is wanted here.
-            cluster.scheduler.http_server.stop()
-            client = Client(cluster, security=security)
+            local = (local_cluster or start_local_cluster(settings.workers)).result()
+            cluster = local.cluster
+            client = Client(cluster, security=local.security)
         artifacts = JobArtifacts(settings.store_spec().open())
         artifacts.store.check()
         database = open_database(settings.database_spec())

@@ -15,7 +15,7 @@ from typing import Annotated, NoReturn
 
 import typer
 
-from ..jobs.webhooks import is_loopback
+from ..hosts import is_loopback
 from .common import LimitsOption, read_limits
 
 __all__ = ["Auth", "serve"]
@@ -139,11 +139,8 @@ def serve(
     SIGTERM or SIGINT stops it cleanly: no new jobs, the running ones back in the queue with
     their frames kept, open event streams closed with a final event, exit 0.
     """
-    import uvicorn
-
-    from ..api import ClusterTLS, Settings, begin_stop, create_app
-    from ..api.connections import SocketLimits, bounded_http, raise_open_files_limit
-    from ..api.logformat import log_config
+    from ..api.cluster import start_local_cluster
+    from ..api.settings import ClusterTLS, Settings
     from ..database import DatabaseUnavailableError, is_database_url, open_database
     from ..storage import StoreError
 
@@ -179,7 +176,15 @@ def serve(
         open_database(settings.database_spec()).close()
     except (StoreError, DatabaseUnavailableError) as exc:
         _refuse(str(exc))
-    app = create_app(settings)
+    # Its workers start while the application's modules are imported.
+    local_cluster = None if scheduler else start_local_cluster(workers)
+    import uvicorn
+
+    from ..api.app import begin_stop, create_app
+    from ..api.connections import SocketLimits, bounded_http, raise_open_files_limit
+    from ..api.logformat import log_config
+
+    app = create_app(settings, local_cluster)
 
     class Server(uvicorn.Server):
         def handle_exit(self, sig: int, frame: FrameType | None) -> None:

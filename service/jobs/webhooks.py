@@ -13,7 +13,6 @@ from __future__ import annotations
 import asyncio
 import hashlib
 import hmac
-import ipaddress
 import json
 import logging
 import threading
@@ -26,10 +25,11 @@ from urllib.parse import urlsplit
 
 import httpx
 
+from ..hosts import is_loopback
 from .models import JobCreate, JobStatus
 from .store import JobRow, JobStore
 
-__all__ = ["Notifier", "is_loopback", "sign", "target_problem"]
+__all__ = ["Notifier", "sign", "target_problem"]
 
 log = logging.getLogger(__name__)
 
@@ -39,14 +39,6 @@ SIGNATURE = "X-Arcball-Signature"
 def sign(secret: str, body: bytes) -> str:
     """The signature header's value for ``body``: ``sha256=`` and the HMAC in hex."""
     return "sha256=" + hmac.new(secret.encode(), body, hashlib.sha256).hexdigest()
-
-
-def is_loopback(host: str) -> bool:
-    """Whether ``host`` (a name or an address, IPv6 in brackets or not) is this machine."""
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return host == "localhost"
 
 
 def target_problem(url: str, allowed_hosts: Sequence[str]) -> str | None:
