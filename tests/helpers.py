@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import ctypes
 import json
 import os
 import signal
@@ -134,6 +135,24 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+PR_SET_PDEATHSIG = 1
+
+
+def _ends_with_the_tests() -> None:
+    # In the child, before it runs: the kernel sends it SIGTERM when the test process ends,
+    # even SIGKILLed. In a session of its own, no signal to pytest's group would reach it,
+    # and a killed run's servers would hold their ports and children for the next one.
+    ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def spawn(command: list[str], **options: Any) -> subprocess.Popen[bytes]:
+    """``command`` in a session of its own (a signal to its group reaches its children and
+    not the tests), ended with the test process."""
+    return subprocess.Popen(
+        command, start_new_session=True, preexec_fn=_ends_with_the_tests, **options
+    )
+
+
 class Server:
     """``arcball-render serve`` in a subprocess, on a free loopback port."""
 
@@ -170,9 +189,7 @@ class Server:
         ]
         path = self.data_dir.parent / f"server-{self.port}.log"
         with path.open("ab") as log:
-            self.process = subprocess.Popen(
-                command, cwd=ROOT, stdout=log, stderr=log, start_new_session=True, env=self.env
-            )
+            self.process = spawn(command, cwd=ROOT, stdout=log, stderr=log, env=self.env)
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
             try:
@@ -350,11 +367,10 @@ class S3Server:
 
     def __enter__(self) -> S3Server:
         log = (self.folder / f"moto-{self.port}.log").open("ab")
-        self.process = subprocess.Popen(
+        self.process = spawn(
             [str(BIN / "moto_server"), "-H", "127.0.0.1", "-p", str(self.port)],
             stdout=log,
             stderr=log,
-            start_new_session=True,
         )
 
         def up() -> bool:
@@ -404,14 +420,7 @@ class DaskCluster:
         home = self.folder / name
         home.mkdir(parents=True, exist_ok=True)
         log = (self.folder / f"{name}.log").open("ab")
-        return subprocess.Popen(
-            [str(BIN / "dask"), *args],
-            cwd=home,
-            env=self.env,
-            stdout=log,
-            stderr=log,
-            start_new_session=True,
-        )
+        return spawn([str(BIN / "dask"), *args], cwd=home, env=self.env, stdout=log, stderr=log)
 
     def __enter__(self) -> DaskCluster:
         self.scheduler = self._spawn(
