@@ -15,7 +15,8 @@ from .helpers import ROOT
 
 #: Lowest first: a package may import the packages of any earlier layer, and its own.
 LAYERS: list[set[str]] = [
-    {"service", "lazy", "jsontypes", "hosts", "rotation", "storage", "database"},  # "service": __version__
+    # "service" is the package's own __init__ (its __version__).
+    {"service", "lazy", "jsontypes", "hosts", "rotation", "storage", "database"},
     {"accounts", "motion"},
     {"usd"},
     {"render", "datasets"},
