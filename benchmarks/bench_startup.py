@@ -1,21 +1,31 @@
-"""How long the command line takes to start: ``--help`` and pricing a drag (``keyframes``).
+"""How long the command line takes to start: ``--help`` and pricing a drag (``keyframes``);
+and how long ``serve`` takes to answer ``/healthz``.
 
 Each is run as a fresh process, as a person runs it, against two baselines measured in the
 same run: Python itself starting (``python -c pass``), and importing every command's module
 at once, as the command line did before it imported each when used.
 Goals on the 2-core development machine: ``--help`` within 1.0 s, ``keyframes
 examples/slow-stroke.json`` within 1.5 s.
+``serve`` starts its local cluster in a thread before it imports the application: its time to
+the first ``/healthz`` answer is set beside what the two take one after the other, each in a
+process of its own in the same run (importing the application; starting and closing a
+one-worker cluster).
 Run: ``python -m benchmarks.bench_startup [--runs N]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
+import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import httpx
 
 from benchmarks.machine import machine
 
@@ -38,6 +48,12 @@ CASES = {
     ],
 }
 GOALS = {"arcball-render --help": 1.0, "arcball-render keyframes": 1.5}
+#: A one-worker local cluster started and closed, as ``serve`` starts it.
+CLUSTER = (
+    "from service.api.cluster import start_local_cluster\n"
+    "if __name__ == '__main__':\n"
+    "    start_local_cluster(1).result().cluster.close()"
+)
 
 
 def seconds(command: list[str], runs: int) -> float:
@@ -47,6 +63,32 @@ def seconds(command: list[str], runs: int) -> float:
         began = time.perf_counter()
         subprocess.run(command, cwd=ROOT, check=True, capture_output=True)
         times.append(time.perf_counter() - began)
+    return statistics.median(times[1:])
+
+
+def serve_seconds(workers: int, runs: int) -> float:
+    """The median time from starting ``serve`` to its first ``/healthz`` answer."""
+    times = []
+    for _ in range(runs + 1):
+        with socket.socket() as probe, tempfile.TemporaryDirectory() as data:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+            probe.close()
+            command = [sys.executable, "-m", "service", "serve", "--port", str(port)]
+            command += ["--data-dir", data, "--workers", str(workers)]
+            began = time.perf_counter()
+            server = subprocess.Popen(
+                command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+            )
+            while True:
+                try:
+                    if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=2).is_success:
+                        break
+                except httpx.TransportError:
+                    time.sleep(0.02)
+            times.append(time.perf_counter() - began)
+            server.send_signal(signal.SIGTERM)
+            server.wait(timeout=60)
     return statistics.median(times[1:])
 
 
@@ -67,6 +109,13 @@ def main() -> None:
         goal = GOALS.get(name)
         verdict = "" if goal is None else f"≤ {goal:.1f} s: {'met' if took <= goal else 'MISSED'}"
         print(f"{name:34} {took:9.2f} {took / python:9.1f} {took / before:9.2f}  {verdict}")
+    importing = seconds([sys.executable, "-c", "import service.api.app"], args.runs)
+    cluster = seconds([sys.executable, "-c", CLUSTER], args.runs)
+    print(f"importing the application: {importing:.2f} s; a one-worker cluster: {cluster:.2f} s")
+    print(f"{'serve to its first /healthz':34} {'median s':>9} {'× both in turn':>15}")
+    for workers in (1, 2):
+        took = serve_seconds(workers, args.runs)
+        print(f"{f'  --workers {workers}':34} {took:9.2f} {took / (importing + cluster):15.2f}")
 
 
 if __name__ == "__main__":
