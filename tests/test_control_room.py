@@ -149,6 +149,36 @@ def test_a_job_submitted_with_the_cli_appears_and_its_bar_moves_to_done(
     assert streams == [server.url + "/v1/events"]
 
 
+def test_the_list_is_filtered_by_status_and_paged(
+    server: Server, page: Page, alice: httpx.Client
+) -> None:
+    body = {"scene": "die", "turntable": {"frames": 1}, "render": SMALL}
+    for _ in range(27):  # canceled at once: more than a page of 25, for nothing rendered
+        job_id = alice.post("/v1/jobs", json=body).json()["id"]
+        assert alice.post(f"/v1/jobs/{job_id}/cancel").status_code == 200
+    for job_id in (j["id"] for j in alice.get("/v1/jobs", params={"limit": 200}).json()["items"]):
+        wait_for(alice, job_id, ("succeeded", "failed", "canceled"))
+    canceled = alice.get("/v1/jobs", params={"status": "canceled", "limit": 200}).json()
+    total = canceled["total"]
+    assert total >= 26
+    page.goto(server.url + "/#/jobs")
+    page.select_option("#jobs-per-page", "25")
+    page.select_option("#jobs-status", "canceled")
+    page.wait_for_selector(f"#jobs-page:has-text('1–25 of {total}')")
+    rows = page.locator("#jobs-rows tr")
+    first = [rows.nth(k).get_attribute("data-job") for k in range(rows.count())]
+    statuses = {rows.nth(k).get_attribute("data-status") for k in range(rows.count())}
+    assert len(first) == 25 and statuses == {"canceled"}
+    assert page.is_disabled("#jobs-previous")
+    page.click("#jobs-next")
+    page.wait_for_selector(f"#jobs-page:has-text('26–{total} of {total}')")
+    second = [rows.nth(k).get_attribute("data-job") for k in range(rows.count())]
+    assert first + second == [job["id"] for job in canceled["items"]]  # newest first, once each
+    assert page.is_disabled("#jobs-next")
+    page.click("#jobs-previous")
+    page.wait_for_selector(f"#jobs-page:has-text('1–25 of {total}')")
+
+
 def test_cancel_retry_and_delete_from_the_job_page(
     server: Server, page: Page, alice: httpx.Client
 ) -> None:
