@@ -16,8 +16,6 @@ Run: ``python -m benchmarks.bench_startup [--runs N]``.
 from __future__ import annotations
 
 import argparse
-import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -25,9 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
-import httpx
-
 from benchmarks.machine import machine
+from tests.helpers import Server
 
 ROOT = Path(__file__).parents[1]
 EVERY_COMMAND = (
@@ -67,28 +64,16 @@ def seconds(command: list[str], runs: int) -> float:
 
 
 def serve_seconds(workers: int, runs: int) -> float:
-    """The median time from starting ``serve`` to its first ``/healthz`` answer."""
+    """The median time from starting ``serve`` to its first ``/healthz`` answer (polled
+    every 0.1 s)."""
     times = []
     for _ in range(runs + 1):
-        with socket.socket() as probe, tempfile.TemporaryDirectory() as data:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
-            probe.close()
-            command = [sys.executable, "-m", "service", "serve", "--port", str(port)]
-            command += ["--data-dir", data, "--workers", str(workers)]
+        with tempfile.TemporaryDirectory() as folder:
+            server = Server(Path(folder) / "data", "--workers", str(workers))
             began = time.perf_counter()
-            server = subprocess.Popen(
-                command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-            )
-            while True:
-                try:
-                    if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=2).is_success:
-                        break
-                except httpx.TransportError:
-                    time.sleep(0.02)
+            server.start()
             times.append(time.perf_counter() - began)
-            server.send_signal(signal.SIGTERM)
-            server.wait(timeout=60)
+            server.stop()
     return statistics.median(times[1:])
 
 

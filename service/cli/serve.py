@@ -177,7 +177,7 @@ def serve(
     except (StoreError, DatabaseUnavailableError) as exc:
         _refuse(str(exc))
     # Its workers start while the application's modules are imported.
-    local_cluster = None if scheduler else start_local_cluster(workers)
+    local_cluster = None if settings.scheduler else start_local_cluster(settings.workers)
     import uvicorn
 
     from ..api.app import begin_stop, create_app
