@@ -45,9 +45,13 @@ FRAMES_STORING = "arcball-frames-storing"
 #: Bytes of job inputs a worker keeps between chunks (default 2 GiB).
 CACHE_BYTES_ENV = "ARCBALL_WORKER_CACHE_BYTES"
 
-# A worker process keeps its translated scenes between chunks of the same job.
+# A worker process keeps the scene it translated last, for the next chunk of the same job.
+# Only one: a scene left alive slows every other scene's frames, as each call through a
+# Mitsuba pointer (shape, BSDF, emitter) traces every instance the process holds, whichever
+# scene it belongs to. 24 frames of 16² took 0.7 s with one scene alive, 1.5 s with two and
+# 3.6 s with three; translating a small scene again takes about 30 ms.
 _RENDERERS: dict[tuple[str, tuple[Any, ...]], tuple[Usd.Stage, FrameRenderer]] = {}
-_KEEP = 2
+_KEEP = 1
 
 
 @functools.cache
