@@ -227,11 +227,13 @@ def local(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
 
 
 # Long enough to be split into several chunks, so that priorities act within the job. At
-# max_depth 6 the chunk rule cuts it into chunks of 19 frames (at 2, the knot's paths end as
-# soon, but the rule would make chunks of 48: each of them a wait of 15 s on this machine).
+# max_depth 6 the chunk rule cuts it into chunks of 19 frames (at 2, the paths end as soon,
+# but the rule would make chunks of 48: each of them a wait of 15 s on this machine). The
+# rule prices a frame by its options, not its scene: the gnomon's paths leave the scene
+# soonest, so its frames take 0.14 s where the knot's take 0.22 s.
 LONG = {
     "turntable": {"frames": 300},
-    "scene": "knot",
+    "scene": "gnomon",
     "render": {**TINY, "width": 64, "height": 64, "spp": 64, "max_depth": 6},
 }
 SHORT = {"turntable": {"frames": 4}, "scene": "gnomon", "render": TINY}
