@@ -91,6 +91,7 @@ def submit_batch(
 
     find = functools.partial(state.store.batch_by_idempotency_key, owner=owner)
     batch_id = submit_once(idempotency_key, body, find, make)
+    state.runner.wake()
     response.headers["Location"] = f"/v1/batches/{batch_id}"
     listed = state.store.batch(batch_id)
     assert listed is not None
@@ -206,4 +207,5 @@ def retry_batch(batch_id: str, state: State, caller: RateLimited) -> BatchPublic
         check_capacity_for(state, ended[0].owner, [0])
     for job in ended:
         state.store.requeue(job.id)
+    state.runner.wake()
     return _public(batch_id, _batch(state, caller, batch_id))

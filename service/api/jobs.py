@@ -141,6 +141,7 @@ def submit_job(
 
     find = functools.partial(state.store.by_idempotency_key, owner=owner)
     job = submit_once(idempotency_key, body, find, make)
+    state.runner.wake()
     response.headers["Location"] = f"/v1/jobs/{job.id}"
     return job_public(job)
 
@@ -212,6 +213,7 @@ def retry_job(job: Job, state: State, caller: RateLimited) -> JobPublic:
     requeued = state.store.requeue(job.id)
     if requeued is None:
         raise Problem(409, f"job {job.id} is no longer failed or canceled: it was not retried")
+    state.runner.wake()
     return job_public(requeued)
 
 

@@ -108,6 +108,7 @@ class JobRunner:
         self._running: dict[str, RunningJob] = {}
         self._late = LateFiles()
         self._stop = threading.Event()
+        self._queued = threading.Event()
         self._slots = (0.0, 1)
         self._next_retention = 0.0
 
@@ -144,6 +145,12 @@ class JobRunner:
     def request_stop(self) -> None:
         """Stop soon: running jobs' outstanding chunks are canceled and they are requeued."""
         self._stop.set()
+        self._queued.set()
+
+    def wake(self) -> None:
+        """A job was queued through this process: an idle runner takes it now, not at its next
+        turn (up to 0.2 s later). Jobs queued through other nodes wait for that turn."""
+        self._queued.set()
 
     @property
     def stopping(self) -> bool:
@@ -258,7 +265,9 @@ class JobRunner:
         """Wait a moment for chunks to finish and record what they stored."""
         owners = {f: r for r in self._running.values() for f in r.submitted}
         if not owners:
-            self._stop.wait(0.2)
+            # Cleared before the next turn reads the queue, so no job queued since is missed.
+            self._queued.wait(0.2)
+            self._queued.clear()
             return
         try:
             done, _ = wait(list(owners), timeout=0.2, return_when="FIRST_COMPLETED")
