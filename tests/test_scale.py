@@ -73,6 +73,34 @@ def test_a_jobs_waiting_chunks_are_cut_again_at_the_frame_time_measured() -> Non
     assert len(running.waiting) == 1 + -(-252 // 63)  # a quarter of the frames each
 
 
+def test_a_worker_keeps_the_scene_it_translated_last_and_lets_the_others_go(
+    tmp_path: Path,
+) -> None:
+    """Each call through a Mitsuba pointer traces every instance the process holds, so a
+    scene left alive would slow every later job's frames on that worker."""
+    import gc
+    import weakref
+
+    from service.jobs import tasks
+    from service.motion import turntable_animation
+    from service.render import RenderOptions
+    from service.usd import resolve_scene, write_animation
+
+    options = RenderOptions(width=8, height=8, spp=1, max_depth=2)
+    paths = []
+    for name in ("die", "gnomon"):
+        written = write_animation(
+            turntable_animation(frames=2), resolve_scene(name), tmp_path / name / "animation.usda"
+        )
+        paths.append(str(written.path))
+    first = weakref.ref(tasks._renderer(paths[0], options)[1])
+    assert tasks._renderer(paths[0], options)[1] is first()  # the next chunk of its job
+    second = tasks._renderer(paths[1], options)[1]
+    gc.collect()
+    assert first() is None and [r for _, r in tasks._RENDERERS.values()] == [second]
+    assert second.render(1)[..., 3].max() > 0  # it still renders
+
+
 @pytest.fixture(scope="module")
 def farm(
     tmp_path_factory: pytest.TempPathFactory,

@@ -148,8 +148,7 @@ class JobRunner:
         self._queued.set()
 
     def wake(self) -> None:
-        """A job was queued through this process: an idle runner takes it now, not at its next
-        turn (up to 0.2 s later). Jobs queued through other nodes wait for that turn."""
+        """Take a job queued through this process now, not at the next turn (0.2 s later)."""
         self._queued.set()
 
     @property
@@ -350,11 +349,7 @@ class JobRunner:
         """Keyframes and USD for the job, published once; recorded last, so a crash redoes them."""
         self.store.set_activity(job.id, "computing keyframes and writing the USD")
         asset_id = asset_id_of(request.scene)
-        scene = (
-            resolve_scene(request.scene)
-            if asset_id is None
-            else self.assets.scene(asset_id, job.owner)
-        )
+        scene = self.assets.scene(asset_id, job.owner) if asset_id else resolve_scene(request.scene)
         with staging(self.staging_dir, job.id) as folder:
             frames = write_motion(job.id, request, scene, folder, self.limits)
             failpoint("usd-written")
@@ -390,12 +385,8 @@ class JobRunner:
     def _complete(self, running: RunningJob) -> None:
         """Every chunk has reported: previews for a job whose frames all rendered."""
         if running.failures:
-            self._end(
-                running,
-                JobStatus.failed,
-                f"{len(running.failures)} chunk(s) failed after {self.retries + 1} tries; "
-                f"first: {running.failures[0]}",
-            )
+            tries = f"{len(running.failures)} chunk(s) failed after {self.retries + 1} tries"
+            self._end(running, JobStatus.failed, f"{tries}; first: {running.failures[0]}")
             return
         job_id = running.job.id
         self.store.set_activity(job_id, "making the contact sheet and the GIF")
