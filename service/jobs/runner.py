@@ -108,7 +108,7 @@ class JobRunner:
         self._running: dict[str, RunningJob] = {}
         self._late = LateFiles()
         self._stop = threading.Event()
-        self._queued = threading.Event()
+        self._wakeup = threading.Event()
         self._slots = (0.0, 1)
         self._next_retention = 0.0
 
@@ -145,11 +145,11 @@ class JobRunner:
     def request_stop(self) -> None:
         """Stop soon: running jobs' outstanding chunks are canceled and they are requeued."""
         self._stop.set()
-        self._queued.set()
+        self._wakeup.set()
 
     def wake(self) -> None:
-        """Take a job queued through this process now, not at the next turn (0.2 s later)."""
-        self._queued.set()
+        """Take a job queued through this process now, not at the next turn (up to 0.2 s on)."""
+        self._wakeup.set()
 
     @property
     def stopping(self) -> bool:
@@ -265,8 +265,8 @@ class JobRunner:
         owners = {f: r for r in self._running.values() for f in r.submitted}
         if not owners:
             # Cleared before the next turn reads the queue, so no job queued since is missed.
-            self._queued.wait(0.2)
-            self._queued.clear()
+            self._wakeup.wait(0.2)
+            self._wakeup.clear()
             return
         try:
             done, _ = wait(list(owners), timeout=0.2, return_when="FIRST_COMPLETED")

@@ -49,9 +49,8 @@ CACHE_BYTES_ENV = "ARCBALL_WORKER_CACHE_BYTES"
 # Only one: a scene left alive slows every other scene's frames, as each call through a
 # Mitsuba pointer (shape, BSDF, emitter) traces every instance the process holds, whichever
 # scene it belongs to. 24 frames of 16² took 0.7 s with one scene alive, 1.5 s with two and
-# 3.6 s with three; translating a small scene again takes about 30 ms.
+# 3.6 s with three; translating a small scene again takes about 30 ms. At most one entry.
 _RENDERERS: dict[tuple[str, tuple[Any, ...]], tuple[Usd.Stage, FrameRenderer]] = {}
-_KEEP = 1
 
 
 @functools.cache
@@ -68,8 +67,7 @@ def _cache() -> InputCache:
 def _renderer(usd_path: str, options: RenderOptions) -> tuple[Usd.Stage, FrameRenderer]:
     key = (usd_path, tuple(asdict(options).items()))
     if key not in _RENDERERS:
-        while len(_RENDERERS) >= _KEEP:
-            _RENDERERS.pop(next(iter(_RENDERERS)))
+        _RENDERERS.clear()  # before the next is built, so that the two are never alive at once
         layer = Sdf.Layer.FindOrOpen(usd_path)
         stage = Usd.Stage.Open(layer)
         _RENDERERS[key] = (stage, FrameRenderer(stage, options))
