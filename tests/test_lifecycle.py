@@ -3,6 +3,7 @@ with bounded memory over 2 000 frames. Every job ends succeeded with each frame 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -48,11 +49,14 @@ def assert_complete(client: httpx.Client, data: Path, job_id: str, frames: int) 
 @pytest.mark.parametrize("point", FAILPOINTS)
 def test_a_job_killed_at_any_step_resumes_and_succeeds(point: str, tmp_path: Path) -> None:
     data = tmp_path / "data"
+    body = {"drag": DRAG, "scene": "die", "render": TINY}
+    key = {"Idempotency-Key": f"killed-at-{point}"}
     doomed = Server(data, "--workers", "1", env={ENV: point}).start()
+    first: str | None = None
     try:
-        with doomed.client() as client:
-            body = {"drag": DRAG, "scene": "die", "render": TINY}
-            job = client.post("/v1/jobs", json=body).json()
+        # The runner starts at once, so the server may die before it answers.
+        with doomed.client() as client, contextlib.suppress(httpx.RemoteProtocolError):
+            first = client.post("/v1/jobs", json=body, headers=key).json()["id"]
         assert doomed.process is not None
         assert doomed.process.wait(timeout=120) == -signal.SIGKILL  # it died at the point
     finally:
@@ -60,6 +64,10 @@ def test_a_job_killed_at_any_step_resumes_and_succeeds(point: str, tmp_path: Pat
     back = doomed.restarted()
     try:
         with back.client() as client:
+            # Sent again, as a client does when the answer is lost: the same job, not a second.
+            job = client.post("/v1/jobs", json=body, headers=key).json()
+            assert first in (None, job["id"])
+            assert [j["id"] for j in client.get("/v1/jobs").json()["items"]] == [job["id"]]
             assert_complete(client, data, job["id"], 22)
     finally:
         back.stop()
