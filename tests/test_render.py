@@ -21,6 +21,7 @@ from service.render import (
     parse_frame_range,
     render_animation,
     samples_taken,
+    variant,
 )
 from service.render.noise import pass_noise, relative_noise
 from service.render.output import read_png
@@ -359,6 +360,26 @@ def test_llvm_probe_fails_cleanly_without_llvm() -> None:
         assert not probe_variant("llvm_ad_rgb")
     finally:
         os.environ["DRJIT_LIBLLVM_PATH"] = saved
+
+
+def test_a_passed_llvm_probe_is_remembered_for_its_library_and_mitsuba(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
+    probed: list[str] = []
+    monkeypatch.setattr(variant, "probe_variant", lambda v: probed.append(v) or probe_variant(v))
+    assert variant._probe_remembered("llvm_ad_rgb", "3.9.1")
+    assert variant._probe_remembered("llvm_ad_rgb", "3.9.1")
+    assert len(probed) == 1, "the second process would probe again"
+    assert variant._probe_remembered("llvm_ad_rgb", "3.10.0")  # another Mitsuba: probed
+    assert len(probed) == 2
+    broken = tmp_path / "libLLVM.so"
+    broken.write_bytes(b"not a library")
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", str(broken))
+    assert not variant._probe_remembered("llvm_ad_rgb", "3.9.1")
+    assert not variant._probe_remembered("llvm_ad_rgb", "3.9.1")  # a failure is not kept
+    assert len(probed) == 4
 
 
 def test_fallback_to_scalar_with_a_warning(tmp_path: Path, tilted_turntable: Path) -> None:

@@ -2,14 +2,18 @@
 
 Dr.Jit's LLVM backend needs a recent LLVM: Debian's LLVM 14 and 15 abort the process
 ("Cannot select ... fminimum") instead of raising, so the choice is made by a probe in a
-child process before this process loads the variant.
+child process before this process loads the variant. A probe that passed is remembered on
+disk (``~/.cache/arcball-render``, or under ``XDG_CACHE_HOME``) for the same variant,
+library and Mitsuba, so that each worker and command does not pay the child's 0.4 s again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import sys
+import threading
 import warnings
 from collections.abc import Callable
 from functools import cache
@@ -44,6 +48,7 @@ print("ok" if abs(total - 275.634) < 0.01 else total)
 
 
 _registered: set[tuple[str, str]] = set()
+_selecting = threading.Lock()
 
 
 def is_scalar(mi: Any) -> bool:
@@ -65,6 +70,34 @@ def register_plugin(
     plugin = make_class()
     register(name, lambda props: plugin(props))
     _registered.add(key)
+
+
+def _probe_marker(variant: str, mitsuba_version: str) -> Path | None:
+    """Where a passed probe of ``variant`` with this library and Mitsuba is remembered."""
+    try:
+        library = Path(os.environ["DRJIT_LIBLLVM_PATH"]).resolve(strict=True)
+        stat = library.stat()
+    except (KeyError, OSError):
+        return None  # no library to probe: never remembered
+    key = f"{variant}|{library}|{stat.st_size}|{stat.st_mtime_ns}|{mitsuba_version}"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "arcball-render" / f"llvm-probe-{hashlib.sha256(key.encode()).hexdigest()[:16]}"
+
+
+def _probe_remembered(variant: str, mitsuba_version: str) -> bool:
+    """:func:`probe_variant`, skipped where the same probe has passed before."""
+    marker = _probe_marker(variant, mitsuba_version)
+    if marker is not None and marker.is_file():
+        return True
+    if not probe_variant(variant):
+        return False
+    if marker is not None:
+        try:  # a cache that cannot be written only costs the next process its probe
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.touch()
+        except OSError:
+            pass
+    return True
 
 
 def _ensure_llvm_path() -> None:
@@ -91,24 +124,30 @@ def probe_variant(variant: str, timeout_s: float = 120.0) -> bool:
     return result.returncode == 0 and result.stdout.strip().endswith("ok")
 
 
-@cache
 def select_variant(preferred: str = DEFAULT_VARIANT) -> str:
     """The variant to render with, set in this process: ``preferred`` if it works.
 
     LLVM variants are probed first (pointing ``DRJIT_LIBLLVM_PATH`` at Debian's libllvm19
-    when it is unset); if the probe fails, ``scalar_rgb`` is used with a warning.
+    when it is unset); if the probe fails, ``scalar_rgb`` is used with a warning. Threads
+    that ask at once wait for the first one's probe.
     """
+    with _selecting:
+        return _select_variant(preferred)
+
+
+@cache
+def _select_variant(preferred: str) -> str:
     import mitsuba as mi
 
     chosen = preferred
     if preferred.startswith("llvm_"):
         _ensure_llvm_path()
-        if not probe_variant(preferred):
+        if not _probe_remembered(preferred, str(mi.__version__)):
             warnings.warn(
                 f"Mitsuba variant {preferred} does not run here (no working LLVM: install libllvm19 and set "
                 f"DRJIT_LIBLLVM_PATH); rendering with {FALLBACK_VARIANT}, several times slower",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             chosen = FALLBACK_VARIANT
     mi.set_variant(chosen)
