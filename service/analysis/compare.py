@@ -16,8 +16,9 @@ from pathlib import Path
 
 from pxr import Usd
 
+from .. import render
 from ..motion import DragPath, animation_from_drag
-from ..render import THUMBNAIL_SUFFIX, RenderOptions, frame_path, render_animation
+from ..render.options import RenderOptions
 from ..render.output import THUMBNAIL_SIZE, read_png, sheet_indices, write_contact_sheet
 from ..rotation import MODES
 from ..rotation.interpolation import Interpolation
@@ -97,8 +98,9 @@ def render_comparison(
         for mode in MODES:
             stage = Usd.Stage.Open(str(folder / comparison_usd(mode)))
             rendered = Path(scratch) / mode
-            render_animation(stage, rendered, small, frames, thumbnails=True)
-            tiles += [read_png(frame_path(rendered, i, THUMBNAIL_SUFFIX)) for i in frames]
+            render.render_animation(stage, rendered, small, frames, thumbnails=True)
+            thumbnails = [render.frame_path(rendered, i, render.THUMBNAIL_SUFFIX) for i in frames]
+            tiles += [read_png(path) for path in thumbnails]
             labels += [f"{mode} · {i}" for i in frames]
         write_contact_sheet(output, tiles, labels, columns=len(frames))
     return output

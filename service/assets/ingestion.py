@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from ..render import translation_report
+from .. import render
 from ..rotation.quaternion import Array
 from ..storage.artifacts import file_digest
 from ..usd import Scene, validate_stage
@@ -137,7 +137,7 @@ def _check_geometry(scene: Scene, limits: IngestLimits) -> int:
 def _renderer_report(scene: Scene) -> list[str]:
     """What the renderer skips in the model, seen as a job renders it (camera, lights added)."""
     with as_rendered(scene) as rendered:
-        return [f"renderer: {line}" for line in translation_report(rendered.stage)]
+        return [f"renderer: {line}" for line in render.translation_report(rendered.stage)]
 
 
 def _prune(folder: Path, keep: set[str]) -> list[str]:

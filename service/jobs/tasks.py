@@ -13,17 +13,21 @@ import shutil
 import tempfile
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from distributed import get_worker
 from distributed.utils import sync
 from pxr import Sdf, Usd
 
+from .. import render
 from ..analysis.compare import COMPARISON_SHEET, render_comparison
-from ..render import THUMBNAIL_SUFFIX, FrameRenderer, RenderOptions, frame_path, render_animation
+from ..render.options import RenderOptions
 from ..storage import InputCache, Store, StoreSpec
 from ..storage.artifacts import file_digest
 from .artifacts import JobArtifacts, JobInputs
+
+if TYPE_CHECKING:
+    from ..render import FrameRenderer
 
 __all__ = [
     "CACHE_BYTES_ENV",
@@ -70,7 +74,7 @@ def _renderer(usd_path: str, options: RenderOptions) -> tuple[Usd.Stage, FrameRe
         _RENDERERS.clear()  # before the next is built, so that the two are never alive at once
         layer = Sdf.Layer.FindOrOpen(usd_path)
         stage = Usd.Stage.Open(layer)
-        _RENDERERS[key] = (stage, FrameRenderer(stage, options))
+        _RENDERERS[key] = (stage, render.FrameRenderer(stage, options))
     return _RENDERERS[key]
 
 
@@ -107,14 +111,17 @@ def render_chunk(
     stage, renderer = _renderer(str(folder / "animation.usda"), render_options)
     scratch = Path(tempfile.mkdtemp(prefix="chunk-", dir=worker.local_directory))
     try:
-        result = render_animation(
+        result = render.render_animation(
             stage, scratch, render_options, indices, thumbnails=True, renderer=renderer
         )
         frames, files = [], {}
         for frame in result.frames:
-            paths = {"exr": frame.path, "thumb": frame_path(scratch, frame.index, THUMBNAIL_SUFFIX)}
+            paths = {
+                "exr": frame.path,
+                "thumb": render.frame_path(scratch, frame.index, render.THUMBNAIL_SUFFIX),
+            }
             if render_options.png:
-                paths["png"] = frame_path(scratch, frame.index, ".png")
+                paths["png"] = render.frame_path(scratch, frame.index, ".png")
             digests = {name: file_digest(path) for name, path in paths.items()}
             files.update({digests[name]: path for name, path in paths.items()})
             frames.append(
