@@ -8,6 +8,8 @@ import io
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 import zipfile
@@ -23,6 +25,7 @@ from service.jobs.models import RenderSettings
 
 from .helpers import (
     DRAG,
+    ROOT,
     DaskCluster,
     S3Server,
     Server,
@@ -99,6 +102,55 @@ def test_a_worker_keeps_the_scene_it_translated_last_and_lets_the_others_go(
     gc.collect()
     assert first() is None and [r for _, r in tasks._RENDERERS.values()] == [second]
     assert second.render(1)[..., 3].max() > 0  # it still renders
+
+
+# A worker's warm-up and its first chunk, begun at once in a fresh process that has imported
+# only what a Dask worker has when it starts.
+RACE = """
+import sys, threading
+import distributed
+start = threading.Barrier(2)
+errors = []
+
+def warm_up():
+    start.wait()
+    from service.jobs import worker_setup
+    worker_setup._warm_up()
+
+def chunk():
+    start.wait()
+    try:
+        from service.jobs import tasks
+        from service.render.options import RenderOptions
+        tasks.load_renderer()
+        options = RenderOptions(width=8, height=8, spp=1, max_depth=2)
+        assert tasks._renderer(sys.argv[1], options)[1].render(1)[..., 3].max() > 0
+    except Exception as error:
+        errors.append(repr(error))
+
+threads = [threading.Thread(target=warm_up), threading.Thread(target=chunk)]
+[thread.start() for thread in threads]
+[thread.join() for thread in threads]
+sys.exit("; ".join(errors) or None)
+"""
+
+
+def test_a_chunk_that_comes_during_the_warm_up_waits_for_its_imports(tmp_path: Path) -> None:
+    """Mitsuba's and USD's first imports are not safe in two threads at once: a thread could
+    be left with a module half made ("module 'pxr.Sdf' has no attribute 'Layer'")."""
+    from service.motion import turntable_animation
+    from service.usd import resolve_scene, write_animation
+
+    usd = write_animation(turntable_animation(frames=2), resolve_scene("die"), tmp_path / "a.usda")
+    for _ in range(2):
+        done = subprocess.run(
+            [sys.executable, "-c", RACE, str(usd.path)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
 
 
 @pytest.fixture(scope="module")

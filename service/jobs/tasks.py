@@ -11,6 +11,7 @@ import functools
 import os
 import shutil
 import tempfile
+import threading
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,6 +34,7 @@ __all__ = [
     "CACHE_BYTES_ENV",
     "CHUNK_STARTED",
     "FRAMES_STORING",
+    "load_renderer",
     "render_chunk",
     "render_comparison_chunk",
 ]
@@ -55,6 +57,23 @@ CACHE_BYTES_ENV = "ARCBALL_WORKER_CACHE_BYTES"
 # scene it belongs to. 24 frames of 16² took 0.7 s with one scene alive, 1.5 s with two and
 # 3.6 s with three; translating a small scene again takes about 30 ms. At most one entry.
 _RENDERERS: dict[tuple[str, tuple[Any, ...]], tuple[Usd.Stage, FrameRenderer]] = {}
+
+
+_loading = threading.Lock()
+
+
+def load_renderer() -> None:
+    """Import the renderer (Mitsuba, Dr.Jit) and set its variant, one thread at a time.
+
+    Their first imports are not safe in two threads at once, and a worker's warm-up runs
+    beside its first chunk: a thread can be left with a module half made ("module 'mitsuba'
+    has no attribute 'register_integrator'", as Mitsuba replaces its own package in
+    ``sys.modules`` while it loads). Every task comes through here before it renders.
+    """
+    with _loading:
+        from ..render import frames  # noqa: F401
+
+        render.select_variant()
 
 
 @functools.cache
@@ -105,6 +124,7 @@ def render_chunk(
     """
     worker = get_worker()
     worker.log_event(CHUNK_STARTED, {"job": job_id, "frames": indices, "draft": draft})
+    load_renderer()
     store = _store(spec)
     folder = _cache().fetch(store, inputs.keys, inputs.digests)
     render_options = _render_options(options)
@@ -158,6 +178,7 @@ def render_comparison_chunk(
         No frames, and no report (the job's own chunks give it).
     """
     worker = get_worker()
+    load_renderer()
     store = _store(spec)
     folder = _cache().fetch(store, inputs.keys, inputs.digests)
     scratch = Path(tempfile.mkdtemp(prefix="compare-", dir=worker.local_directory))

@@ -28,12 +28,8 @@ def dask_setup(worker: Any) -> None:
 
 
 def _warm_up() -> None:
-    # The modules a chunk's task runs, and the variant every frame renders with. A chunk that
-    # comes meanwhile waits on the import of ``frames`` that this thread holds: importing
-    # Mitsuba itself in two threads at once can leave one with the package that Mitsuba
-    # replaces in ``sys.modules`` as it loads ("module 'mitsuba' has no attribute
-    # 'register_integrator'").
-    from ..render import frames, select_variant  # noqa: F401
-    from . import tasks  # noqa: F401
+    # The module a chunk's task unpickles into (USD with it), then the renderer and the
+    # variant every frame renders with: a chunk that comes meanwhile waits for each.
+    from . import tasks
 
-    select_variant()
+    tasks.load_renderer()
