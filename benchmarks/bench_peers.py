@@ -13,7 +13,9 @@ and indirect clamp, no denoiser and no adaptive sampling, and reports:
     its curve (interpolated on log–log axes, or extrapolated as 1/√spp past its last point),
     and the same for arcball-render with ``--sampler orthogonal``;
   - seconds for the whole process to write 8 frames, start-up included: the
-    ``arcball-render render`` command against Blender's process.
+    ``arcball-render render`` command against Blender's process, at equal samples, and with
+    ours at the samples that leave the error Cycles' ``--spp`` frame has (read off the
+    equal-quality curves).
 Blender's USD import converts UsdLux intensities by its own factors (a sun's strength is 4×
 the USD intensity, a sphere light's watts are a third of what its USD radiance needs, a
 distant light's angle doubles) and gives point lights a soft falloff; the plan sets each
@@ -111,14 +113,18 @@ def relative_error(frame: np.ndarray, reference: np.ndarray) -> float:
     return float(np.sqrt(np.mean((frame - reference) ** 2)) / reference.mean())
 
 
-def seconds_to_reach(curve: list[tuple[int, float, float]], target: float) -> float:
-    """The seconds at which a curve of (spp, seconds, error) reaches ``target`` error."""
-    for (_, t0, e0), (_, t1, e1) in itertools.pairwise(curve):
+def seconds_to_reach(
+    curve: list[tuple[int, float, float]], target: float, column: int = 1
+) -> float:
+    """The seconds at which a curve of (spp, seconds, error) reaches ``target`` error; with
+    ``column`` 0, the samples."""
+    for r0, r1 in itertools.pairwise(curve):
+        (v0, e0), (v1, e1) = (r0[column], r0[2]), (r1[column], r1[2])
         if e1 <= target <= e0:
             u = (math.log(e0) - math.log(target)) / (math.log(e0) - math.log(e1))
-            return math.exp(math.log(t0) + u * (math.log(t1) - math.log(t0)))
-    _spp, seconds, error = curve[-1] if target < curve[-1][2] else curve[0]
-    return seconds * (error / target) ** 2  # error ∝ 1/√spp, time ∝ spp
+            return math.exp(math.log(v0) + u * (math.log(v1) - math.log(v0)))
+    last = curve[-1] if target < curve[-1][2] else curve[0]
+    return last[column] * (last[2] / target) ** 2  # error ∝ 1/√spp, time ∝ spp
 
 
 def ours(
@@ -180,6 +186,16 @@ def our_curve(
     return curve
 
 
+def our_process(usd: Path, output: Path, size: int, spp: int) -> float:
+    """Seconds for the ``arcball-render render`` command to write every frame of ``usd``."""
+    began = time.perf_counter()
+    command = [str(Path(sys.executable).parent / "arcball-render"), "render", str(usd)]
+    command += ["-o", str(output), "--width", str(size), "--height", str(size)]
+    command += ["--spp", str(spp), "--max-depth", str(MAX_DEPTH)]
+    subprocess.run(command, check=True, capture_output=True)
+    return time.perf_counter() - began
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -201,13 +217,7 @@ def main() -> None:
     render = {"max_depth": MAX_DEPTH, "seed": 0, "clamp_indirect": CLAMP_INDIRECT}
 
     # Whole processes, 8 frames each; Blender's lines also give its seconds per frame.
-    began = time.perf_counter()
-    command = [str(Path(sys.executable).parent / "arcball-render"), "render", str(usd)]
-    size = str(args.size)
-    command += ["-o", str(work / "ours"), "--width", size, "--height", size]
-    command += ["--spp", str(args.spp), "--max-depth", str(MAX_DEPTH)]
-    subprocess.run(command, check=True, capture_output=True)
-    our_process = time.perf_counter() - began
+    our_process_s = our_process(usd, work / "ours", args.size, args.spp)
     frames = {**render, "size": args.size, "spp": args.spp, "frames": list(range(8))}
     lines, their_process = blender(
         args.blender_python, {**plan, "renders": [{**frames, "folder": str(work / "cycles")}]}
@@ -232,6 +242,11 @@ def main() -> None:
     counts = sorted({samples_taken(spp, "orthogonal") for spp in LADDER})
     orthogonal = our_curve(stage, q, our_reference, counts, sampler="orthogonal")
     orthogonal_time = seconds_to_reach(orthogonal, target)
+    # The whole process at equal error: ours at the samples that leave Cycles' --spp error
+    # at the quality size, assumed to leave it at --size too (both fall as 1/√spp).
+    their_error = next(e for spp, _, e in cycles if spp == args.spp)
+    matched_spp = math.ceil(seconds_to_reach(our, their_error, column=0))
+    matched_process = our_process(usd, work / "matched", args.size, matched_spp)
     # Both denoised (OIDN with albedo and normal guides on both sides), to the error each
     # side's own denoised --spp frame leaves, against the same references.
     cycles_denoised = cycles_curve(args.blender_python, plan, ladder, work, denoise=True)
@@ -264,7 +279,12 @@ def main() -> None:
         (f"s/frame to {target:.3f} relative error, {q}²", their_time, our_time),
         ("  the same, --sampler orthogonal", their_time, orthogonal_time),
         *denoised_rows,
-        (f"whole process, 8 frames at {args.spp} spp, {args.size}²", their_process, our_process),
+        (f"whole process, 8 frames at {args.spp} spp, {args.size}²", their_process, our_process_s),
+        (
+            f"  the same, ours at {matched_spp} spp (error {their_error:.3f})",
+            their_process,
+            matched_process,
+        ),
     ]
     for name, theirs, own in rows:
         print(f"  {name:44s} {theirs:8.2f} {own:8.2f} {theirs / own:6.1f}×")
