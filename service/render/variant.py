@@ -77,10 +77,10 @@ def _probe_marker(variant: str, mitsuba_version: str) -> Path | None:
     try:
         library = Path(os.environ["DRJIT_LIBLLVM_PATH"]).resolve(strict=True)
         stat = library.stat()
-    except (KeyError, OSError):
-        return None  # no library to probe: never remembered
+        cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    except (KeyError, OSError, RuntimeError):  # RuntimeError: a user without a home
+        return None  # no library to probe, or nowhere to remember it
     key = f"{variant}|{library}|{stat.st_size}|{stat.st_mtime_ns}|{mitsuba_version}"
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return cache / "arcball-render" / f"llvm-probe-{hashlib.sha256(key.encode()).hexdigest()[:16]}"
 
 
