@@ -13,5 +13,7 @@ import OpenImageIO as oiio
 
 oiio.attribute("threads", 1)
 
+# The renderer's translation reads each model (``translation_report``): Mitsuba with it.
+from ..render import translate  # noqa: E402, F401
 from ..usd import preview  # noqa: E402, F401
 from . import convert, images, ingestion, pricing  # noqa: E402, F401
