@@ -118,6 +118,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_fireflies
 	$(BIN)/python -m benchmarks.bench_noise
 	$(BIN)/python -m benchmarks.bench_samplers
+	$(BIN)/python -m benchmarks.bench_filters
 	$(BIN)/python -m benchmarks.bench_service
 	$(BIN)/python -m benchmarks.bench_startup
 	$(BIN)/python -m benchmarks.bench_load

@@ -2,8 +2,8 @@
 
 Writes a knot turntable (8 frames) with the project, then renders it with Blender Cycles on
 the CPU (``benchmarks/peer_blender.py``, run by the ``bpy`` wheel's own Python) and with
-arcball-render, both on ``--threads`` threads with the same resolution, camera, bounce depth
-and indirect clamp, no denoiser and no adaptive sampling, and reports:
+arcball-render, both on ``--threads`` threads with the same resolution, camera, bounce depth,
+indirect clamp and pixel filter's blur, no denoiser and no adaptive sampling, and reports:
   - seconds per frame at equal samples (``--size``², ``--spp``; frames 1–7, as frame 0
     builds what later frames reuse);
   - seconds per frame at equal quality: each renderer renders frame 0 at ``--quality-size``²
@@ -15,7 +15,13 @@ and indirect clamp, no denoiser and no adaptive sampling, and reports:
   - seconds for the whole process to write 8 frames, start-up included: the
     ``arcball-render render`` command against Blender's process, at equal samples, and with
     ours at the samples that leave the error Cycles' ``--spp`` frame has (read off the
-    equal-quality curves).
+    equal-quality curves);
+  - both denoised (OIDN, albedo and normal guides on both sides; both through a box filter of
+    one pixel, held to box-filtered references), to the error each side's denoised ``--spp``
+    frame has.
+Equal error means equal pictures only where both are as sharp: Cycles' pixel filter is set to
+our default's blur (``CYCLES_FILTER``), and the run prints the Gaussian blur that brings
+either reference nearest the other (0 for both when they are equally sharp).
 Blender's USD import converts UsdLux intensities by its own factors (a sun's strength is 4×
 the USD intensity, a sphere light's watts are a third of what its USD radiance needs, a
 distant light's angle doubles) and gives point lights a soft falloff; the plan sets each
@@ -39,6 +45,7 @@ from typing import Any
 import numpy as np
 import OpenImageIO as oiio
 from pxr import Usd, UsdLux
+from scipy.ndimage import gaussian_filter
 
 from benchmarks.machine import machine
 from service.motion import turntable_animation
@@ -52,6 +59,16 @@ ROOT = Path(__file__).parents[1]
 PREFIX = "arcball-peer"
 LADDER = (4, 8, 16, 32, 64, 128, 256, 512)
 MAX_DEPTH = 6
+#: Cycles' pixel filter, of our default's blur: its Gaussian has σ = width / 12 (Cycles'
+#: ``filter_func_gaussian``), so 6 px is σ 0.5, the blur of our tent (σ 0.51). Its default,
+#: a Blackman-Harris 1.5 px wide (σ 0.21), is far sharper, and held each renderer to a
+#: reference of its own sharpness: the earlier runs' ratios gave ours a blurrier picture.
+CYCLES_FILTER = ("GAUSSIAN", 6.0)
+#: Denoised, ours renders through a box filter of one pixel (OIDN wants uncorrelated pixels):
+#: so does Cycles.
+CYCLES_DENOISED_FILTER = ("BOX", 1.0)
+#: The Gaussian blurs (σ, px) tried on either reference to see which picture is the sharper.
+BLURS = tuple(round(0.05 * k, 2) for k in range(21))
 
 
 def light_plan(stage: Usd.Stage) -> tuple[dict[str, dict[str, Any]], list[float]]:
@@ -113,6 +130,14 @@ def relative_error(frame: np.ndarray, reference: np.ndarray) -> float:
     return float(np.sqrt(np.mean((frame - reference) ** 2)) / reference.mean())
 
 
+def sharper_by(sharp: np.ndarray, soft: np.ndarray) -> float:
+    """The σ (px) of the Gaussian blur that brings ``sharp`` nearest ``soft`` (0: none does);
+    brightness matched first, as the two renderers' lights differ a little."""
+    sharp = sharp * (soft.mean() / sharp.mean())
+    errors = [relative_error(gaussian_filter(sharp, (s, s, 0), truncate=6.0), soft) for s in BLURS]
+    return BLURS[int(np.argmin(errors))]
+
+
 def seconds_to_reach(
     curve: list[tuple[int, float, float]], target: float, column: int = 1
 ) -> float:
@@ -134,7 +159,7 @@ def ours(
     seed: int,
     sampler: str = "multijitter",
     denoise: bool = False,
-    pixel_filter: str = "gaussian",
+    pixel_filter: str = RenderOptions.pixel_filter,
 ) -> tuple[np.ndarray, float]:
     """A frame of arcball-render in this process (compiled first) and its seconds, OIDN's
     included when ``denoise`` (which renders through a box filter)."""
@@ -158,14 +183,20 @@ Curve = list[tuple[int, float, float]]
 
 
 def cycles_curve(
-    python: str, plan: dict[str, Any], ladder: list[dict[str, Any]], work: Path, denoise: bool
+    python: str,
+    plan: dict[str, Any],
+    ladder: list[dict[str, Any]],
+    work: Path,
+    reference: np.ndarray,
+    denoise: bool,
 ) -> Curve:
-    """Cycles' (spp, seconds, error) along ``ladder``, against its reference in ``work``."""
+    """Cycles' (spp, seconds, error) along ``ladder``, against ``reference``; denoised, through
+    ``CYCLES_DENOISED_FILTER``."""
     tag = "d" if denoise else "q"
-    renders = [{**r, "denoise": denoise, "folder": str(work / f"{tag}{r['spp']}")} for r in ladder]
+    settings = {"denoise": True, "pixel_filter": CYCLES_DENOISED_FILTER} if denoise else {}
+    renders = [{**r, **settings, "folder": str(work / f"{tag}{r['spp']}")} for r in ladder]
     lines, _ = blender(python, {**plan, "renders": renders})
     seconds = {Path(line["folder"]).name: line["seconds"] for line in lines}
-    reference = read_rgb(work / "reference" / "frame.0000.exr")
     return [
         (
             r["spp"],
@@ -214,7 +245,12 @@ def main() -> None:
     stage = Usd.Stage.Open(str(usd))
     lights, world = light_plan(stage)
     plan = {"usd": str(usd), "lights": lights, "world": world, "threads": args.threads}
-    render = {"max_depth": MAX_DEPTH, "seed": 0, "clamp_indirect": CLAMP_INDIRECT}
+    render = {
+        "max_depth": MAX_DEPTH,
+        "seed": 0,
+        "clamp_indirect": CLAMP_INDIRECT,
+        "pixel_filter": CYCLES_FILTER,
+    }
 
     # Whole processes, 8 frames each; Blender's lines also give its seconds per frame.
     our_process_s = our_process(usd, work / "ours", args.size, args.spp)
@@ -229,11 +265,16 @@ def main() -> None:
     q = args.quality_size
     ladder = [{**render, "size": q, "spp": spp, "frames": [0]} for spp in LADDER]
     reference = {**render, "size": q, "spp": args.reference_spp, "seed": 99, "frames": [0]}
-    blender(
-        args.blender_python, {**plan, "renders": [{**reference, "folder": str(work / "reference")}]}
+    references = {"reference": CYCLES_FILTER, "box-reference": CYCLES_DENOISED_FILTER}
+    renders = [
+        {**reference, "pixel_filter": f, "folder": str(work / name)}
+        for name, f in references.items()
+    ]
+    blender(args.blender_python, {**plan, "renders": renders})
+    cycles_reference, cycles_box_reference = (
+        read_rgb(work / name / "frame.0000.exr") for name in references
     )
-    cycles_reference = read_rgb(work / "reference" / "frame.0000.exr")
-    cycles = cycles_curve(args.blender_python, plan, ladder, work, denoise=False)
+    cycles = cycles_curve(args.blender_python, plan, ladder, work, cycles_reference, False)
     our_reference, _ = ours(stage, q, args.reference_spp, 99)
     our = our_curve(stage, q, our_reference, list(LADDER))
     target = next(e for spp, _, e in our if spp == args.spp)
@@ -249,7 +290,9 @@ def main() -> None:
     matched_process = our_process(usd, work / "matched", args.size, matched_spp)
     # Both denoised (OIDN with albedo and normal guides on both sides), to the error each
     # side's own denoised --spp frame leaves, against the same references.
-    cycles_denoised = cycles_curve(args.blender_python, plan, ladder, work, denoise=True)
+    cycles_denoised = cycles_curve(
+        args.blender_python, plan, ladder, work, cycles_box_reference, True
+    )
     # OIDN takes frames through a box filter: so is the reference they are held to.
     box_reference, _ = ours(stage, q, args.reference_spp, 99, pixel_filter="box")
     our_denoised = our_curve(stage, q, box_reference, list(LADDER), denoise=True)
@@ -272,6 +315,12 @@ def main() -> None:
     print(
         f"  mean brightness at {q}², Cycles / arcball-render references: "
         f"{cycles_reference.mean() / our_reference.mean():.3f}"
+    )
+    print(
+        f"  Cycles' pixel filter {CYCLES_FILTER[0].lower()} {CYCLES_FILTER[1]:g} px; the blur "
+        "(σ px) that brings one reference nearest the other, Cycles' / ours: "
+        f"{sharper_by(cycles_reference, our_reference):.2f} / "
+        f"{sharper_by(our_reference, cycles_reference):.2f} (0 / 0: equally sharp)"
     )
     print(f"  {'':44s} {'Cycles':>8s} {'arcball':>8s} {'ratio':>7s}")
     rows = [

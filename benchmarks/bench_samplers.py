@@ -25,6 +25,7 @@ from pxr import Usd
 from benchmarks.machine import machine
 from service.motion import turntable_animation
 from service.render import SAMPLERS, FrameRenderer, RenderOptions, samples_taken
+from service.render.options import PIXEL_FILTERS
 from service.usd import read_animation, resolve_scene, write_animation
 
 COUNTS = (16, 64, 256)
@@ -74,7 +75,7 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=128)
     parser.add_argument("--reference-spp", type=int, default=4096)
     parser.add_argument("--scenes", default="knot,globe")
-    parser.add_argument("--pixel-filter", default="box", choices=("box", "gaussian"))
+    parser.add_argument("--pixel-filter", default="box", choices=tuple(PIXEL_FILTERS))
     args = parser.parse_args()
     print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-samplers-"))

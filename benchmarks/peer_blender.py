@@ -49,7 +49,8 @@ def load(plan: dict[str, Any]) -> Any:
 
 def configure(scene: Any, render: dict[str, Any], threads: int) -> None:
     """Cycles on the CPU as arcball-render renders: fixed samples (no adaptive sampling, no
-    denoiser), the same bounce depth and indirect clamp, a transparent background."""
+    denoiser), the same bounce depth, indirect clamp and pixel filter's blur, a transparent
+    background."""
     cycles = scene.cycles
     cycles.device = "CPU"
     cycles.samples = render["spp"]
@@ -66,6 +67,7 @@ def configure(scene: Any, render: dict[str, Any], threads: int) -> None:
         setattr(cycles, f"{limit}_bounces", bounces)
     cycles.sample_clamp_direct = 0.0
     cycles.sample_clamp_indirect = render["clamp_indirect"]
+    cycles.pixel_filter_type, cycles.filter_width = render["pixel_filter"]
     settings = scene.render
     settings.engine = "CYCLES"
     settings.threads_mode = "FIXED"

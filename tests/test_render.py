@@ -24,6 +24,7 @@ from service.render import (
     variant,
 )
 from service.render.noise import pass_noise, relative_noise
+from service.render.options import PIXEL_FILTERS
 from service.render.output import read_png
 from service.render.plugins import sampler_dict
 from service.render.presets import DEFAULT_PRESET, preset_settings
@@ -691,6 +692,26 @@ def test_samples_taken_is_what_mitsubas_samplers_take() -> None:
         for spp in [*range(1, 130), 1000, 4096]:
             loaded = mi.load_dict({**plugin, "sample_count": spp})
             assert samples_taken(spp, sampler) == loaded.sample_count(), (sampler, spp)
+
+
+def test_the_default_tent_filter_blurs_as_the_gaussian_on_a_smaller_footprint() -> None:
+    # The tent replaced the Gaussian to splat each sample on fewer pixels, not to change the
+    # picture's sharpness: its second moment, from Mitsuba's own filters, is the Gaussian's.
+    import mitsuba as mi
+
+    select_variant()
+    assert RenderOptions().pixel_filter == "tent"
+    filters = {name: mi.load_dict(PIXEL_FILTERS[name]) for name in ("tent", "gaussian")}
+    sigma = {}
+    for name, rfilter in filters.items():
+        x = np.linspace(-rfilter.radius(), rfilter.radius(), 4001)
+        weight = np.asarray(rfilter.eval(mi.Float(x)), dtype=np.float64)
+        sigma[name] = math.sqrt(np.sum(weight * x**2) / np.sum(weight))
+    assert sigma["gaussian"] == pytest.approx(0.5, rel=0.01)
+    assert sigma["tent"] == pytest.approx(sigma["gaussian"], rel=0.03)
+    assert filters["tent"].radius() < 0.65 * filters["gaussian"].radius()
+    with pytest.raises(ValueError, match="pixel_filter must be one of tent, gaussian, box"):
+        RenderOptions(pixel_filter="lanczos")
 
 
 def test_stratified_samples_are_closer_to_the_reference(knot_stage: Usd.Stage) -> None:

@@ -12,6 +12,7 @@ __all__ = [
     "LIGHT_SAMPLING",
     "MAX_SIZE",
     "MAX_SPP",
+    "PIXEL_FILTERS",
     "RENDERED_AOVS",
     "SAMPLERS",
     "SURFACE_AOVS",
@@ -44,6 +45,18 @@ CLAMP_INDIRECT = 30.0
 #: ``zsobol`` (Owen-scrambled Sobol, :mod:`service.render.sobol`: as little noise as
 #: ``multijitter`` in the same time, for any count); see ``benchmarks/bench_samplers.py``.
 SAMPLERS = ("multijitter", "independent", "orthogonal", "sobol", "zsobol")
+#: The filters a frame's pixels are reconstructed with, as Mitsuba's ``rfilter`` plugins.
+#: ``tent`` (the default) has the blur of ``gaussian`` (Mitsuba's, σ 0.5 px, cut at 2 px): a
+#: σ of 0.51 px, the two references 1–2.5 % apart. On its radius of 1.25 px each sample is
+#: splatted on fewer pixels, and its weights are more even (a pixel averages about 3.5
+#: pixels' worth of samples, the Gaussian's 3.1): at 256² and 64 spp a frame took 0.85–0.90× the
+#: Gaussian's time with 0.95–0.97× its error on the knot and the globe, 1.24–1.27× the
+#: efficiency (``benchmarks/bench_filters.py``). ``box`` keeps pixels uncorrelated.
+PIXEL_FILTERS: dict[str, dict[str, object]] = {
+    "tent": {"type": "tent", "radius": 1.25},
+    "gaussian": {"type": "gaussian", "stddev": 0.5},
+    "box": {"type": "box"},
+}
 #: AOV name → the channel names compositors expect.
 AOVS: dict[str, tuple[str, ...]] = {
     "depth": ("Z",),
@@ -88,7 +101,7 @@ class RenderOptions:
     png: bool = False
     #: Show the lights seen directly (the dome) behind the model; alpha stays its coverage.
     background: bool = False
-    pixel_filter: str = "gaussian"
+    pixel_filter: str = "tent"
     max_size: int = MAX_SIZE
     integrator: str = "clamped_path"
     sampler: str = "multijitter"
@@ -131,8 +144,10 @@ class RenderOptions:
             raise ValueError(
                 f"time_budget_s must be above 0 and at most 3600, got {self.time_budget_s}"
             )
-        if self.pixel_filter not in ("gaussian", "box"):
-            raise ValueError(f"pixel_filter must be gaussian or box, got {self.pixel_filter!r}")
+        if self.pixel_filter not in PIXEL_FILTERS:
+            raise ValueError(
+                f"pixel_filter must be one of {', '.join(PIXEL_FILTERS)}, got {self.pixel_filter!r}"
+            )
         unknown = [a for a in self.aovs if a not in AOVS]
         if unknown:
             raise ValueError(f"unknown AOV {unknown[0]!r}: use any of {', '.join(AOVS)}")

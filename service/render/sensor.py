@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..usd.geometry import CameraSetup, Lens
-from .options import RenderOptions
+from .options import PIXEL_FILTERS, RenderOptions
 
 __all__ = ["SURFACE_CHANNELS", "principal_point", "sensor", "surface_pass"]
 
@@ -26,7 +26,7 @@ def surface_pass(mi: Any, camera: CameraSetup, options: RenderOptions) -> tuple[
     centred = sensor(
         mi, camera, options, {"type": "stratified", "jitter": False, "sample_count": 1}
     )
-    centred["film"]["rfilter"] = {"type": "box"}
+    centred["film"]["rfilter"] = dict(PIXEL_FILTERS["box"])
     return mi.load_dict(centred), mi.load_dict({"type": "aov", "aovs": SURFACE_CHANNELS})
 
 
@@ -45,7 +45,7 @@ def sensor(
         "height": options.height,
         "pixel_format": "rgba",
     }
-    film["rfilter"] = {"type": options.reconstruction_filter}
+    film["rfilter"] = dict(PIXEL_FILTERS[options.reconstruction_filter])
     return {
         "type": "perspective",
         "fov": camera.fov_x_deg,
