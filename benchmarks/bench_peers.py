@@ -19,9 +19,8 @@ indirect clamp and pixel filter's blur, no denoiser and no adaptive sampling, an
   - both denoised (OIDN, albedo and normal guides on both sides; both through a box filter of
     one pixel, held to box-filtered references), to the error each side's denoised ``--spp``
     frame has.
-Equal error means equal pictures only where both are as sharp: Cycles' pixel filter is set to
-our default's blur (``CYCLES_FILTER``), and the run prints the Gaussian blur that brings
-either reference nearest the other (0 for both when they are equally sharp).
+Equal error means equal pictures only where both are as sharp, so Cycles' pixel filter is
+set to our default's blur (``CYCLES_FILTER``).
 Blender's USD import converts UsdLux intensities by its own factors (a sun's strength is 4×
 the USD intensity, a sphere light's watts are a third of what its USD radiance needs, a
 distant light's angle doubles) and gives point lights a soft falloff; the plan sets each
@@ -45,7 +44,6 @@ from typing import Any
 import numpy as np
 import OpenImageIO as oiio
 from pxr import Usd, UsdLux
-from scipy.ndimage import gaussian_filter
 
 from benchmarks.machine import machine
 from service.motion import turntable_animation
@@ -59,16 +57,14 @@ ROOT = Path(__file__).parents[1]
 PREFIX = "arcball-peer"
 LADDER = (4, 8, 16, 32, 64, 128, 256, 512)
 MAX_DEPTH = 6
-#: Cycles' pixel filter, of our default's blur: its Gaussian has σ = width / 12 (Cycles'
-#: ``filter_func_gaussian``), so 6 px is σ 0.5, the blur of our tent (σ 0.51). Its default,
-#: a Blackman-Harris 1.5 px wide (σ 0.21), is far sharper, and held each renderer to a
-#: reference of its own sharpness: the earlier runs' ratios gave ours a blurrier picture.
-CYCLES_FILTER = ("GAUSSIAN", 6.0)
+#: Cycles' pixel filter, of our default's blur. Cycles triples a Gaussian's width before
+#: it evaluates exp(-2 (6v / width)²) (``filter_table`` in its ``film.cpp``), so σ is a
+#: quarter of the width: 2 px is σ 0.5, the blur of our tent (σ 0.51). Its default, a
+#: Blackman-Harris of 1.5 px (doubled to 3 px), has σ 0.42: a slightly sharper picture.
+CYCLES_FILTER = ("GAUSSIAN", 2.0)
 #: Denoised, ours renders through a box filter of one pixel (OIDN wants uncorrelated pixels):
 #: so does Cycles.
 CYCLES_DENOISED_FILTER = ("BOX", 1.0)
-#: The Gaussian blurs (σ, px) tried on either reference to see which picture is the sharper.
-BLURS = tuple(round(0.05 * k, 2) for k in range(21))
 
 
 def light_plan(stage: Usd.Stage) -> tuple[dict[str, dict[str, Any]], list[float]]:
@@ -128,14 +124,6 @@ def read_rgb(path: Path) -> np.ndarray:
 
 def relative_error(frame: np.ndarray, reference: np.ndarray) -> float:
     return float(np.sqrt(np.mean((frame - reference) ** 2)) / reference.mean())
-
-
-def sharper_by(sharp: np.ndarray, soft: np.ndarray) -> float:
-    """The σ (px) of the Gaussian blur that brings ``sharp`` nearest ``soft`` (0: none does);
-    brightness matched first, as the two renderers' lights differ a little."""
-    sharp = sharp * (soft.mean() / sharp.mean())
-    errors = [relative_error(gaussian_filter(sharp, (s, s, 0), truncate=6.0), soft) for s in BLURS]
-    return BLURS[int(np.argmin(errors))]
 
 
 def seconds_to_reach(
@@ -316,12 +304,7 @@ def main() -> None:
         f"  mean brightness at {q}², Cycles / arcball-render references: "
         f"{cycles_reference.mean() / our_reference.mean():.3f}"
     )
-    print(
-        f"  Cycles' pixel filter {CYCLES_FILTER[0].lower()} {CYCLES_FILTER[1]:g} px; the blur "
-        "(σ px) that brings one reference nearest the other, Cycles' / ours: "
-        f"{sharper_by(cycles_reference, our_reference):.2f} / "
-        f"{sharper_by(our_reference, cycles_reference):.2f} (0 / 0: equally sharp)"
-    )
+    print(f"  Cycles' pixel filter: {CYCLES_FILTER[0].lower()}, {CYCLES_FILTER[1]:g} px")
     print(f"  {'':44s} {'Cycles':>8s} {'arcball':>8s} {'ratio':>7s}")
     rows = [
         (f"s/frame at {args.spp} spp, {args.size}²", their_frame, our_frame),
