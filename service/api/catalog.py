@@ -139,7 +139,10 @@ def usage(state: State, caller: Caller) -> UsagePublic:
     )
 
 
+@lru_cache(maxsize=64)
 def _scene_public(name: str) -> dict[str, Any]:
+    # Shipped scenes are files of the install: each is opened and described once a process,
+    # not once a request (listing them took 34 ms a call).
     scene = shipped_scenes()[name]
     low, high = scene.bounds()
     return {
