@@ -277,7 +277,7 @@ def main() -> None:
     matched_spp = math.ceil(seconds_to_reach(our, their_error, column=0))
     matched_process = our_process(usd, work / "matched", args.size, matched_spp)
     # Both denoised (OIDN with albedo and normal guides on both sides), to the error each
-    # side's own denoised --spp frame leaves, against the same references.
+    # side's own denoised --spp frame leaves, each against its own box-filtered reference.
     cycles_denoised = cycles_curve(
         args.blender_python, plan, ladder, work, cycles_box_reference, True
     )
