@@ -679,6 +679,7 @@ def test_frames_rendered_to_a_target_say_so_in_their_exr(
         assert spec.get_int_attribute("arcball:spp") == frame.spp <= 256
         assert spec.get_float_attribute("arcball:noise") == pytest.approx(frame.noise, rel=1e-6)
         assert spec.get_float_attribute("arcball:noise_target") == pytest.approx(0.2)
+        assert spec.get_string_attribute("arcball:pixel_filter") == "box"  # passes: uncorrelated
     with pytest.raises(ValueError, match="noise"):
         RenderOptions(noise=0.0)
 
@@ -740,6 +741,7 @@ def test_a_frame_records_the_samples_the_sampler_took(
     _, spec = read_exr(frame.path)
     assert frame.spp == spec.get_int_attribute("arcball:spp") == 8
     assert spec.get_string_attribute("arcball:sampler") == "multijitter"
+    assert spec.get_string_attribute("arcball:pixel_filter") == "tent"
 
 
 def test_a_noise_target_with_denoising_holds_for_the_denoised_frame(

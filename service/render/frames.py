@@ -176,6 +176,7 @@ def render_animation(
         "arcball:variant": renderer.variant,
         "arcball:integrator": options.integrator,
         "arcball:sampler": options.sampler,
+        "arcball:pixel_filter": options.reconstruction_filter,
         # The animation's time, not the render's: the same frame gives the same bytes, so a
         # frame rendered twice (a worker lost mid-chunk) is stored once by its hash.
         "DateTime": _authored_at(stage),
