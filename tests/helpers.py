@@ -202,7 +202,15 @@ class Server:
                     return False
                 raise AssertionError("the server exited while starting")
             time.sleep(0.1)
-        raise TimeoutError("the server did not start")
+        # Its stacks, every process of its group (faulthandler on SIGUSR1), then its end: a
+        # hung server would otherwise hold its ports (the cluster's 8787) for later tests.
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.process.pid, signal.SIGUSR1)
+            time.sleep(1.0)
+        self.reap()
+        self.process.wait(timeout=10)
+        tail = path.read_text(errors="replace")[-6000:]
+        raise TimeoutError(f"the server did not start in 90 s; its log ends:\n{tail}")
 
     def stop(self, sig: int = signal.SIGTERM) -> None:
         """Stop it with ``sig``: SIGTERM to the server alone, which closes its own cluster

@@ -4,6 +4,9 @@ naming its dependencies, and ``--log-format json`` lines that carry the request 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -100,3 +103,24 @@ def test_every_log_line_is_json_with_the_request_and_job_ids(
     assert access and access[0]["job_id"] == job["id"] and "200" in access[0]["message"]
     ended = [line for line in lines if line["message"] == f"job {job['id']} succeeded"]
     assert ended and ended[0]["job_id"] == job["id"] and "request_id" not in ended[0]
+
+
+def test_sigusr1_dumps_every_threads_stack_of_the_server_and_its_worker(tmp_path: Path) -> None:
+    # How a hung server is read: kill -USR1 to its group writes each process' stacks to its
+    # log (the tests' helper does it to a server that does not start), and nothing stops.
+    server = Server(tmp_path / "data", "--workers", "1").start()
+    try:
+        assert server.process is not None
+        log = tmp_path / f"server-{server.port}.log"
+        before = log.read_text(errors="replace")
+        os.killpg(server.process.pid, signal.SIGUSR1)
+        deadline = time.monotonic() + 10
+        while log.read_text(errors="replace").count("Current thread") < 2:
+            assert time.monotonic() < deadline, log.read_text(errors="replace")[-3000:]
+            time.sleep(0.1)
+        dumped = log.read_text(errors="replace")[len(before) :]
+        assert "cli/serve.py" in dumped  # the server's main thread
+        assert "multiprocessing/spawn.py" in dumped  # a worker's, started by its nanny
+        assert httpx.get(f"{server.url}/healthz", timeout=5).status_code == 200
+    finally:
+        server.stop()

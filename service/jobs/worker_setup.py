@@ -13,6 +13,7 @@ chunk finds it done (or waits on the import it is already running).
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import threading
 from typing import Any
@@ -24,6 +25,7 @@ def dask_setup(worker: Any) -> None:
     """Called by Dask as the worker starts."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # as the server: its stacks
     threading.Thread(target=_warm_up, name="arcball-warm-up", daemon=True).start()
 
 
