@@ -58,7 +58,9 @@ def test_colmaps_own_mapping_registers_every_view_of_the_boulder(tmp_path: Path)
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert mapped.returncode == 0, mapped.stderr[-2000:]
-    rotations = {name: np.array(r) for name, r in json.loads(mapped.stdout).items()}
+    # Its answer is the last line: OpenBLAS may write a warning of its own to stdout first.
+    answer = mapped.stdout.strip().splitlines()[-1]
+    rotations = {name: np.array(r) for name, r in json.loads(answer).items()}
     assert len(rotations) == VIEWS
     ours = {}
     for n in range(VIEWS):

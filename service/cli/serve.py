@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import enum
 import faulthandler
+import io
 import logging
 import os
 import signal
@@ -140,8 +141,10 @@ def serve(
     SIGTERM or SIGINT stops it cleanly: no new jobs, the running ones back in the queue with
     their frames kept, open event streams closed with a final event, exit 0.
     """
-    # ``kill -USR1`` writes every thread's stack to stderr: how a server that hangs is read.
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    # ``kill -USR1`` writes every thread's stack to stderr: how a server that hangs is read
+    # (not where stderr is no file, as when the command runs inside another program).
+    with contextlib.suppress(io.UnsupportedOperation):
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     from ..api.cluster import start_local_cluster
     from ..api.settings import ClusterTLS, Settings
     from ..database import DatabaseUnavailableError, is_database_url, open_database

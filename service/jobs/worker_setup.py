@@ -13,7 +13,9 @@ chunk finds it done (or waits on the import it is already running).
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
+import io
 import signal
 import threading
 from typing import Any
@@ -25,7 +27,8 @@ def dask_setup(worker: Any) -> None:
     """Called by Dask as the worker starts."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-    faulthandler.register(signal.SIGUSR1, all_threads=True)  # as the server: its stacks
+    with contextlib.suppress(io.UnsupportedOperation):  # as the server: its stacks
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     threading.Thread(target=_warm_up, name="arcball-warm-up", daemon=True).start()
 
 
