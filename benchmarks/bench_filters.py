@@ -18,14 +18,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pxr import Usd
 
 from benchmarks.bench_samplers import FRAMES, measure, place, relative_rmse
 from benchmarks.machine import machine
-from service.motion import turntable_animation
+from benchmarks.stages import turntable_stage
 from service.render import FrameRenderer, RenderOptions
 from service.render.options import PIXEL_FILTERS
-from service.usd import resolve_scene, write_animation
 
 
 def interleaved_seconds(renderers: dict[str, FrameRenderer], repeats: int) -> dict[str, float]:
@@ -56,10 +54,7 @@ def main() -> None:
     print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-filters-"))
     for scene in args.scenes.split(","):
-        usd = write_animation(
-            turntable_animation(frames=8), resolve_scene(scene), work / scene / "a.usda"
-        ).path
-        stage = Usd.Stage.Open(str(usd))
+        stage = turntable_stage(scene, work)
         size = {"width": args.size, "height": args.size}
         results, references = {}, {}
         for name in PIXEL_FILTERS:

@@ -31,13 +31,12 @@ import numpy as np
 from pxr import Usd
 
 from benchmarks.machine import machine
-from service.motion import turntable_animation
+from benchmarks.stages import turntable_stage
 from service.render import FrameRenderer, RenderOptions
 from service.render.integrators import SPLIT_PARTS
 from service.render.layers import denoised_rgb
 from service.render.plugins import integrator_dict
 from service.render.presets import PRESETS
-from service.usd import resolve_scene, write_animation
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "path, independent": {"integrator": "path", "sampler": "independent"},
@@ -107,10 +106,7 @@ def main() -> None:
     print(f"machine: {machine()}")
     work = Path(tempfile.mkdtemp(prefix="bench-fireflies-"))
     for scene in args.scenes.split(","):
-        usd = write_animation(
-            turntable_animation(frames=8), resolve_scene(scene), work / scene / "a.usda"
-        ).path
-        stage = Usd.Stage.Open(str(usd))
+        stage = turntable_stage(scene, work)
         for size in map(int, args.sizes.split(",")):
             scene_at_size(
                 f"{scene}, {size}²", renderer_of(stage, size), args, size == args.law_size

@@ -23,10 +23,10 @@ import numpy as np
 from pxr import Usd
 
 from benchmarks.machine import machine
-from service.motion import turntable_animation
+from benchmarks.stages import turntable_stage
 from service.render import SAMPLERS, FrameRenderer, RenderOptions, samples_taken
 from service.render.options import PIXEL_FILTERS
-from service.usd import read_animation, resolve_scene, write_animation
+from service.usd import read_animation
 
 COUNTS = (16, 64, 256)
 SEEDS = (1, 2, 3)
@@ -81,10 +81,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench-samplers-"))
     size = {"width": args.size, "height": args.size, "pixel_filter": args.pixel_filter}
     for scene in args.scenes.split(","):
-        usd = write_animation(
-            turntable_animation(frames=8), resolve_scene(scene), work / scene / "a.usda"
-        ).path
-        stage = Usd.Stage.Open(str(usd))
+        stage = turntable_stage(scene, work)
         truth = FrameRenderer(stage, RenderOptions(**size, spp=args.reference_spp))
         references = {}
         for frame in FRAMES:
