@@ -115,6 +115,7 @@ bench: test-setup
 	$(BIN)/python -m benchmarks.bench_usd
 	$(BIN)/python -m benchmarks.bench_render
 	$(BIN)/python -m benchmarks.bench_frameloop
+	$(BIN)/python -m benchmarks.bench_moving
 	$(BIN)/python -m benchmarks.bench_fireflies
 	$(BIN)/python -m benchmarks.bench_noise
 	$(BIN)/python -m benchmarks.bench_samplers

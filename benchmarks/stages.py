@@ -13,9 +13,10 @@ __all__ = ["turntable_stage"]
 
 
 def turntable_stage(scene: str, work: Path, frames: int = 8) -> Usd.Stage:
-    """A shipped scene's turntable of ``frames`` frames, written under ``work / scene`` and
-    opened."""
+    """A scene's turntable of ``frames`` frames (a shipped scene's name or a USD file's
+    path), written under ``work`` in a folder named after it, and opened."""
+    folder = work / Path(scene).stem
     usd = write_animation(
-        turntable_animation(frames=frames), resolve_scene(scene), work / scene / "a.usda"
+        turntable_animation(frames=frames), resolve_scene(scene), folder / "a.usda"
     ).path
     return Usd.Stage.Open(str(usd))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -23,11 +24,13 @@ from service.render import (
     samples_taken,
     variant,
 )
+from service.render.integrators import SPLIT_PARTS
 from service.render.noise import pass_noise, relative_noise
 from service.render.options import PIXEL_FILTERS
 from service.render.output import read_png
-from service.render.plugins import sampler_dict
+from service.render.plugins import integrator_dict, sampler_dict
 from service.render.presets import DEFAULT_PRESET, preset_settings
+from service.render.translate import VERTEX_MOVES_PER_SAMPLE
 from service.render.variant import probe_variant, select_variant
 from service.rotation import (
     angle_between,
@@ -111,11 +114,43 @@ def test_frames_are_written_with_metadata_and_the_object_turns(
         assert np.linalg.norm(farthest - tip) < 4.0, (frame.index, farthest, tip)
 
 
-def test_no_kernel_is_compiled_after_the_first_frame(tilted_turntable: Path) -> None:
+@pytest.fixture(params=["instance", "vertices"])
+def moves_by(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """How the moving mesh moves: as an instance, or vertex by vertex (what a small mesh in
+    a frame of many samples does)."""
+    ratio = 0.0 if request.param == "instance" else 1e9
+    monkeypatch.setattr("service.render.translate.VERTEX_MOVES_PER_SAMPLE", ratio)
+    return str(request.param)
+
+
+def moved_by_vertices(renderer: FrameRenderer) -> bool:
+    return all(mesh.points is not None for mesh in renderer.translation.moving)
+
+
+def test_a_small_moving_mesh_moves_its_vertices_only_where_a_frame_takes_many_samples(
+    tilted_turntable: Path,
+) -> None:
+    # The gnomon's moving meshes are about a hundred triangles each: too many to build again
+    # for 16² frames of 4 samples, few against a 256² frame's 64 samples a pixel.
+    stage = Usd.Stage.Open(str(tilted_turntable))
+    tiny, large = (
+        FrameRenderer(stage, replace(TINY, width=size, height=size, spp=spp))
+        for size, spp in ((16, 4), (256, 64))
+    )
+    for mesh in tiny.translation.moving:
+        counts = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.prim_path)).GetFaceVertexCountsAttr()
+        triangles = int(np.sum(np.asarray(counts.Get()) - 2))
+        assert 16 * 16 * 4 < triangles / VERTEX_MOVES_PER_SAMPLE < 256 * 256 * 64, triangles
+    assert tiny.translation.moving and not moved_by_vertices(tiny)
+    assert large.translation.moving and moved_by_vertices(large)
+
+
+def test_no_kernel_is_compiled_after_the_first_frame(tilted_turntable: Path, moves_by: str) -> None:
     import drjit as dr
 
     stage = Usd.Stage.Open(str(tilted_turntable))
     renderer = FrameRenderer(stage, TINY)
+    assert moved_by_vertices(renderer) == (moves_by == "vertices")
     if not renderer.variant.startswith("llvm"):
         pytest.fail(
             f"the LLVM variant should run here (make installs libllvm19), got {renderer.variant}"
@@ -150,14 +185,18 @@ def still_at(stage: Usd.Stage, time_code: float) -> Usd.Stage:
     return copy
 
 
-def test_a_moved_frame_is_the_frame_of_its_pose_held_still(tilted_turntable: Path) -> None:
-    # Moving meshes are instances, moved by their transforms: the frame must be what the
-    # same pose renders with its triangles placed in world space.
+def test_a_moved_frame_is_the_frame_of_its_pose_held_still(
+    tilted_turntable: Path, moves_by: str
+) -> None:
+    # Moving meshes are instances moved by their transforms, or small meshes moved vertex by
+    # vertex: the frame must be what the same pose renders with its triangles placed in
+    # world space.
     stage = Usd.Stage.Open(str(tilted_turntable))
     options = RenderOptions(width=64, height=64, spp=16, max_depth=3, aovs=("instance",))
 
     moving = FrameRenderer(stage, options)
     assert moving.translation.moving
+    assert moved_by_vertices(moving) == (moves_by == "vertices")
     code = stage.GetStartTimeCode() + 3
     transforms = read_animation(stage, [code]).transforms
     moving.move({path: m[0] for path, m in transforms.items()})
@@ -585,6 +624,20 @@ def test_connecting_each_delta_light_renders_what_path_does_with_less_noise(
         rmse(each_delta, reference),
         rmse(uniform, reference),
     )
+
+
+def test_the_split_parts_sum_to_the_frame_and_leave_it_as_it_is(knot_stage: Usd.Stage) -> None:
+    # bench_fireflies traces a frame's worst pixels to their cause by these parts.
+    options = RenderOptions(width=32, height=32, spp=8, pixel_filter="box")
+    renderer = FrameRenderer(knot_stage, options)
+    mi = renderer.mi
+    split = mi.load_dict({**integrator_dict(mi, options, []), "split": True})
+    pixels = np.asarray(mi.render(renderer.translation.scene, integrator=split, spp=8, seed=3))
+    parts = pixels[..., 4:].reshape(32, 32, len(SPLIT_PARTS), 3)
+    assert np.allclose(parts.sum(axis=2), pixels[..., :3], atol=1e-4)
+    lit = {p for p, peak in zip(SPLIT_PARTS, parts.max(axis=(0, 1, 3)), strict=True) if peak > 0}
+    assert {"direct.delta", "direct.area", "direct.environment", "indirect.delta"} <= lit, lit
+    assert np.allclose(pixels[..., :3], renderer.render(3)[..., :3], atol=1e-5)
 
 
 def test_the_default_integrator_replays_frozen_as_it_renders(knot_stage: Usd.Stage) -> None:

@@ -139,10 +139,10 @@ def _clamped_path_class() -> Any:
         def _light_samples(
             self, scene: Any, si: Any, sampler: Any, active: Any
         ) -> list[tuple[Any, Any, Any]]:
-            """The light samples taken at ``si``: (direction sample, weight, whether it lights
-            the point unoccluded) for each, their weights already over their probability."""
+            """The light samples taken at ``si``: (direction sample, weight over its
+            probability, whether it can light the point), their visibility not yet tested."""
             if not self.each_delta:
-                light, weight = scene.sample_emitter_direction(si, sampler.next_2d(), True, active)
+                light, weight = scene.sample_emitter_direction(si, sampler.next_2d(), False, active)
                 return [(light, weight, active & (light.pdf != 0.0))]
             delta, others = _delta_and_others(scene)
             samples = [e.sample_direction(si, sampler.next_2d(), active) for e in delta]
@@ -153,12 +153,7 @@ def _clamped_path_class() -> Any:
                 light, weight = emitter.sample_direction(si, sampler.next_2d(), active)
                 light.pdf /= len(others)
                 samples.append((light, weight * len(others)))
-            lit = []
-            for light, weight in samples:
-                seen = active & (light.pdf != 0.0)
-                seen &= ~scene.ray_test(si.spawn_ray_to(light.p), seen)
-                lit.append((light, dr.select(seen, weight, 0.0), seen))
-            return lit
+            return [(light, weight, active & (light.pdf != 0.0)) for light, weight in samples]
 
         def _emitter_pdf(self, scene: Any, previous: Any, hit: Any, active: Any) -> Any:
             """The density with which :meth:`_light_samples` at ``previous`` takes ``hit``."""
@@ -220,6 +215,10 @@ def _clamped_path_class() -> Any:
                         diffuse_value, diffuse_pdf = bsdf.eval_pdf(diffuse_only, si, wo, lit_by)
                         value = dr.select(filtered, diffuse_value, value)
                         pdf = dr.select(filtered, diffuse_pdf, pdf)
+                    # Shadow rays are most of a frame's tracing: none for a sample that would
+                    # bring nothing (a light behind the surface, half of a sky's samples).
+                    lit_by &= dr.max(value * light_weight) > 0.0
+                    lit_by &= ~scene.ray_test(si.spawn_ray_to(light.p), lit_by)
                     weight = dr.select(light.delta, 1.0, mis_weight(light.pdf, pdf))
                     direct = dr.select(lit_by, throughput * weight * value * light_weight, 0.0)
                     clamped = self._clamped(direct, depth >= 1)

@@ -3,7 +3,8 @@
 Meshes (and USD cubes and spheres, tessellated) become Mitsuba meshes in world space;
 ``UsdPreviewSurface`` becomes ``principled``; ``UsdLux`` lights and a ``UsdGeom.Camera``
 become emitters and a perspective sensor. Whatever is not supported is skipped and named in
-the report. Moving meshes keep their local vertices so the frame loop can move them.
+the report. Moving meshes are instances or, where small, keep their local vertices so the
+frame loop can move them.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from .sensor import sensor, surface_pass
 from .variant import is_scalar
 
 __all__ = [
+    "VERTEX_MOVES_PER_SAMPLE",
     "MovingMesh",
     "Translation",
     "translate_stage",
@@ -42,10 +44,18 @@ __all__ = [
 ]
 
 
+#: A moving mesh of at most this many triangles per camera sample of a frame moves its
+#: vertices, frame by frame, rather than being an instance: building its acceleration
+#: structure again costs about 1 µs a triangle, while an instance makes every sample dearer by
+#: 3–70 ns, depending on the scene (``benchmarks/bench_moving.py``).
+VERTEX_MOVES_PER_SAMPLE = 0.01
+
+
 @dataclass(frozen=True)
 class MovingMesh:
     """A mesh whose world transform changes: its key in the scene, its prim and, where it
-    is not an instance (the scalar variant), its local geometry to move vertex by vertex."""
+    is not an instance (a small mesh, or any in the scalar variant), its local geometry to
+    move vertex by vertex."""
 
     key: str
     prim_path: str
@@ -162,11 +172,12 @@ def _shapes(
 ) -> tuple[dict[str, Any], Any]:
     """The scene's entries for a mesh, and the Mitsuba shape a ray that hits it reports.
 
-    A moving mesh is an instance of a group holding its local triangles (the scene must hold
-    the group too): a frame moves it by its transform, no vertex moves and only the scene's
-    top-level acceleration structure is built again (a 5-million-triangle scan's later
+    A large moving mesh is an instance of a group holding its local triangles (the scene
+    must hold the group too): a frame moves it by its transform, no vertex moves and only the
+    scene's top-level acceleration structure is built again (a 5-million-triangle scan's later
     turntable frames took 4.19 s each when its vertices moved, 2.30 s as an instance). A ray
-    that hits it reports the mesh inside.
+    that hits it reports the mesh inside. Rays through an instance cost more, though, so a
+    small one moves its vertices instead (:data:`VERTEX_MOVES_PER_SAMPLE`).
     """
     if to_world is None:
         mesh = _make_mesh(mi, key, arrays, bsdf)
@@ -235,14 +246,19 @@ class _Contents:
     triangles: int
 
 
-def _read(mi: Any, stage: Usd.Stage, time_code: float | None) -> _Contents:
+def _instanced(mi: Any, triangles: int, samples: int) -> bool:
+    """Whether a moving mesh of ``triangles`` becomes an instance, for frames of ``samples``
+    camera samples; if not, a frame moves its vertices and builds the acceleration structure
+    again (see :func:`_shapes`)."""
+    # Mitsuba's scalar variant crashes tracing an instance with hidden emitters (3.9.1).
+    return not is_scalar(mi) and triangles > samples * VERTEX_MOVES_PER_SAMPLE
+
+
+def _read(mi: Any, stage: Usd.Stage, time_code: float | None, samples: int) -> _Contents:
     report: list[str] = []
     start = Usd.TimeCode(stage.GetStartTimeCode() if time_code is None else time_code)
     cache = UsdGeom.XformCache(start)
     moving_paths = {str(p.GetPath()) for p in animated_prims(stage)}
-    # Mitsuba's scalar variant crashes tracing an instance with hidden emitters (3.9.1): there
-    # a moving mesh's vertices are moved instead.
-    instanced = not is_scalar(mi)
     materials = _Materials(mi, report)
     meshes: dict[str, tuple[MeshArrays, Any, Array | None]] = {}
     world_geometry: list[Array] = []
@@ -283,7 +299,7 @@ def _read(mi: Any, stage: Usd.Stage, time_code: float | None) -> _Contents:
         world = usd_matrix(cache.GetLocalToWorldTransform(prim))
         world_geometry.append(transform_points(world, arrays.points))
         moves = str(prim.GetPath()) in moving_paths
-        if moves and instanced:
+        if moves and _instanced(mi, len(arrays.faces), samples):
             meshes[key] = (arrays, materials.bsdf(prim), world)
             moving.append(MovingMesh(key, str(prim.GetPath())))
         else:
@@ -315,7 +331,7 @@ def translate_stage(
     """
     import mitsuba as mi
 
-    contents = _read(mi, stage, time_code)
+    contents = _read(mi, stage, time_code, options.width * options.height * options.samples)
     shapes: dict[str, Any] = {}
     hit: dict[str, Any] = {}
     for key, mesh in contents.meshes.items():
@@ -360,4 +376,4 @@ def translation_report(stage: Usd.Stage) -> list[str]:
 
     if mi.variant() is None:
         mi.set_variant("scalar_rgb")
-    return _read(mi, stage, None).report
+    return _read(mi, stage, None, 0).report
