@@ -5,7 +5,8 @@ An instance moves by its transform, so a frame builds only the scene's top-level
 acceleration structure again; but every ray that enters it is transformed into it and
 traverses a second tree. Moved vertices put the mesh in the scene's one tree, at the cost of
 building it again every frame. For each shipped scene and for procedural scans of
-``--triangles`` (on the default grey sky), a turntable's frames at ``--size``² for each of
+``--triangles`` (alone under the sun and sky a user's model is given, no floor), a
+turntable's frames at ``--size``² for each of
 ``--spp``, both ways in the same run, their frames taken in turn (move, then render) so that
 the machine's drift falls on both alike. Prints the median seconds of a frame past the first
 ``--frames``, the instance's over the vertices' (above 1: the vertices win), and which way

@@ -138,12 +138,11 @@ def _clamped_path_class() -> Any:
 
         def _light_samples(
             self, scene: Any, si: Any, sampler: Any, active: Any
-        ) -> list[tuple[Any, Any, Any]]:
+        ) -> list[tuple[Any, Any]]:
             """The light samples taken at ``si``: (direction sample, weight over its
-            probability, whether it can light the point), their visibility not yet tested."""
+            probability) for each, their visibility not yet tested."""
             if not self.each_delta:
-                light, weight = scene.sample_emitter_direction(si, sampler.next_2d(), False, active)
-                return [(light, weight, active & (light.pdf != 0.0))]
+                return [scene.sample_emitter_direction(si, sampler.next_2d(), False, active)]
             delta, others = _delta_and_others(scene)
             samples = [e.sample_direction(si, sampler.next_2d(), active) for e in delta]
             if others:
@@ -153,7 +152,7 @@ def _clamped_path_class() -> Any:
                 light, weight = emitter.sample_direction(si, sampler.next_2d(), active)
                 light.pdf /= len(others)
                 samples.append((light, weight * len(others)))
-            return [(light, weight, active & (light.pdf != 0.0)) for light, weight in samples]
+            return samples
 
         def _emitter_pdf(self, scene: Any, previous: Any, hit: Any, active: Any) -> Any:
             """The density with which :meth:`_light_samples` at ``previous`` takes ``hit``."""
@@ -208,7 +207,8 @@ def _clamped_path_class() -> Any:
 
                 # Light sampled from here (next event estimation).
                 lit = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-                for light, light_weight, lit_by in self._light_samples(scene, si, sampler, lit):
+                for light, light_weight in self._light_samples(scene, si, sampler, lit):
+                    lit_by = lit & (light.pdf != 0.0)
                     wo = si.to_local(light.d)
                     value, pdf = bsdf.eval_pdf(every, si, wo, lit_by)
                     if dr.hint(not self.caustics, mode="scalar"):
