@@ -24,14 +24,14 @@ from service.render import (
     samples_taken,
     variant,
 )
-from service.render.integrators import SPLIT_PARTS
+from service.render.integrators import CLAMPED_PATH, SPLIT_PARTS, register_integrators
 from service.render.noise import pass_noise, relative_noise
 from service.render.options import PIXEL_FILTERS
 from service.render.output import read_png
 from service.render.plugins import integrator_dict, sampler_dict
 from service.render.presets import DEFAULT_PRESET, preset_settings
 from service.render.translate import VERTEX_MOVES_PER_SAMPLE
-from service.render.variant import probe_variant, select_variant
+from service.render.variant import DEFAULT_VARIANT, probe_variant, select_variant
 from service.rotation import (
     angle_between,
     matrix_from_quaternion,
@@ -624,6 +624,25 @@ def test_connecting_each_delta_light_renders_what_path_does_with_less_noise(
         rmse(each_delta, reference),
         rmse(uniform, reference),
     )
+
+
+def test_clamped_path_renders_a_scene_without_lights_black() -> None:
+    # Each light sample shares a call of the BSDF with the bounce: with none, the bounce
+    # is still sampled (Mitsuba scenes need no emitter; ours always get a sky).
+    select_variant(DEFAULT_VARIANT)
+    import mitsuba as mi
+
+    register_integrators()
+    sensor = {
+        "type": "perspective",
+        "to_world": mi.ScalarTransform4f().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+        "film": {"type": "hdrfilm", "width": 8, "height": 8},
+    }
+    scene = mi.load_dict({"type": "scene", "ball": {"type": "sphere"}, "sensor": sensor})
+    integrator = mi.load_dict({"type": CLAMPED_PATH})
+    pixels = np.asarray(mi.render(scene, integrator=integrator, spp=4))
+    assert pixels.shape == (8, 8, 3)
+    assert np.all(pixels == 0.0)
 
 
 def test_the_split_parts_sum_to_the_frame_and_leave_it_as_it_is(knot_stage: Usd.Stage) -> None:
