@@ -1,5 +1,7 @@
-"""How long the command line takes to start: ``--help`` and pricing a drag (``keyframes``);
-and how long ``serve`` takes to answer ``/healthz``.
+"""How long the command line takes to start: ``--help``, pricing a drag (``keyframes``) and
+rendering one frame of 16² at one sample (``render``: start-up, Mitsuba's scene and one
+kernel from Dr.Jit's cache, nearly no rendering); and how long ``serve`` takes to answer
+``/healthz``.
 
 Each is run as a fresh process, as a person runs it, against two baselines measured in the
 same run: Python itself starting (``python -c pass``), and importing every command's module
@@ -24,13 +26,15 @@ import time
 from pathlib import Path
 
 from benchmarks.machine import machine
+from service.motion import turntable_animation
+from service.usd import resolve_scene, write_animation
 from tests.helpers import Server
 
 ROOT = Path(__file__).parents[1]
 EVERY_COMMAND = (
-    "import service.cli.analyze, service.cli.client, service.cli.dataset, "
-    "service.cli.keyframes, service.cli.render, service.cli.serve, service.cli.tokens, "
-    "service.cli.usd"
+    "import service.cli.analyze, service.cli.animations, service.cli.client, "
+    "service.cli.dataset, service.cli.keyframes, service.cli.render, service.cli.serve, "
+    "service.cli.tokens, service.cli.usd"
 )
 CASES = {
     "python -c pass (baseline)": [sys.executable, "-c", "pass"],
@@ -84,7 +88,13 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
     print(f"machine: {machine()}")
-    measured = {name: seconds(command, args.runs) for name, command in CASES.items()}
+    with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
+        work = Path(folder)
+        usd = write_animation(turntable_animation(frames=2), resolve_scene("knot"), work / "a.usda")
+        render = [sys.executable, "-m", "service", "render", str(usd.path), "-o", str(work / "o")]
+        render += ["--frames", "0", "--width", "16", "--height", "16", "--spp", "1"]
+        cases = {**CASES, "arcball-render render (a 16² frame)": render}
+        measured = {name: seconds(command, args.runs) for name, command in cases.items()}
     python, before = (
         measured["python -c pass (baseline)"],
         measured["every command's module (before)"],

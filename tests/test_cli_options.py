@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +16,8 @@ from typer.testing import CliRunner
 
 from service.cli.main import COMMANDS, _first_line, app
 from service.cli.options import RenderFlags, with_render_flags
+
+from .helpers import ROOT
 
 RENDERING = ("render", "turntable", "orbit", "make")
 FLAGS = [f.name for f in dataclasses.fields(RenderFlags)]
@@ -92,3 +96,19 @@ def test_the_decorated_command_gets_its_own_defaults(tmp_path: Path) -> None:
     command(tmp_path, width=8, png=False)
     assert seen[0] == RenderFlags(png=True)
     assert (seen[1].width, seen[1].png) == (8, False)
+
+
+def test_the_render_command_loads_only_what_rendering_a_stage_needs() -> None:
+    """``render`` starts rendering about 0.6 s sooner than when its module sat beside the
+    commands that write animations (``benchmarks/bench_startup.py``): it must not load the
+    keyframe reduction (numba), the drag analysis (matplotlib), the denoiser or the job
+    models. A fresh interpreter, as this process has imported them all."""
+    code = (
+        "import sys, service.cli.render\n"
+        "print(' '.join(m for m in ('numba', 'matplotlib', 'pyoidn', 'service.motion.reduction',"
+        " 'service.analysis', 'service.usd.writer', 'service.jobs.limits') if m in sys.modules))"
+    )
+    loaded = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    ).stdout.split()
+    assert loaded == [], loaded

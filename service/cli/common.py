@@ -6,12 +6,15 @@ import json
 import sys
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, NoReturn
 
 import typer
 from pydantic import ValidationError
 
-from ..jobs.limits import Limits
+if TYPE_CHECKING:
+    from pxr import Usd
+
+    from ..jobs.limits import Limits
 
 __all__ = [
     "USAGE_ERROR",
@@ -29,6 +32,7 @@ __all__ = [
     "first_problem",
     "read_limits",
     "read_text",
+    "stage_or_exit",
     "write_json",
 ]
 
@@ -82,6 +86,21 @@ def fail(message: str) -> NoReturn:
     raise typer.Exit(USAGE_ERROR)
 
 
+def stage_or_exit(path: Path) -> Usd.Stage:
+    """Open a USD file; exit 2 when it is missing or not USD."""
+    from pxr import Sdf, Tf, Usd  # here: the commands that read no USD do not load it
+
+    if not path.is_file():
+        fail(f"{path}: no such file")
+    try:
+        layer = Sdf.Layer.FindOrOpen(str(path.resolve()))
+    except Tf.ErrorException:
+        layer = None
+    if layer is None:
+        fail(f"{path}: not a USD file")
+    return Usd.Stage.Open(layer)
+
+
 def read_bytes(path: Path) -> bytes:
     """A file's bytes, or standard input's for ``-``; a missing or unreadable file fails."""
     if str(path) == "-":
@@ -118,6 +137,8 @@ def write_json(document: object, output: Path | None) -> None:
 
 def read_limits(path: Path | None) -> Limits:
     """The limits in a JSON file (any of the fields of :class:`Limits`), or the defaults."""
+    from ..jobs.limits import Limits  # here: rendering a stage reads no limits
+
     if path is None:
         return Limits()
     try:

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from pxr import Sdf, Tf, Usd
+from pxr import Usd
 from rich.console import Console
 from rich.table import Table
 
@@ -33,6 +33,7 @@ from .common import (
     ToleranceDeg,
     fail,
     read_limits,
+    stage_or_exit,
 )
 from .keyframes import animation_from_file
 
@@ -65,19 +66,6 @@ FormatOption = Annotated[
     FormatChoice | None,
     typer.Option("--format", help="usda (text) or usdc (binary); default from the file name."),
 ]
-
-
-def stage_or_exit(path: Path) -> Usd.Stage:
-    """Open a USD file; exit 2 when it is missing or not USD."""
-    if not path.is_file():
-        fail(f"{path}: no such file")
-    try:
-        layer = Sdf.Layer.FindOrOpen(str(path.resolve()))
-    except Tf.ErrorException:
-        layer = None
-    if layer is None:
-        fail(f"{path}: not a USD file")
-    return Usd.Stage.Open(layer)
 
 
 def scene_or_exit(spec: str) -> Scene:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pyoidn
 
 from ..rotation.quaternion import Array
 
@@ -15,6 +14,8 @@ def denoise(color: Array, albedo: Array, normal: Array) -> Array:
 
     Pixels are premultiplied by alpha; uncovered pixels (all zero) stay zero.
     """
+    import pyoidn  # here, not above: only denoised frames pay for loading it
+
     clean = pyoidn.denoise(
         np.ascontiguousarray(np.maximum(color, 0.0), dtype=np.float32),
         albedo=np.ascontiguousarray(np.clip(albedo, 0.0, 1.0), dtype=np.float32),
