@@ -21,7 +21,13 @@ SYNC_CLIENT := clients/arcball_client/_client.py
 $(SYNC_CLIENT): clients/arcball_client/_async.py clients/arcball_client/_build/make_sync.py
 	$(PYTHON) clients/arcball_client/_build/make_sync.py
 
+# Where PYTHONDONTWRITEBYTECODE is set (this VM, CI, many containers) Python writes no
+# bytecode, so every process, each server and worker the tests start among them, would compile
+# the package's modules again: about 0.3 s of a CPU for the render command alone. They are
+# compiled here instead, as pip compiles what it installs (the modules already compiled are
+# skipped).
 setup: $(STAMP) $(LIBLLVM) $(SYNC_CLIENT)
+	$(BIN)/python -m compileall -q service clients/arcball_client
 test-setup: setup $(CHROMIUM) $(NODE) $(PG_CTL)
 
 # System packages, installed once (as root, or through sudo when not root).
