@@ -85,12 +85,17 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
 ) -> None:
     data = tmp_path / "data"
     server = Server(data, "--workers", "1").start()
-    # Long enough to be mid-job when stopped (a second or two in), short enough to finish.
-    body = {"turntable": {"frames": 100}, "scene": "globe", "render": {**TINY, "width": 48}}
+    # Long enough to be mid-job when stopped, short enough to finish: the stop comes about
+    # 0.7 s after the first frame, and 100 frames left it too little margin (their last 99
+    # took 1.0 s, and a fast run of the suite finished them first); the last 399 take about 4 s.
+    frames = {"first": 400, "second": 100}
+    body = {"scene": "globe", "render": {**TINY, "width": 48}}
     events: list[tuple[int, str, dict[str, Any]]] = []
     try:
         with server.client() as client:
-            job = submit_and_wait_for_frames(client, body, 1)
+            job = submit_and_wait_for_frames(
+                client, {**body, "turntable": {"frames": frames["first"]}}, 1
+            )
             follower = threading.Thread(target=lambda: events.extend(sse_events(client, job["id"])))
             follower.start()
             waited: list[Any] = []  # the Python client rides out the restart
@@ -98,7 +103,9 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
                 target=lambda: waited.append(ArcballClient(server.url).wait(job["id"]))
             )
             waiter.start()
-            second = submit_and_wait_for_frames(client, body, 0)  # a second job at once
+            second = submit_and_wait_for_frames(  # a second job at once
+                client, {**body, "turntable": {"frames": frames["second"]}}, 0
+            )
             time.sleep(0.5)
             assert server.process is not None
             began = time.monotonic()
@@ -126,8 +133,8 @@ def test_a_stop_requeues_the_running_job_and_ends_event_streams(
             # and a job still rendering has files stored that it has not recorded yet.
             for either in (job, second):
                 wait_for(client, either["id"], ("succeeded", "failed", "canceled"))
-            assert_complete(client, data, job["id"], 100)
-            assert_complete(client, data, second["id"], 100)
+            assert_complete(client, data, job["id"], frames["first"])
+            assert_complete(client, data, second["id"], frames["second"])
             waiter.join(timeout=60)
             assert waited and waited[0].status == "succeeded"
     finally:

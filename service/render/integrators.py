@@ -86,7 +86,7 @@ def evaluate_and_sample(
     (``BSDFSample3f`` and weight, where ``active``).
 
     The last light sample and the bounce take one call of the BSDF, which sets up its lobes
-    once for both (3–6 % of a frame on the knot, the same pixels).
+    once for both (3–4 % of a frame on the knot, the same pixels).
     """
     evaluated = []
     for k, (light, _) in enumerate(lights):
