@@ -24,6 +24,7 @@ from ..analysis.compare import (
 from ..jobs.cameras import ViewsSpec
 from ..motion import DEFAULT_FPS, DEFAULT_TOLERANCE_DEG, parse_drag_path, turntable_animation
 from ..motion.orbits import orbit_directions
+from ..render import RenderOptions
 from ..usd import write_orbit, write_views
 from .common import (
     DragPathArgument,
@@ -52,6 +53,12 @@ UsdOnly = Annotated[
 Ground = Annotated[
     bool, typer.Option("--ground", help="Keep the scene's ground (left out by default).")
 ]
+
+
+def _render_frames(usd: Path, output: Path, options: RenderOptions, preview: bool) -> None:
+    """Every frame of the animation a command has just written to ``usd``, into
+    ``output / "frames"``."""
+    render_stage(Usd.Stage.Open(str(usd)), output / "frames", options, None, preview)
 
 
 def _axis(text: str) -> tuple[float, float, float]:
@@ -110,7 +117,7 @@ def turntable(
         camera_motion,
     )
     if options is not None:
-        render_stage(Usd.Stage.Open(str(usd)), output / "frames", options, None, flags.preview)
+        _render_frames(usd, output, options, flags.preview)
 
 
 @with_render_flags()
@@ -155,9 +162,7 @@ def orbit(
         fail(str(exc))
     typer.echo(f"wrote {written.path} ({views} views of scene {target.name})")
     if options is not None:
-        render_stage(
-            Usd.Stage.Open(str(written.path)), output / "frames", options, None, flags.preview
-        )
+        _render_frames(written.path, output, options, flags.preview)
 
 
 def _cameras_body(path: Path) -> dict[str, object]:
@@ -220,9 +225,7 @@ def views(
         fail(str(exc))
     typer.echo(f"wrote {written.path} ({len(chosen)} views of scene {target.name})")
     if options is not None:
-        render_stage(
-            Usd.Stage.Open(str(written.path)), output / "frames", options, None, flags.preview
-        )
+        _render_frames(written.path, output, options, flags.preview)
 
 
 @with_render_flags(png=True, preview=True)
@@ -256,7 +259,7 @@ def make(
     usd = write_usd(
         animation, target, output / "animation.usda", "orient", provenance, camera_motion
     )
-    render_stage(Usd.Stage.Open(str(usd)), output / "frames", options, None, flags.preview)
+    _render_frames(usd, output, options, flags.preview)
     if compare_modes:
         write_comparison_usds(
             parse_drag_path(text), target, output, fps=fps, tolerance_deg=tolerance_deg,

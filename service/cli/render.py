@@ -27,6 +27,8 @@ __all__ = ["render", "render_stage"]
 def render_stage(
     stage: Usd.Stage, folder: Path, options: RenderOptions, frames: str | None, preview: bool
 ) -> None:
+    """Render ``frames`` (a range such as ``0-47``; None: all) of ``stage`` into ``folder``
+    under a progress bar, then print the warnings, what was not rendered and one summary line."""
     try:
         indices = parse_frame_range(frames, frame_count(stage))
     except ValueError as exc:
