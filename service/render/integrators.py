@@ -101,6 +101,13 @@ def evaluate_and_sample(
     return evaluated, (bounce, weight)
 
 
+def diffuse_lobes() -> Any:
+    """A BSDF context that evaluates and samples the diffuse lobes alone."""
+    context = mi.BSDFContext()
+    context.type_mask = mi.BSDFFlags.Diffuse
+    return context
+
+
 def light_kind(emitter: Any) -> Any:
     """The index in :data:`SPLIT_LIGHTS` of each lane's emitter (vectorised)."""
     flags = emitter.flags()
@@ -191,6 +198,33 @@ def _clamped_path_class() -> Any:
             others = len(_delta_and_others(scene)[1])  # a light a path hits is never delta
             return hit.emitter.pdf_direction(previous, hit, active) / max(others, 1)
 
+        def _unoccluded(
+            self,
+            scene: Any,
+            si: Any,
+            bsdf: Any,
+            light: tuple[Any, Any],
+            evaluated: tuple[Any, Any, Any],
+            lit: Any,
+            filtered: Any,
+        ) -> tuple[Any, Any, Any]:
+            """Where a light sample lights ``si``, its weight (MIS, and the light's value
+            over its density) and the BSDF's value × cosine for it (of the diffuse lobes
+            alone where ``filtered``)."""
+            sample, light_weight = light
+            wo, value, pdf = evaluated
+            lit_by = lit & (sample.pdf != 0.0)
+            if not self.caustics:
+                diffuse_value, diffuse_pdf = bsdf.eval_pdf(diffuse_lobes(), si, wo, lit_by)
+                value = dr.select(filtered, diffuse_value, value)
+                pdf = dr.select(filtered, diffuse_pdf, pdf)
+            # Shadow rays are most of a frame's tracing: none for a sample that would bring
+            # nothing (a light behind the surface, half of a sky's samples).
+            lit_by &= dr.max(value * light_weight) > 0.0
+            lit_by &= ~scene.ray_test(si.spawn_ray_to(sample.p), lit_by)
+            weight = dr.select(sample.delta, 1.0, mis_weight(sample.pdf, pdf)) * light_weight
+            return lit_by, weight, value
+
         @dr.syntax
         def sample(
             self,
@@ -200,8 +234,7 @@ def _clamped_path_class() -> Any:
             medium: Any = None,
             active: Any = True,
         ) -> tuple[Any, Any, list[Any]]:
-            every, diffuse_only = mi.BSDFContext(), mi.BSDFContext()
-            diffuse_only.type_mask = mi.BSDFFlags.Diffuse
+            every, diffuse_only = mi.BSDFContext(), diffuse_lobes()
             ray = mi.Ray3f(ray)
             depth = mi.UInt32(0)
             radiance = mi.Spectrum(0.0)
@@ -232,66 +265,66 @@ def _clamped_path_class() -> Any:
                     parts = split_into(parts, emitted, mi.UInt32(path), light_kind(hit.emitter))
 
                 active_next = (depth + 1 < self.max_depth) & si.is_valid()
-                bsdf = si.bsdf(ray)
-                filtered = diffused & (not self.caustics)
+                # A symbolic `if` skips a packet of which no lane has a vertex to light and
+                # bounce from: after the first bounce most have none, and the packet would
+                # run the BSDF, the light samples and their rays for nothing (1.10× a frame
+                # on the knot, the same pixels).
+                if active_next:
+                    bsdf = si.bsdf(ray)
+                    filtered = diffused & (not self.caustics)
 
-                # Light sampled from here (next event estimation).
-                lit = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-                lights = self._light_samples(scene, si, sampler, lit)
-                evaluated, (bounce, bounce_weight) = evaluate_and_sample(
-                    bsdf, every, si, lights, lit, sampler.next_1d(), sampler.next_2d(), active_next
-                )
-                for (light, light_weight), (wo, value, pdf) in zip(lights, evaluated, strict=True):
-                    lit_by = lit & (light.pdf != 0.0)
+                    # Light sampled from here (next event estimation).
+                    lit = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                    lights = self._light_samples(scene, si, sampler, lit)
+                    sample1, sample2 = sampler.next_1d(), sampler.next_2d()
+                    evaluated, (bounce, bounce_weight) = evaluate_and_sample(
+                        bsdf, every, si, lights, lit, sample1, sample2, active_next
+                    )
+                    for light, evaluation in zip(lights, evaluated, strict=True):
+                        lit_by, weight, value = self._unoccluded(
+                            scene, si, bsdf, light, evaluation, lit, filtered
+                        )
+                        direct = dr.select(lit_by, throughput * weight * value, 0.0)
+                        clamped = self._clamped(direct, depth >= 1)
+                        radiance += clamped
+                        if dr.hint(self.split, mode="scalar"):
+                            # The diffuse lobes' share of the light, and the rest (glossy,
+                            # specular).
+                            diffuse = bsdf.eval_pdf(diffuse_only, si, evaluation[0], lit_by)[0]
+                            diffuse *= dr.select(lit_by, throughput * weight, 0.0)
+                            diffuse *= dr.select(
+                                dr.max(direct) > 0, dr.max(clamped) / dr.max(direct), 0
+                            )
+                            path = mi.UInt32(dr.select(depth >= 1, 1, 0))
+                            kind = light_kind(light[0].emitter)
+                            parts = split_into(parts, diffuse, dr.select(caustic, 2, path), kind)
+                            rest = dr.select(caustic | diffused, 2, path)
+                            parts = split_into(parts, clamped - diffuse, rest, kind)
+
+                    # The next bounce.
                     if dr.hint(not self.caustics, mode="scalar"):
-                        diffuse_value, diffuse_pdf = bsdf.eval_pdf(diffuse_only, si, wo, lit_by)
-                        value = dr.select(filtered, diffuse_value, value)
-                        pdf = dr.select(filtered, diffuse_pdf, pdf)
-                    # Shadow rays are most of a frame's tracing: none for a sample that would
-                    # bring nothing (a light behind the surface, half of a sky's samples).
-                    lit_by &= dr.max(value * light_weight) > 0.0
-                    lit_by &= ~scene.ray_test(si.spawn_ray_to(light.p), lit_by)
-                    weight = dr.select(light.delta, 1.0, mis_weight(light.pdf, pdf))
-                    direct = dr.select(lit_by, throughput * weight * value * light_weight, 0.0)
-                    clamped = self._clamped(direct, depth >= 1)
-                    radiance += clamped
+                        glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
+                        active_next &= ~(filtered & glossy)
                     if dr.hint(self.split, mode="scalar"):
-                        # The diffuse lobes' share of the light, and the rest (glossy, specular).
-                        diffuse = bsdf.eval_pdf(diffuse_only, si, wo, lit_by)[0] * dr.select(
-                            lit_by, throughput * weight * light_weight, 0.0
-                        )
-                        diffuse *= dr.select(
-                            dr.max(direct) > 0, dr.max(clamped) / dr.max(direct), 0
-                        )
-                        path = mi.UInt32(dr.select(depth >= 1, 1, 0))
-                        kind = light_kind(light.emitter)
-                        parts = split_into(parts, diffuse, dr.select(caustic, 2, path), kind)
-                        parts = split_into(
-                            parts, clamped - diffuse, dr.select(caustic | diffused, 2, path), kind
-                        )
+                        glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
+                        caustic |= diffused & glossy
+                    diffused |= mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
+                    ray = si.spawn_ray(si.to_world(bounce.wo))
+                    throughput *= bounce_weight
+                    eta *= bounce.eta
+                    previous = si
+                    previous_pdf = bounce.pdf
+                    previous_delta = mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Delta)
+                    depth += 1
 
-                # The next bounce.
-                if dr.hint(not self.caustics, mode="scalar"):
-                    glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
-                    active_next &= ~(filtered & glossy)
-                if dr.hint(self.split, mode="scalar"):
-                    glossy = ~mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
-                    caustic |= diffused & glossy
-                diffused |= mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Diffuse)
-                ray = si.spawn_ray(si.to_world(bounce.wo))
-                throughput *= bounce_weight
-                eta *= bounce.eta
-                previous = si
-                previous_pdf = bounce.pdf
-                previous_delta = mi.has_flag(bounce.sampled_type, mi.BSDFFlags.Delta)
-                depth[si.is_valid()] += 1
-
-                # Russian roulette.
-                survive = dr.minimum(dr.max(throughput) * dr.square(eta), 0.95)
-                roulette = depth >= self.rr_depth
-                throughput[roulette] *= dr.rcp(survive)
-                active_next &= ~roulette | (sampler.next_1d() < survive)
-                active = active_next & (dr.max(throughput) != 0.0)
+                    # Russian roulette.
+                    survive = dr.minimum(dr.max(throughput) * dr.square(eta), 0.95)
+                    roulette = depth >= self.rr_depth
+                    throughput[roulette] *= dr.rcp(survive)
+                    active_next &= ~roulette | (sampler.next_1d() < survive)
+                    active = active_next & (dr.max(throughput) != 0.0)
+                else:
+                    active = mi.Bool(False)
             aovs = [channel for part in parts for channel in (part.x, part.y, part.z)]
             return radiance, covered, aovs
 
