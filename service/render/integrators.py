@@ -17,6 +17,8 @@ the controls production renderers use to trade a little bias for clean frames:
 - ``caustics = False``: after a diffuse bounce, a path no longer follows glossy or specular
   reflections, and lights are sampled through the diffuse lobes only (diffuse → glossy →
   light paths are dropped: the floor's view of the copper's highlights).
+- ``gather = False`` leaves the pixels to Mitsuba's film: the same pixels, splatted
+  (:mod:`.reconstruction`).
 - ``split = True`` adds, as AOVs, where each sample's light came from (:data:`SPLIT_PARTS`):
   by path (direct, indirect, or through a glossy or specular vertex after a diffuse one) and
   by light (delta, area or environment). The parts sum to the beauty, so a frame's worst
@@ -36,6 +38,7 @@ import drjit
 import mitsuba
 
 from .options import CLAMP_INDIRECT
+from .reconstruction import render_by_gathering, stores
 from .variant import register_plugin
 
 __all__ = ["CLAMPED_PATH", "SPLIT_PARTS", "register_integrators"]
@@ -158,6 +161,29 @@ def _clamped_path_class() -> Any:
             self.hide_emitters = bool(props.get("hide_emitters", False))
             self.split = bool(props.get("split", False))
             self.each_delta = str(props.get("lights", "each_delta")) == "each_delta"
+            self.gather = bool(props.get("gather", True))
+
+        def render(
+            self,
+            scene: Any,
+            sensor: Any = 0,
+            seed: Any = 0,
+            spp: int = 0,
+            develop: bool = True,
+            evaluate: bool = True,
+        ) -> Any:
+            """Mitsuba's render, its film's splats replaced by gathering where the frame's
+            samples fit in memory (:mod:`.reconstruction`)."""
+            if isinstance(sensor, int):
+                sensor = scene.sensors()[sensor]
+            spp = spp or sensor.sampler().sample_count()
+            channels = 4 + len(self.aov_names())
+            if self.gather and develop and scene.emitters() and stores(sensor, spp, channels):
+                image = render_by_gathering(self, scene, sensor, seed, spp)
+                if evaluate:
+                    dr.eval(image)
+                return image
+            return super().render(scene, sensor, seed, spp, develop, evaluate)
 
         def aov_names(self) -> list[str]:
             if not self.split:

@@ -1,0 +1,71 @@
+"""The default integrator's pixels gathered from its samples are those Mitsuba's film splats."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Usd
+
+from service.motion import turntable_animation
+from service.render import FrameRenderer, RenderOptions
+from service.render.plugins import integrator_dict
+from service.render.reconstruction import stores
+from service.usd import resolve_scene, write_animation
+
+
+@pytest.fixture(scope="module")
+def knot(tmp_path_factory: pytest.TempPathFactory) -> Usd.Stage:
+    folder = tmp_path_factory.mktemp("knot")
+    written = write_animation(
+        turntable_animation(frames=2), resolve_scene("knot"), folder / "a.usda"
+    )
+    return Usd.Stage.Open(str(written.path))
+
+
+def gathered_and_splatted(
+    stage: Usd.Stage, options: RenderOptions, split: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """One frame of the clamped path, as it renders and through Mitsuba's own render."""
+    renderer = FrameRenderer(stage, options)
+    mi, scene = renderer.mi, renderer.translation.scene
+    settings = {**integrator_dict(mi, options, []), "split": split}
+    gathering, splatting = (mi.load_dict({**settings, "gather": g}) for g in (True, False))
+    sensor = scene.sensors()[0]
+    assert stores(sensor, options.samples, 4 + len(gathering.aov_names()))
+    gathered, splatted = (
+        np.asarray(mi.render(scene, integrator=i, spp=options.samples, seed=3))
+        for i in (gathering, splatting)
+    )
+    return gathered, splatted
+
+
+# Not square, so that a width taken for a height shows; the Gaussian reaches 2 pixels.
+@pytest.mark.parametrize("pixel_filter", ["tent", "gaussian"])
+def test_the_pixels_gathered_from_the_samples_are_the_films(
+    knot: Usd.Stage, pixel_filter: str
+) -> None:
+    options = RenderOptions(width=37, height=22, spp=8, pixel_filter=pixel_filter)  # type: ignore[arg-type]
+    gathered, splatted = gathered_and_splatted(knot, options)
+    assert gathered.shape == splatted.shape == (22, 37, 4)
+    assert splatted[..., :3].mean() > 0.05  # a lit frame, not two black ones
+    np.testing.assert_allclose(gathered, splatted, atol=1e-5)
+
+
+def test_the_aovs_are_gathered_as_the_film_filters_them(knot: Usd.Stage) -> None:
+    options = RenderOptions(width=24, height=16, spp=4)
+    gathered, splatted = gathered_and_splatted(knot, options, split=True)
+    assert gathered.shape[-1] == splatted.shape[-1] > 4
+    np.testing.assert_allclose(gathered, splatted, atol=1e-5)
+
+
+def test_a_box_filter_or_a_frame_too_large_to_hold_goes_through_the_film(
+    knot: Usd.Stage, tmp_path: Path
+) -> None:
+    renderer = FrameRenderer(knot, RenderOptions(width=64, height=64, spp=4))
+    sensor = renderer.translation.scene.sensors()[0]
+    assert stores(sensor, 64, 4)
+    assert not stores(sensor, 1 << 12, 4)  # 64² × 4096 samples × 6 floats: over the bound
+    box = FrameRenderer(knot, RenderOptions(width=64, height=64, spp=4, pixel_filter="box"))
+    assert not stores(box.translation.scene.sensors()[0], 4, 4)
