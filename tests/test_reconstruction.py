@@ -67,5 +67,8 @@ def test_a_box_filter_or_a_frame_too_large_to_hold_goes_through_the_film(
     sensor = renderer.translation.scene.sensors()[0]
     assert stores(sensor, 64, 4)
     assert not stores(sensor, 1 << 12, 4)  # 64² × 4096 samples × 6 floats: over the bound
+    # One sample a pixel, but 45 sums a pixel sends: 2048² pixels hold 214 M floats.
+    large = FrameRenderer(knot, RenderOptions(width=2048, height=2048, spp=1))
+    assert not stores(large.translation.scene.sensors()[0], 1, 4)
     box = FrameRenderer(knot, RenderOptions(width=64, height=64, spp=4, pixel_filter="box"))
     assert not stores(box.translation.scene.sensors()[0], 4, 4)

@@ -11,8 +11,9 @@ filter reaches, in registers; each pixel then adds what its neighbours sent it. 
 the film's, so the pixels are the same (to float rounding); the sampler, the rays and the
 order of the sampler's draws are those of Mitsuba's ``SamplingIntegrator.render``.
 
-The samples are held in memory, so a frame of more than :data:`MAX_STORED` floats (samples ×
-channels) goes through Mitsuba's film instead.
+The samples are held in memory, so a frame that would hold more than :data:`MAX_STORED`
+floats goes through Mitsuba's film instead, as do box filters (one pixel a sample, no sums to
+send).
 """
 
 from __future__ import annotations
@@ -29,22 +30,31 @@ __all__ = ["MAX_STORED", "reconstruct", "render_by_gathering", "stores"]
 dr: Any = drjit
 mi: Any = mitsuba
 
-#: The most floats a frame's samples may hold (256 MiB): 256², 64 spp and RGBA take 25 M.
+#: The most floats a frame may hold (256 MiB): 256², 64 spp and RGBA take 28 M.
 MAX_STORED = 1 << 26
 
 
 def stores(sensor: Any, spp: int, channels: int) -> bool:
-    """Whether a frame of ``spp`` samples a pixel and ``channels`` values a sample (and its
-    place) is reconstructed here: a film with a pixel filter wider than a box, and samples
-    within :data:`MAX_STORED`."""
+    """Whether a frame of ``spp`` samples a pixel and ``channels`` values a sample is
+    reconstructed here: a film with a pixel filter wider than a box, and within
+    :data:`MAX_STORED` the samples (their values and places) and the sums each pixel sends
+    (a value and a weight for each pixel its filter reaches)."""
     film = sensor.film()
-    width, height = film.crop_size()
+    rfilter = film.rfilter()
+    pixels = math.prod(film.crop_size())
+    taps = (2 * _reach(rfilter) + 1) ** 2
+    stored = pixels * (spp * (channels + 2) + taps * (channels + 1))
     return (
-        not film.rfilter().is_box_filter()
+        not rfilter.is_box_filter()
         and tuple(film.crop_offset()) == (0, 0)
         and not film.sample_border()
-        and width * height * spp * (channels + 2) <= MAX_STORED
+        and stored <= MAX_STORED
     )
+
+
+def _reach(rfilter: Any) -> int:
+    """How many pixels a sample reaches on each side of its own."""
+    return math.ceil(rfilter.radius() - 0.5)
 
 
 def render_by_gathering(integrator: Any, scene: Any, sensor: Any, seed: Any, spp: int) -> Any:
@@ -97,7 +107,7 @@ def reconstruct(
     """
     width, height = size
     pixels = width * height
-    reach = math.ceil(rfilter.radius() - 0.5)  # the pixels a sample reaches, each side
+    reach = _reach(rfilter)
     taps = [(dx, dy) for dy in range(-reach, reach + 1) for dx in range(-reach, reach + 1)]
     dr.eval(values, within)
     sent = _sent(values, within, spp, pixels, rfilter, reach)
