@@ -9,6 +9,8 @@ import numpy as np
 from pxr import Usd, UsdLux
 
 from ..rotation.quaternion import Array
+from .sphere_light import sphere_light_mesh
+from .variant import is_scalar
 
 __all__ = ["SUPPORTED_LIGHTS", "light_changes", "light_dict", "light_update", "rgb"]
 
@@ -55,9 +57,7 @@ def rgb(value: Array) -> dict[str, Any]:
     return {"type": "rgb", "value": [float(c) for c in value]}
 
 
-def light_dict(
-    mi: Any, prim: Usd.Prim, world: Array, report: list[str], code: Usd.TimeCode
-) -> dict[str, Any] | None:
+def light_dict(mi: Any, prim: Usd.Prim, world: Array, report: list[str], code: Usd.TimeCode) -> Any:
     T = mi.ScalarTransform4f
     to_world = T(world.tolist())
     flip = T().rotate([1, 0, 0], 180)  # Mitsuba's area shapes face +Z, USD's lights shine along −Z
@@ -70,12 +70,15 @@ def light_dict(
         centre = world[:3, 3].tolist()
         if radius <= 0.0 or UsdLux.SphereLight(prim).GetTreatAsPointAttr().Get():
             return {"type": "point", "position": centre, "intensity": rgb(scale)}
-        return {
-            "type": "sphere",
-            "center": centre,
-            "radius": radius * float(np.cbrt(abs(np.linalg.det(world[:3, :3])))),
-            "emitter": {"type": "area", "radiance": rgb(scale)},
-        }
+        radius *= float(np.cbrt(abs(np.linalg.det(world[:3, :3]))))
+        if is_scalar(mi):  # the mesh's emitter is written over Dr.Jit arrays
+            return {
+                "type": "sphere",
+                "center": centre,
+                "radius": radius,
+                "emitter": {"type": "area", "radiance": rgb(scale)},
+            }
+        return sphere_light_mesh(centre, radius, scale)
     if prim.IsA(UsdLux.RectLight):
         rect = UsdLux.RectLight(prim)
         size = [float(rect.GetWidthAttr().Get()) / 2, float(rect.GetHeightAttr().Get()) / 2, 1.0]
