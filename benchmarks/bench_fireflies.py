@@ -7,6 +7,8 @@ expectation), as two halves of different seeds, then:
     renderer before firefly control), and with the default integrator and sampler: as it
     is, unclamped, and with one light of all sampled at each vertex (as ``path`` does);
   - a frame at each preset (draft, preview, final), against the baseline's 64-spp frame;
+  - the tail goal: the default preset's 99.9th-percentile error against ``path``'s 64-spp
+    frame's, each the mean over three seeds (one seed's spreads by tens of percent);
   - the tail: for ``path``'s and the default's 64-spp frames, the 0.1 % of pixels with the
     largest error, and the share of their error that each path and light carries (the
     integrator's ``split`` AOVs: direct, indirect or caustic; delta, area or environment);
@@ -36,7 +38,7 @@ from service.render import FrameRenderer, RenderOptions
 from service.render.integrators import SPLIT_PARTS
 from service.render.layers import denoised_rgb
 from service.render.plugins import integrator_dict
-from service.render.presets import PRESETS
+from service.render.presets import DEFAULT_PRESET, PRESETS
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "path, independent": {"integrator": "path", "sampler": "independent"},
@@ -53,6 +55,9 @@ TAIL_VARIANTS = {"64, path": UNCLAMPED, "64, default": {}}
 LAW_SPP = (16, 64, 256, 1024)
 #: One seed's error is itself noisy where a few paths carry much light: three are averaged.
 LAW_SEEDS = (11, 12, 13)
+#: The tail goal's frames at three seeds: one seed's p99.9 error of ``path``'s 64-spp frame
+#: spreads from 1.07 to 1.82 on the knot at 128² (2026-12-24), so the goal reads their means.
+GOAL_SEEDS = (7, 17, 27)
 HEADER = f"{'p99.9 error':>11s} {'RMSE':>7s} {'mean/ref':>8s} {'s/frame':>7s}"
 
 #: Renders (pixels, seconds, spp taken) at the given settings and seed.
@@ -128,6 +133,7 @@ def scene_at_size(name: str, render: Render, args: argparse.Namespace, law: bool
     for preset, settings in PRESETS.items():
         pixels, seconds, spp = render(**settings)
         report(f"{preset} ({spp} spp)", rgb(pixels), rgb(reference), seconds, against)
+    goal_line(render, reference)
     tail_table(render, reference)
     if law:
         law_line(render, reference, own_error)
@@ -146,6 +152,35 @@ def error_table(render: Render, reference: np.ndarray) -> tuple[float, float]:
         if spp == 64 and baseline is not None:
             against = baseline
     return against
+
+
+def goal_line(render: Render, reference: np.ndarray) -> None:
+    """The tail goal: the default frame's p99.9 error against ``path``'s 64-spp frame's, each
+    the mean over :data:`GOAL_SEEDS`."""
+    frames = {
+        "path, 64 spp": {"spp": 64, **VARIANTS["path, independent"]},
+        f"default ({DEFAULT_PRESET})": PRESETS[DEFAULT_PRESET],
+    }
+    means = []
+    words = []
+    for name, settings in frames.items():
+        errors = [
+            p999(rgb(render(seed=seed, **settings)[0]), rgb(reference)) for seed in GOAL_SEEDS
+        ]
+        means.append(float(np.mean(errors)))
+        words.append(
+            f"{name} " + " / ".join(f"{e:.3f}" for e in errors) + f" (mean {means[-1]:.3f})"
+        )
+    print(
+        f"  the tail goal, seeds {GOAL_SEEDS}: "
+        + "; ".join(words)
+        + f": {means[1] / means[0]:.2f}×"
+    )
+
+
+def p999(pixels: np.ndarray, reference: np.ndarray) -> float:
+    """The 99.9th percentile of the per-pixel error (largest channel)."""
+    return float(np.percentile(np.abs(pixels - reference).max(axis=-1), 99.9))
 
 
 def tail_table(render: Render, reference: np.ndarray) -> None:
@@ -191,18 +226,18 @@ def report(
 ) -> tuple[float, float]:
     """Print a frame's errors against the reference, and against ``baseline`` (its p99.9
     error and seconds) when given; returns its own."""
-    p999 = float(np.percentile(np.abs(pixels - reference).max(axis=-1), 99.9))
+    tail = p999(pixels, reference)
     rmse = float(np.sqrt(np.mean((pixels - reference) ** 2)))
     ratio = (
-        f"  ({p999 / baseline[0]:.2f}× p99.9, {seconds / baseline[1]:.2f}× time)"
+        f"  ({tail / baseline[0]:.2f}× p99.9, {seconds / baseline[1]:.2f}× time)"
         if baseline
         else ""
     )
     print(
-        f"  {name:28s} {p999:11.3f} {rmse:7.4f} "
+        f"  {name:28s} {tail:11.3f} {rmse:7.4f} "
         f"{pixels.mean() / reference.mean():8.4f} {seconds:7.2f}{ratio}"
     )
-    return p999, seconds
+    return tail, seconds
 
 
 if __name__ == "__main__":
