@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from pxr import Usd
@@ -41,8 +39,9 @@ def gathered_and_splatted(
     return gathered, splatted
 
 
-# Not square, so that a width taken for a height shows; the Gaussian reaches 2 pixels.
-@pytest.mark.parametrize("pixel_filter", ["tent", "gaussian"])
+# Not square, so that a width taken for a height shows; the Gaussian reaches 2 pixels, the
+# box none (Mitsuba's film puts its samples at their pixel's corner).
+@pytest.mark.parametrize("pixel_filter", ["tent", "gaussian", "box"])
 def test_the_pixels_gathered_from_the_samples_are_the_films(
     knot: Usd.Stage, pixel_filter: str
 ) -> None:
@@ -60,9 +59,7 @@ def test_the_aovs_are_gathered_as_the_film_filters_them(knot: Usd.Stage) -> None
     np.testing.assert_allclose(gathered, splatted, atol=1e-5)
 
 
-def test_a_box_filter_or_a_frame_too_large_to_hold_goes_through_the_film(
-    knot: Usd.Stage, tmp_path: Path
-) -> None:
+def test_a_frame_too_large_to_hold_goes_through_the_film(knot: Usd.Stage) -> None:
     renderer = FrameRenderer(knot, RenderOptions(width=64, height=64, spp=4))
     sensor = renderer.translation.scene.sensors()[0]
     assert stores(sensor, 64, 4)
@@ -70,5 +67,6 @@ def test_a_box_filter_or_a_frame_too_large_to_hold_goes_through_the_film(
     # One sample a pixel, but 45 sums a pixel sends: 2048² pixels hold 214 M floats.
     large = FrameRenderer(knot, RenderOptions(width=2048, height=2048, spp=1))
     assert not stores(large.translation.scene.sensors()[0], 1, 4)
-    box = FrameRenderer(knot, RenderOptions(width=64, height=64, spp=4, pixel_filter="box"))
-    assert not stores(box.translation.scene.sensors()[0], 4, 4)
+    # A box reaches no neighbour: one sum a channel, so the bound is the samples'.
+    box = FrameRenderer(knot, RenderOptions(width=2048, height=2048, spp=1, pixel_filter="box"))
+    assert stores(box.translation.scene.sensors()[0], 1, 4)

@@ -12,8 +12,8 @@ the film's, so the pixels are the same (to float rounding); the sampler, the ray
 order of the sampler's draws are those of Mitsuba's ``SamplingIntegrator.render``.
 
 The samples are held in memory, so a frame that would hold more than :data:`MAX_STORED`
-floats goes through Mitsuba's film instead, as do box filters (one pixel a sample, no sums to
-send).
+floats goes through Mitsuba's film instead. A box filter gathers too (each pixel its own
+samples): 1.09× at 256², 64 spp, the same at 4 spp.
 """
 
 from __future__ import annotations
@@ -36,20 +36,14 @@ MAX_STORED = 1 << 26
 
 def stores(sensor: Any, spp: int, channels: int) -> bool:
     """Whether a frame of ``spp`` samples a pixel and ``channels`` values a sample is
-    reconstructed here: a film with a pixel filter wider than a box, and within
-    :data:`MAX_STORED` the samples (their values and places) and the sums each pixel sends
-    (a value and a weight for each pixel its filter reaches)."""
+    reconstructed here: a film of the whole frame, and within :data:`MAX_STORED` the samples
+    (their values and places) and the sums each pixel sends (a value and a weight for each
+    pixel its filter reaches)."""
     film = sensor.film()
-    rfilter = film.rfilter()
     pixels = math.prod(film.crop_size())
-    taps = (2 * _reach(rfilter) + 1) ** 2
+    taps = (2 * _reach(film.rfilter()) + 1) ** 2
     stored = pixels * (spp * (channels + 2) + taps * (channels + 1))
-    return (
-        not rfilter.is_box_filter()
-        and tuple(film.crop_offset()) == (0, 0)
-        and not film.sample_border()
-        and stored <= MAX_STORED
-    )
+    return tuple(film.crop_offset()) == (0, 0) and not film.sample_border() and stored <= MAX_STORED
 
 
 def _reach(rfilter: Any) -> int:
