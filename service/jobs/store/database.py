@@ -68,3 +68,11 @@ class JobTables(Tables):
         job = self.get(job_id)
         assert job is not None
         return job
+
+    @staticmethod
+    def _row(db: Connection, job_id: str) -> JobRow:
+        """One job as the transaction ``db`` sees it: the state it made, which a runner may
+        change the moment it commits."""
+        row = db.execute(f"SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        assert row is not None
+        return JobRow.model_validate(dict(row))

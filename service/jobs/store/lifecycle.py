@@ -281,4 +281,6 @@ class JobLifecycle(EventLog):
                 (job_id,),
             )
             self._event(db, job_id, "status", {"status": "queued", "reason": "retry"})
-        return self._get(job_id)
+            # Read before the commit: a runner may start the job as soon as it is queued,
+            # and the retry answers with the state it made (a test saw "running").
+            return self._row(db, job_id)
