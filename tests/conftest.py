@@ -7,6 +7,10 @@ from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from pxr import Usd
+
+from service.motion import turntable_animation
+from service.usd import resolve_scene, write_animation
 
 from .postgres import PostgresServer
 
@@ -38,3 +42,13 @@ def database_spec(request: pytest.FixtureRequest, tmp_path: Path) -> str:
         return str(tmp_path / "jobs.sqlite3")
     server: PostgresServer = request.getfixturevalue("postgres")
     return server.fresh()
+
+
+@pytest.fixture(scope="module")
+def knot_stage(tmp_path_factory: pytest.TempPathFactory) -> Usd.Stage:
+    """A two-frame knot turntable, written once for each module that renders it."""
+    folder = tmp_path_factory.mktemp("knot")
+    written = write_animation(
+        turntable_animation(frames=2), resolve_scene("knot"), folder / "a.usda"
+    )
+    return Usd.Stage.Open(str(written.path))

@@ -6,20 +6,9 @@ import numpy as np
 import pytest
 from pxr import Usd
 
-from service.motion import turntable_animation
 from service.render import FrameRenderer, RenderOptions
 from service.render.plugins import integrator_dict
 from service.render.reconstruction import stores
-from service.usd import resolve_scene, write_animation
-
-
-@pytest.fixture(scope="module")
-def knot(tmp_path_factory: pytest.TempPathFactory) -> Usd.Stage:
-    folder = tmp_path_factory.mktemp("knot")
-    written = write_animation(
-        turntable_animation(frames=2), resolve_scene("knot"), folder / "a.usda"
-    )
-    return Usd.Stage.Open(str(written.path))
 
 
 def gathered_and_splatted(
@@ -43,30 +32,32 @@ def gathered_and_splatted(
 # box none (Mitsuba's film puts its samples at their pixel's corner).
 @pytest.mark.parametrize("pixel_filter", ["tent", "gaussian", "box"])
 def test_the_pixels_gathered_from_the_samples_are_the_films(
-    knot: Usd.Stage, pixel_filter: str
+    knot_stage: Usd.Stage, pixel_filter: str
 ) -> None:
     options = RenderOptions(width=37, height=22, spp=8, pixel_filter=pixel_filter)  # type: ignore[arg-type]
-    gathered, splatted = gathered_and_splatted(knot, options)
+    gathered, splatted = gathered_and_splatted(knot_stage, options)
     assert gathered.shape == splatted.shape == (22, 37, 4)
     assert splatted[..., :3].mean() > 0.05  # a lit frame, not two black ones
     np.testing.assert_allclose(gathered, splatted, atol=1e-5)
 
 
-def test_the_aovs_are_gathered_as_the_film_filters_them(knot: Usd.Stage) -> None:
+def test_the_aovs_are_gathered_as_the_film_filters_them(knot_stage: Usd.Stage) -> None:
     options = RenderOptions(width=24, height=16, spp=4)
-    gathered, splatted = gathered_and_splatted(knot, options, split=True)
+    gathered, splatted = gathered_and_splatted(knot_stage, options, split=True)
     assert gathered.shape[-1] == splatted.shape[-1] > 4
     np.testing.assert_allclose(gathered, splatted, atol=1e-5)
 
 
-def test_a_frame_too_large_to_hold_goes_through_the_film(knot: Usd.Stage) -> None:
-    renderer = FrameRenderer(knot, RenderOptions(width=64, height=64, spp=4))
+def test_a_frame_too_large_to_hold_goes_through_the_film(knot_stage: Usd.Stage) -> None:
+    renderer = FrameRenderer(knot_stage, RenderOptions(width=64, height=64, spp=4))
     sensor = renderer.translation.scene.sensors()[0]
     assert stores(sensor, 64, 4)
     assert not stores(sensor, 1 << 12, 4)  # 64² × 4096 samples × 6 floats: over the bound
     # One sample a pixel, but 45 sums a pixel sends: 2048² pixels hold 214 M floats.
-    large = FrameRenderer(knot, RenderOptions(width=2048, height=2048, spp=1))
+    large = FrameRenderer(knot_stage, RenderOptions(width=2048, height=2048, spp=1))
     assert not stores(large.translation.scene.sensors()[0], 1, 4)
     # A box reaches no neighbour: one sum a channel, so the bound is the samples'.
-    box = FrameRenderer(knot, RenderOptions(width=2048, height=2048, spp=1, pixel_filter="box"))
+    box = FrameRenderer(
+        knot_stage, RenderOptions(width=2048, height=2048, spp=1, pixel_filter="box")
+    )
     assert stores(box.translation.scene.sensors()[0], 1, 4)

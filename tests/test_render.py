@@ -587,15 +587,6 @@ def test_previews_come_from_thumbnails_read_one_at_a_time(tmp_path: Path) -> Non
     assert imageio_ffmpeg.count_frames_and_secs(str(mp4))[0] == 100  # from the thumbnails
 
 
-@pytest.fixture(scope="module")
-def knot_stage(tmp_path_factory: pytest.TempPathFactory) -> Usd.Stage:
-    folder = tmp_path_factory.mktemp("knot")
-    written = write_animation(
-        turntable_animation(frames=2), resolve_scene("knot"), folder / "a.usda"
-    )
-    return Usd.Stage.Open(str(written.path))
-
-
 def knot_frame(stage: Usd.Stage, spp: int, seed: int, **settings: object) -> np.ndarray:
     options = RenderOptions(width=64, height=64, spp=spp, pixel_filter="box", **settings)  # type: ignore[arg-type]
     return FrameRenderer(stage, options).render(seed)[..., :3]

@@ -41,14 +41,16 @@ def stores(sensor: Any, spp: int, channels: int) -> bool:
     pixel its filter reaches)."""
     film = sensor.film()
     pixels = math.prod(film.crop_size())
-    taps = (2 * _reach(film.rfilter()) + 1) ** 2
+    taps = len(_taps(film.rfilter()))
     stored = pixels * (spp * (channels + 2) + taps * (channels + 1))
     return tuple(film.crop_offset()) == (0, 0) and not film.sample_border() and stored <= MAX_STORED
 
 
-def _reach(rfilter: Any) -> int:
-    """How many pixels a sample reaches on each side of its own."""
-    return math.ceil(rfilter.radius() - 0.5)
+def _taps(rfilter: Any) -> list[tuple[int, int]]:
+    """The pixels a sample's filter reaches, as offsets (dx, dy) from its own, rows first."""
+    reach = math.ceil(rfilter.radius() - 0.5)
+    offsets = range(-reach, reach + 1)
+    return [(dx, dy) for dy in offsets for dx in offsets]
 
 
 def render_by_gathering(integrator: Any, scene: Any, sensor: Any, seed: Any, spp: int) -> Any:
@@ -101,10 +103,9 @@ def reconstruct(
     """
     width, height = size
     pixels = width * height
-    reach = _reach(rfilter)
-    taps = [(dx, dy) for dy in range(-reach, reach + 1) for dx in range(-reach, reach + 1)]
+    taps = _taps(rfilter)
     dr.eval(values, within)
-    sent = _sent(values, within, spp, pixels, rfilter, reach)
+    sent = _sent(values, within, spp, pixels, rfilter, taps)
     dr.eval(sent)
     # Each pixel takes from each neighbour what that neighbour's samples sent its way.
     pixel = dr.arange(mi.UInt32, pixels)
@@ -127,14 +128,13 @@ def reconstruct(
 
 @dr.syntax
 def _sent(
-    values: list[Any], within: Any, spp: int, pixels: int, rfilter: Any, reach: int
+    values: list[Any], within: Any, spp: int, pixels: int, rfilter: Any, taps: list[tuple[int, int]]
 ) -> list[list[Any]]:
     """For each tap (a neighbour at dx, dy) the weighted sums a pixel's samples send it: one
     per channel, then the weights' sum. One lane a pixel, its samples in a loop."""
     pixel = dr.arange(mi.UInt32, pixels)
-    offsets = range(-reach, reach + 1)
-    taps = len(offsets) ** 2
-    sums = [mi.Float(0.0) for _ in range(taps * (len(values) + 1))]
+    offsets = sorted({tap[0] for tap in taps})
+    sums = [mi.Float(0.0) for _ in range(len(taps) * (len(values) + 1))]
     k = mi.UInt32(0)
     while k < spp:
         sample = pixel * spp + k
@@ -142,17 +142,16 @@ def _sent(
         u = dr.gather(mi.Float, within.x, sample)
         v = dr.gather(mi.Float, within.y, sample)
         # A neighbour's centre lies at (d + 0.5) from the pixel's corner.
-        wx = [rfilter.eval(d + 0.5 - u) for d in offsets]
-        wy = [rfilter.eval(d + 0.5 - v) for d in offsets]
+        wx = {d: rfilter.eval(d + 0.5 - u) for d in offsets}
+        wy = {d: rfilter.eval(d + 0.5 - v) for d in offsets}
         n = 0
-        for weight_y in wy:
-            for weight_x in wx:
-                weight = weight_y * weight_x
-                for channel in value:
-                    sums[n] += channel * weight
-                    n += 1
-                sums[n] += weight
+        for tap in taps:  # @dr.syntax takes a loop's target as one name
+            weight = wy[tap[1]] * wx[tap[0]]
+            for channel in value:
+                sums[n] += channel * weight
                 n += 1
+            sums[n] += weight
+            n += 1
         k += 1
     size = len(values) + 1
-    return [sums[t * size : (t + 1) * size] for t in range(taps)]
+    return [sums[t * size : (t + 1) * size] for t in range(len(taps))]

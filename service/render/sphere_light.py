@@ -116,8 +116,8 @@ def _sphere_light_class() -> Any:
             self.m_flags = mi.EmitterFlags.Surface
 
         def _cone(self, p: Any) -> tuple[Any, Any, Any, Any]:
-            """From ``p``: the direction to the centre, its distance, sin² and cos of the
-            cone's half-angle."""
+            """From ``p``: the direction to the centre, the reciprocal of its distance, and
+            sin² and cos of the cone's half-angle."""
             to_centre = self.centre - p
             inverse = dr.rsqrt(dr.squared_norm(to_centre))
             sin2 = dr.square(self.radius * inverse)
